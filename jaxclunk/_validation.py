@@ -1,0 +1,75 @@
+"""Input validation shared by every public constructor and function.
+
+Checks run on concrete values only: a value that is a JAX tracer (inside `jit`, `vmap`
+or `grad`) cannot be inspected and is let through, so validation happens where the
+user builds a model or scenario, before anything is traced or solved. Values carrying
+a batch axis are checked element-wise.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import jax
+
+
+def is_concrete(value) -> bool:
+    """True when `value` holds numbers we can look at (not a tracer)."""
+    leaves = jax.tree_util.tree_leaves(value)
+    return not any(isinstance(leaf, jax.core.Tracer) for leaf in leaves)
+
+
+def _as_array(what: str, value) -> np.ndarray | None:
+    if not is_concrete(value):
+        return None
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be a number, got {value!r}") from None
+    return arr
+
+
+def check_finite(what: str, value) -> None:
+    arr = _as_array(what, value)
+    if arr is not None and not np.all(np.isfinite(arr)):
+        raise ValueError(f"{what} must be finite, got {_show(arr)}")
+
+
+def check_positive(what: str, value) -> None:
+    """value > 0 and finite."""
+    arr = _as_array(what, value)
+    if arr is None:
+        return
+    if not np.all(np.isfinite(arr)) or not np.all(arr > 0):
+        raise ValueError(f"{what} must be positive and finite, got {_show(arr)}")
+
+
+def check_nonnegative(what: str, value) -> None:
+    """value >= 0 and finite."""
+    arr = _as_array(what, value)
+    if arr is None:
+        return
+    if not np.all(np.isfinite(arr)) or not np.all(arr >= 0):
+        raise ValueError(f"{what} must be non-negative and finite, got {_show(arr)}")
+
+
+def check_sorted(what: str, times, *, axis: int = -1) -> None:
+    """Knot times: finite, >= 0 and non-decreasing along `axis` (batch axes allowed)."""
+    arr = _as_array(what, times)
+    if arr is None:
+        return
+    if arr.ndim == 0 or arr.shape[axis] < 1:
+        raise ValueError(f"{what} must be a non-empty 1-D sequence of times, got {_show(arr)}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{what} must be finite, got {_show(arr)}")
+    if np.any(arr < 0):
+        raise ValueError(f"{what} must not be negative, got {_show(arr)}")
+    if np.any(np.diff(arr, axis=axis) < 0):
+        raise ValueError(f"{what} must be sorted in time (non-decreasing), got {_show(arr)}")
+
+
+def _show(arr: np.ndarray) -> str:
+    if arr.ndim == 0:
+        return repr(float(arr))
+    flat = arr.ravel()
+    text = np.array2string(flat[:8], precision=6, separator=", ")
+    return text if flat.size <= 8 else text[:-1] + ", ...]"

@@ -1,0 +1,188 @@
+"""A torsional model assembled from inertias and deformation elements.
+
+With the element deformation matrix B (one row bᵀ per element, scattered to the global
+DOFs), the assembled global matrices are
+
+    M = diag(J),   K = Bᵀ diag(k) B = Σ_e k_e b_e b_eᵀ,   C = Bᵀ diag(c) B,
+
+and the equations of motion read M θ̈ + Bᵀ F(Bθ, Bθ̇) = τ_ext, where F is the vector of
+element forces (k x + c ẋ for linear elements, a contact law for lash elements).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+
+from .elements import AbstractElement, Inertia, Spring
+
+
+class Model(eqx.Module):
+    """Inertias (the DOFs, in order) and the elements connecting them.
+
+    Elements refer to their nodes by DOF name or 0-based index. `reference` names the
+    DOF whose angle is kept absolute when the state is written in twist coordinates
+    (`rigid_body_mode`); it defaults to the last DOF.
+    """
+
+    inertias: tuple[Inertia, ...]
+    elements: tuple[AbstractElement, ...]
+    node_index: tuple[tuple[int, ...], ...] = eqx.field(static=True)
+    reference: int = eqx.field(static=True)
+
+    def __init__(self, inertias, elements, reference: str | int | None = None):
+        inertias = tuple(inertias)
+        elements = tuple(elements)
+        if not inertias:
+            raise ValueError("model: at least one inertia is required")
+        for j in inertias:
+            if not isinstance(j, Inertia):
+                raise ValueError(f"model: inertias must be Inertia objects, got {j!r}")
+        names = [j.name for j in inertias]
+        if len(set(names)) != len(names):
+            raise ValueError(f"model: duplicate DOF names in {names}")
+        for e in elements:
+            if not isinstance(e, AbstractElement):
+                raise ValueError(f"model: elements must be elements, got {e!r}")
+        enames = [e.name for e in elements]
+        if len(set(enames)) != len(enames):
+            raise ValueError(f"model: duplicate element names in {enames}")
+        index = {n: i for i, n in enumerate(names)}
+        node_index = []
+        for e in elements:
+            idx = []
+            for node in e.nodes:
+                idx.append(_resolve(e.name, node, index, len(names)))
+            if len(set(idx)) != len(idx):
+                raise ValueError(f"element {e.name!r}: nodes must be distinct, got {e.nodes}")
+            node_index.append(tuple(idx))
+        connected = {i for idx in node_index for i in idx}
+        unconnected = [names[i] for i in range(len(names)) if i not in connected]
+        if len(names) > 1 and unconnected:
+            raise ValueError(f"model: DOF(s) {unconnected} are not connected to any element")
+        self.inertias = inertias
+        self.elements = elements
+        self.node_index = tuple(node_index)
+        self.reference = (
+            len(names) - 1 if reference is None else _resolve("reference", reference, index, len(names))
+        )
+
+    # --- names -------------------------------------------------------------------------
+    @property
+    def dof_names(self) -> tuple[str, ...]:
+        return tuple(j.name for j in self.inertias)
+
+    @property
+    def element_names(self) -> tuple[str, ...]:
+        return tuple(e.name for e in self.elements)
+
+    @property
+    def n_dofs(self) -> int:
+        return len(self.inertias)
+
+    def dof_index(self, name: str | int) -> int:
+        return _resolve("dof", name, {n: i for i, n in enumerate(self.dof_names)}, self.n_dofs)
+
+    def element_index(self, name: str) -> int:
+        try:
+            return self.element_names.index(name)
+        except ValueError:
+            raise ValueError(
+                f"model: no element named {name!r}; elements are {list(self.element_names)}"
+            ) from None
+
+    def element(self, name: str) -> AbstractElement:
+        return self.elements[self.element_index(name)]
+
+    @property
+    def lash_elements(self) -> tuple[int, ...]:
+        """Indices of the elements that carry a clearance."""
+        return tuple(i for i, e in enumerate(self.elements) if e.lash is not None)
+
+    # --- assembly ----------------------------------------------------------------------
+    def inertia_vector(self):
+        """J [kg m²], shape (n_dofs,)."""
+        return jnp.stack([j.inertia for j in self.inertias])
+
+    def mass_matrix(self):
+        return jnp.diag(self.inertia_vector())
+
+    def deformation_matrix(self):
+        """B, shape (n_elements, n_dofs): element deformations x = B θ."""
+        rows = []
+        for e, idx in zip(self.elements, self.node_index):
+            row = jnp.zeros(self.n_dofs)
+            rows.append(row.at[jnp.array(idx)].set(e.b()))
+        return jnp.stack(rows)
+
+    def stiffness_vector(self):
+        return jnp.stack([e.stiffness for e in self.elements])
+
+    def damping_vector(self):
+        return jnp.stack([e.damping for e in self.elements])
+
+    def stiffness_matrix(self):
+        """K = Σ_e k_e b_e b_eᵀ (lash elements enter with their contact stiffness)."""
+        B = self.deformation_matrix()
+        return B.T @ (self.stiffness_vector()[:, None] * B)
+
+    def damping_matrix(self):
+        """C = Σ_e c_e b_e b_eᵀ."""
+        B = self.deformation_matrix()
+        return B.T @ (self.damping_vector()[:, None] * B)
+
+    def with_elements(self, *extra: AbstractElement) -> "Model":
+        """A copy of the model with more elements (e.g. an absolute damper)."""
+        return Model(self.inertias, self.elements + tuple(extra), reference=self.reference)
+
+    # --- rigid-body motion -------------------------------------------------------------
+    @property
+    def is_grounded(self) -> bool:
+        return any(isinstance(e, Spring) for e in self.elements)
+
+    def rigid_body_mode(self):
+        """The rigid-body mode ρ (K ρ = 0) with ρ[reference] = 1, or None if grounded.
+
+        Shafts carry the angle unchanged; a gear mesh imposes r_a ρ_a = r_b ρ_b, i.e.
+        ρ_b = ρ_a / n. Found by a walk over the element graph from the reference DOF.
+        """
+        if self.is_grounded:
+            return None
+        rho = [None] * self.n_dofs
+        rho[self.reference] = jnp.asarray(1.0)
+        queue = deque([self.reference])
+        adjacency = {i: [] for i in range(self.n_dofs)}
+        for e, idx in zip(self.elements, self.node_index):
+            if len(idx) == 2:
+                adjacency[idx[0]].append((e, idx))
+                adjacency[idx[1]].append((e, idx))
+        while queue:
+            i = queue.popleft()
+            for e, (a, b) in adjacency[i]:
+                bvec = e.b()
+                # bvec[0] ρ_a + bvec[1] ρ_b = 0
+                if i == a and rho[b] is None:
+                    rho[b] = -bvec[0] * rho[a] / bvec[1]
+                    queue.append(b)
+                elif i == b and rho[a] is None:
+                    rho[a] = -bvec[1] * rho[b] / bvec[0]
+                    queue.append(a)
+        if any(r is None for r in rho):
+            missing = [self.dof_names[i] for i, r in enumerate(rho) if r is None]
+            raise ValueError(f"model: DOF(s) {missing} are not connected to {self.dof_names[self.reference]!r}")
+        return jnp.stack(rho)
+
+
+def _resolve(owner: str, node, index: dict, n: int) -> int:
+    if isinstance(node, (int, np.integer)) and not isinstance(node, bool):
+        if not 0 <= int(node) < n:
+            raise ValueError(f"element {owner!r}: node {node} out of range (model has {n} DOFs)")
+        return int(node)
+    if isinstance(node, str):
+        if node not in index:
+            raise ValueError(f"element {owner!r}: unknown node {node!r}; DOFs are {list(index)}")
+        return index[node]
+    raise ValueError(f"element {owner!r}: node must be a DOF name or index, got {node!r}")
