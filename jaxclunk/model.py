@@ -17,7 +17,7 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-from .elements import AbstractElement, Inertia, Spring
+from .elements import AbstractElement, Damper, Inertia, Spring
 
 
 class Model(eqx.Module):
@@ -69,6 +69,8 @@ class Model(eqx.Module):
         self.reference = (
             len(names) - 1 if reference is None else _resolve("reference", reference, index, len(names))
         )
+        if len(names) > 1:
+            _check_stiffly_connected(names, elements, self.node_index, self.reference)
 
     # --- names -------------------------------------------------------------------------
     @property
@@ -174,6 +176,35 @@ class Model(eqx.Module):
             missing = [self.dof_names[i] for i, r in enumerate(rho) if r is None]
             raise ValueError(f"model: DOF(s) {missing} are not connected to {self.dof_names[self.reference]!r}")
         return jnp.stack(rho)
+
+
+def _check_stiffly_connected(names, elements, node_index, reference: int) -> None:
+    """Every DOF must be held to the reference DOF by stiffness: through two-node
+    elements, or through the ground via grounding springs. A separate part would add a
+    rigid-body mode of its own, which `rigid_body_mode` and the linear analysis do not
+    expect (they assume one for a free model, none for a grounded one). A `Damper`
+    carries no stiffness."""
+    n = len(names)
+    parent = list(range(n + 1))  # index n is the ground
+
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for e, idx in zip(elements, node_index):
+        if isinstance(e, Damper):
+            continue
+        nodes = idx if len(idx) == 2 else (idx[0], n)
+        parent[find(nodes[0])] = find(nodes[1])
+    root = find(reference)
+    loose = [names[i] for i in range(n) if find(i) != root]
+    if loose:
+        raise ValueError(
+            f"model: DOF(s) {loose} are not connected to {names[reference]!r} through stiffness "
+            "elements (a separate part would add a rigid-body mode of its own)"
+        )
 
 
 def _resolve(owner: str, node, index: dict, n: int) -> int:
