@@ -73,7 +73,7 @@ def damping_ratios(model: Model):
     """(ζ, damped frequency [Hz]) of the underdamped elastic modes, ordered by |λ|.
 
     Eigenvalues with Im λ > 0 are the oscillating modes; overdamped (real) eigenvalues
-    and the rigid-body eigenvalues are left out. Returns arrays of length
+    and the rigid-body eigenvalues (|λ| < 1e-6 max |λ|) are left out. Returns arrays of length
     n_dofs − n_rigid; a mode that is overdamped shows as ζ = 1 (NaN frequency would be
     meaningless, so its damped frequency is 0).
     """
@@ -81,7 +81,9 @@ def damping_ratios(model: Model):
     n_el = model.n_dofs - n_rigid_body_modes(model)
     mag = jnp.abs(lam)
     scale = jnp.max(mag)
-    oscillating = lam.imag > 1e-9 * scale
+    # The rigid-body eigenvalue of a free model is a double zero (a Jordan block): rounding
+    # splits it into ±i O(√eps · scale), which is not "oscillating" but a rigid-body pair.
+    oscillating = (lam.imag > 1e-9 * scale) & (mag > 1e-6 * scale)
     key = jnp.where(oscillating, mag, jnp.inf)
     order = jnp.argsort(key)[:n_el]
     chosen = lam[order]
