@@ -66,7 +66,7 @@ def _cmd_modes(args) -> int:
     for r in range(len(f)):
         diff = (f[r] - pub[r]) / pub[r] * 100
         print(
-            f"{r + 1:>4}  {presets.MODE_DESCRIPTIONS[r]:<30} {f[r]:9.2f} {pub[r]:9.1f}"
+            f"{r + 1:>4}  {presets.MODE_DESCRIPTIONS[r]:<30} {f[r]:9.2f} {pub[r]:9g}"
             f" {diff:+6.2f}% {zeta[r] * 100:8.2f}"
         )
     print(
