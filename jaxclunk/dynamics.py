@@ -1,0 +1,168 @@
+"""Equations of motion of a scenario, shared by the smoothed and the exact model.
+
+Only the force of the lash elements differs between the two (`lash_force` argument);
+everything else (element forces, excitations, coordinates, initial state) is here once.
+
+Coordinates. Absolute angles grow to ~1000 rad while the metrics hinge on µm mesh
+deflections, so the state is written in twist coordinates: with ρ the rigid-body mode
+(ρ_ref = 1) and ρ̃ = ρ except ρ̃_ref = 0,
+
+    q_ref = θ_ref,     q_j = θ_j − ρ_j θ_ref  (j ≠ ref),      θ = q + ρ̃ q_ref.
+
+Since B ρ = 0, element deformations are x = B q⁰ and ẋ = B q̇⁰, with q⁰ = q with its ref
+entry zeroed: no large numbers enter the deformations, and an error tolerance on q is a
+tolerance on twist. State vector y = [q (n), q̇ (n), s (vehicle position, m),
+ω̄ (turbine mean speed, rad/s)].
+
+Equations: J θ̈ = −Bᵀ F(x, ẋ) + τ_ext(t, θ, θ̇, s, ω̄), q̈ = θ̈ − ρ̃ θ̈_ref,
+ṡ = r_w θ̇_ref cos φ(s), dω̄/dt = (θ̇_e − ω̄)/τ.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+
+from .excitations import GRAVITY
+from .scenario import Scenario
+
+N_EXTRA = 2  # vehicle position, turbine mean speed
+
+
+def rigid_twist_basis(model):
+    """(ρ, ρ̃): the rigid-body mode and the same with its reference entry zeroed."""
+    rho = model.rigid_body_mode()
+    if rho is None:
+        raise ValueError("scenario: the model is grounded (no rigid-body mode); a vehicle model is free")
+    return rho, rho.at[model.reference].set(0.0)
+
+
+def split_state(model, y):
+    n = model.n_dofs
+    return y[:n], y[n : 2 * n], y[2 * n], y[2 * n + 1]
+
+
+def absolute(model, q, qd):
+    """Absolute angles θ and speeds θ̇ from twist coordinates."""
+    _, rho_t = rigid_twist_basis(model)
+    r = model.reference
+    return q + rho_t * q[r], qd + rho_t * qd[r]
+
+
+def deformations(model, q, qd):
+    """Element deformations x = B q⁰ and rates ẋ = B q̇⁰ (B ρ = 0 removes q_ref, q̇_ref)."""
+    B = model.deformation_matrix()
+    r = model.reference
+    return B @ q.at[r].set(0.0), B @ qd.at[r].set(0.0)
+
+
+def linear_forces(model, x, xd):
+    """F = k x + c ẋ for every element (lash elements are overwritten by the caller)."""
+    return model.stiffness_vector() * x + model.damping_vector() * xd
+
+
+def element_forces(model, x, xd, lash_force: Callable):
+    """Element forces with `lash_force(i_lash, element, x, ẋ)` for each lash element."""
+    F = linear_forces(model, x, xd)
+    for j, i in enumerate(model.lash_elements):
+        F = F.at[i].set(lash_force(j, model.elements[i], x[i], xd[i]))
+    return F
+
+
+def external_torques(scenario: Scenario, t, theta, omega, position, mean_speed, *, harmonics=True):
+    """τ_ext [N m] on every DOF, plus (ṡ, dω̄/dt)."""
+    m = scenario.model
+    e = m.dof_index(scenario.engine_node)
+    w = m.dof_index(scenario.wheel_node)
+    tau = jnp.zeros(m.n_dofs)
+    speed = omega[e]
+    mean = scenario.engine(scenario.throttle(t), speed)
+    engine = mean
+    if harmonics:
+        engine = engine + scenario.harmonics(mean, theta[e])
+    engine = engine + scenario.turbine_drag.torque(speed, mean_speed)
+    tau = tau.at[e].add(engine)
+    brake = scenario.brake(t)
+    for node in scenario.brake_nodes:
+        tau = tau.at[m.dof_index(node)].add(-brake / len(scenario.brake_nodes))
+    phi = scenario.hill.angle(position)
+    r_w = scenario.rolling_radius
+    gradient = -scenario.vehicle_mass * GRAVITY * jnp.sin(phi) * r_w
+    tau = tau.at[w].add(gradient - scenario.road_load)
+    s_dot = r_w * omega[w] * jnp.cos(phi)
+    wbar_dot = scenario.turbine_drag.mean_speed_rate(speed, mean_speed)
+    return tau, s_dot, wbar_dot
+
+
+def vector_field(scenario: Scenario, t, y, lash_force: Callable):
+    """dy/dt and the element forces F, for the state layout of the module docstring."""
+    m = scenario.model
+    q, qd, pos, wbar = split_state(m, y)
+    theta, omega = absolute(m, q, qd)
+    x, xd = deformations(m, q, qd)
+    F = element_forces(m, x, xd, lash_force)
+    B = m.deformation_matrix()
+    tau_ext, s_dot, wbar_dot = external_torques(scenario, t, theta, omega, pos, wbar)
+    acc = (tau_ext - B.T @ F) / m.inertia_vector()
+    _, rho_t = rigid_twist_basis(m)
+    qdd = acc - rho_t * acc[m.reference]
+    dy = jnp.concatenate([qd, qdd, jnp.stack([s_dot, wbar_dot])])
+    return dy, (x, xd, F, acc)
+
+
+def rigid_speeds(scenario: Scenario):
+    """θ̇ of every DOF at the rigid-body speed of v₀ (θ̇_wheel = v₀/r_w)."""
+    rho, _ = rigid_twist_basis(scenario.model)
+    return rho * scenario.initial_speed / scenario.rolling_radius
+
+
+def quasi_static_state(scenario: Scenario, lash_force: Callable | None = None, newton_steps: int = 12):
+    """Initial state of spec §6: rigid-body speeds, quasi-static twist, ω̄ = θ̇_e.
+
+    Solves J ρ a + Bᵀ F(Bθ, 0) = τ_ext(t₀) (harmonics left out) for θ (θ_ref = 0) and
+    the common rigid-body acceleration a. With both lash elements on the drive flank
+    the exact law is linear, F = k (x − δ/2): one linear solve. With `lash_force` given
+    (the smoothed law), Newton iterations start from that solution.
+    """
+    m = scenario.model
+    n = m.n_dofs
+    r = m.reference
+    rho, rho_t = rigid_twist_basis(m)
+    omega = rigid_speeds(scenario)
+    J = m.inertia_vector()
+    B = m.deformation_matrix()
+    t0 = jnp.asarray(scenario.t0, dtype=float)
+    tau, _, _ = external_torques(
+        scenario, t0, jnp.zeros(n), omega, scenario.initial_position, omega[m.dof_index(scenario.engine_node)],
+        harmonics=False,
+    )
+    free = [i for i in range(n) if i != r]
+    xd = B @ jnp.zeros(n)
+
+    def theta_of(z):
+        return jnp.zeros(n).at[jnp.array(free)].set(z[:-1])
+
+    def residual(z, force_fn):
+        theta = theta_of(z)
+        x = B @ theta
+        F = element_forces(m, x, xd, force_fn)
+        return J * rho * z[-1] + B.T @ F - tau
+
+    def drive_flank(j, element, x_i, xd_i):
+        return element.stiffness * (x_i - 0.5 * element.lash)
+
+    z0 = jnp.zeros(n)
+    Jac = jax.jacfwd(residual)(z0, drive_flank)
+    z = jnp.linalg.solve(Jac, -residual(z0, drive_flank))
+    if lash_force is not None:
+        for _ in range(newton_steps):
+            res = residual(z, lash_force)
+            z = z - jnp.linalg.solve(jax.jacfwd(residual)(z, lash_force), res)
+    theta = theta_of(z)
+    q = theta - rho_t * theta[r]  # θ_ref = 0, so q = θ
+    qd = omega - rho_t * omega[r]
+    e = m.dof_index(scenario.engine_node)
+    y0 = jnp.concatenate([q, qd, jnp.stack([jnp.asarray(scenario.initial_position, float), omega[e]])])
+    return y0, z[-1]

@@ -1,0 +1,234 @@
+"""A scenario: model + excitations + initial-state rule + horizon, as one pytree.
+
+Every numeric field is a leaf that may carry a batch axis (for `jax.vmap`) or be
+differentiated. Named parameters (`PARAMETERS`) give the CLI, the sweeps and the
+gradient tools one vocabulary: `get_parameter(s, "lash_transmission")`,
+`set_parameter(s, "turbine_drag", 0.5)`, or a dotted path for anything else, e.g.
+`element.input_shaft.stiffness` or `inertia.turbine`.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import equinox as eqx
+import jax.numpy as jnp
+from jaxtyping import ArrayLike
+
+from ._validation import check_positive, check_nonnegative, is_concrete
+from .excitations import (
+    BrakeProfile,
+    EngineMap,
+    FiringHarmonics,
+    Hill,
+    PiecewiseLinear,
+    ThrottleProfile,
+    TurbineDrag,
+)
+from .model import Model
+from .presets import MESHES, at_second_gear
+
+
+class Scenario(eqx.Module):
+    """A transient manoeuvre of a driveline model.
+
+    Nodes (static): `engine_node` carries engine torque and turbine drag, `brake_nodes`
+    share the brake torque equally (opposing forward rotation), `wheel_node` is the
+    vehicle DOF carrying road gradient and road load.
+
+    `rolling_radius` r_w [m]; vehicle mass m = J_wheel / r_w² [kg]; `road_load` [N m]
+    (constant, opposing motion); `initial_speed` v₀ [m/s]; `initial_position` x₀ [m];
+    `t0`, `t1` [s]; `epsilon` ε [m], the smoothing width of the backlash law.
+    """
+
+    model: Model
+    engine: EngineMap
+    harmonics: FiringHarmonics
+    throttle: ThrottleProfile | PiecewiseLinear
+    brake: BrakeProfile | PiecewiseLinear
+    hill: Hill
+    turbine_drag: TurbineDrag
+    rolling_radius: ArrayLike
+    road_load: ArrayLike
+    initial_speed: ArrayLike
+    initial_position: ArrayLike
+    t0: ArrayLike
+    t1: ArrayLike
+    epsilon: ArrayLike
+    engine_node: str = eqx.field(static=True)
+    brake_nodes: tuple[str, ...] = eqx.field(static=True)
+    wheel_node: str = eqx.field(static=True)
+
+    def __check_init__(self):
+        check_positive("scenario: rolling_radius", self.rolling_radius)
+        check_nonnegative("scenario: road_load", self.road_load)
+        check_positive("scenario: epsilon", self.epsilon)
+        check_nonnegative("scenario: t0", self.t0)
+        if is_concrete((self.t0, self.t1)):
+            import numpy as np
+
+            if not np.all(np.isfinite(np.asarray(self.t1))) or np.any(np.asarray(self.t1) <= np.asarray(self.t0)):
+                raise ValueError(f"scenario: horizon t1 = {self.t1} must be finite and after t0 = {self.t0}")
+        for node in (self.engine_node, *self.brake_nodes, self.wheel_node):
+            self.model.dof_index(node)
+
+    @property
+    def vehicle_mass(self):
+        return self.model.inertias[self.model.dof_index(self.wheel_node)].inertia / self.rolling_radius**2
+
+    def validate(self) -> "Scenario":
+        """Re-run every check (after `eqx.tree_at` edits, which bypass constructors)."""
+        return revalidate(self)
+
+
+def hill_crest(
+    model: Model | None = None,
+    *,
+    turbine_drag: float = 2.0,
+    epsilon: float = 1e-7,
+    t1: float = 5.0,
+) -> Scenario:
+    """The hill-crest manoeuvre of spec §6 on the AT powertrain (high drag by default)."""
+    return Scenario(
+        model=at_second_gear() if model is None else model,
+        engine=EngineMap.from_csv(),
+        harmonics=FiringHarmonics(),
+        throttle=ThrottleProfile(),
+        brake=BrakeProfile(),
+        hill=Hill(),
+        turbine_drag=TurbineDrag(drag=turbine_drag),
+        rolling_radius=0.31,
+        road_load=30.0,
+        initial_speed=12.9,
+        initial_position=-50.0,
+        t0=0.0,
+        t1=t1,
+        epsilon=epsilon,
+        engine_node="turbine",
+        brake_nodes=("right_hub", "left_hub"),
+        wheel_node="vehicle",
+    )
+
+
+# --- named parameters ------------------------------------------------------------------
+def _mesh(short: str) -> Callable:
+    name = MESHES[short]
+    return lambda s: s.model.elements[s.model.element_index(name)]
+
+
+#: Named scalar parameters: name → (accessor, unit, description, positive?).
+PARAMETERS: dict[str, tuple[Callable, str, str]] = {
+    "lash_transmission": (lambda s: _mesh("transmission")(s).lash, "m", "transmission mesh clearance δ"),
+    "lash_final_drive": (lambda s: _mesh("final_drive")(s).lash, "m", "final-drive clearance δ"),
+    "turbine_drag": (lambda s: s.turbine_drag.drag, "N m s/rad", "turbine dynamic drag D"),
+    "turbine_time_constant": (lambda s: s.turbine_drag.time_constant, "s", "mean-speed low-pass τ"),
+    "epsilon": (lambda s: s.epsilon, "m", "backlash smoothing width ε"),
+    "brake_tap_time": (lambda s: s.brake.tap_time, "s", "start of the brake tap"),
+    "brake_tap_rise": (lambda s: s.brake.tap_rise, "s", "rise time of the tap"),
+    "brake_tap_level": (lambda s: s.brake.tap_level, "N m", "tap brake torque"),
+    "brake_release_time": (lambda s: s.brake.release_time, "s", "start of the release"),
+    "brake_release_duration": (lambda s: s.brake.release_duration, "s", "release ramp duration"),
+    "brake_reapply_delay": (lambda s: s.brake.reapply_delay, "s", "pause before reapplying"),
+    "brake_reapply_rise": (lambda s: s.brake.reapply_rise, "s", "reapply ramp duration"),
+    "brake_hold_level": (lambda s: s.brake.hold_level, "N m", "brake-and-hold torque"),
+    "throttle_initial": (lambda s: s.throttle.initial, "%", "throttle before tip-out"),
+    "throttle_final": (lambda s: s.throttle.final, "%", "throttle after tip-out"),
+    "throttle_tip_out_time": (lambda s: s.throttle.tip_out_time, "s", "start of the tip-out"),
+    "throttle_tip_out_duration": (lambda s: s.throttle.tip_out_duration, "s", "tip-out ramp duration"),
+    "hill_height": (lambda s: s.hill.height, "m", "hill height h"),
+    "hill_width": (lambda s: s.hill.width, "m", "hill width w"),
+    "road_load": (lambda s: s.road_load, "N m", "road load torque"),
+    "initial_speed": (lambda s: s.initial_speed, "m/s", "initial vehicle speed v₀"),
+    "harmonic_fraction": (lambda s: s.harmonics.fraction, "-", "firing harmonic fraction"),
+    "harmonic_offset": (lambda s: s.harmonics.offset, "N m", "firing harmonic offset"),
+    "rolling_radius": (lambda s: s.rolling_radius, "m", "tyre rolling radius"),
+}
+
+
+def _dotted(scenario: Scenario, name: str) -> Callable | None:
+    """'element.<name>.<field>' or 'inertia.<dof>' accessors."""
+    parts = name.split(".")
+    model = scenario.model
+    if len(parts) == 3 and parts[0] == "element" and parts[1] in model.element_names:
+        i = model.element_index(parts[1])
+        field = parts[2]
+        if field == "lash":
+            field = "lash"
+        if not hasattr(model.elements[i], field) or field in ("name", "nodes"):
+            return None
+        return lambda s: getattr(s.model.elements[i], field)
+    if len(parts) == 2 and parts[0] == "inertia" and parts[1] in model.dof_names:
+        i = model.dof_index(parts[1])
+        return lambda s: s.model.inertias[i].inertia
+    return None
+
+
+def parameter_names(scenario: Scenario | None = None) -> list[str]:
+    """Every name `set_parameter` accepts for `scenario` (named + dotted)."""
+    scenario = hill_crest() if scenario is None else scenario
+    names = list(PARAMETERS)
+    for e in scenario.model.elements:
+        for field in ("stiffness", "damping", "base_radius", "ratio", "lash"):
+            if hasattr(e, field) and getattr(e, field) is not None:
+                names.append(f"element.{e.name}.{field}")
+    names += [f"inertia.{n}" for n in scenario.model.dof_names]
+    return names
+
+
+def accessor(scenario: Scenario, name: str) -> Callable:
+    if name in PARAMETERS:
+        return PARAMETERS[name][0]
+    acc = _dotted(scenario, name)
+    if acc is None:
+        valid = ", ".join(parameter_names(scenario))
+        raise ValueError(f"unknown scenario parameter {name!r}; valid names: {valid}")
+    return acc
+
+
+def get_parameter(scenario: Scenario, name: str):
+    value = accessor(scenario, name)(scenario)
+    if value is None:
+        raise ValueError(f"scenario parameter {name!r} is not set in this scenario (None)")
+    return value
+
+
+def set_parameter(scenario: Scenario, name: str, value) -> Scenario:
+    """A copy of `scenario` with parameter `name` = `value` (validated)."""
+    return set_parameters(scenario, {name: value})
+
+
+def set_parameters(scenario: Scenario, values: dict) -> Scenario:
+    """A copy with several parameters replaced at once, then every check re-run, so a
+    combination (e.g. knot order) is validated as a whole."""
+    for name, value in values.items():
+        acc = accessor(scenario, name)
+        if acc(scenario) is None:
+            raise ValueError(f"scenario parameter {name!r} is not set in this scenario (None)")
+        scenario = eqx.tree_at(acc, scenario, jnp.asarray(value, dtype=float))
+    return revalidate(scenario)
+
+
+def revalidate(scenario: Scenario) -> Scenario:
+    """Run every constructor check of the scenario and its parts on their current values."""
+    from .elements import Damper, GearMesh, Inertia, Shaft, Spring
+
+    m = scenario.model
+    for j in m.inertias:
+        Inertia(j.name, j.inertia)
+    for e in m.elements:
+        if isinstance(e, GearMesh):
+            GearMesh(e.name, *e.nodes, base_radius=e.base_radius, ratio=e.ratio,
+                     stiffness=e.stiffness, damping=e.damping, lash=e.lash)
+        elif isinstance(e, Shaft):
+            Shaft(e.name, *e.nodes, e.stiffness, e.damping)
+        elif isinstance(e, Spring):
+            Spring(e.name, *e.nodes, e.stiffness, e.damping)
+        elif isinstance(e, Damper):
+            Damper(e.name, *e.nodes, e.damping)
+    for part in (scenario.harmonics, scenario.throttle, scenario.brake, scenario.hill, scenario.turbine_drag):
+        if hasattr(part, "__check_init__"):
+            part.__check_init__()
+        elif isinstance(part, PiecewiseLinear):
+            PiecewiseLinear(part.times, part.values)
+    scenario.__check_init__()
+    return scenario

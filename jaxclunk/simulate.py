@@ -1,0 +1,186 @@
+"""The smoothed, differentiable simulation: one `diffrax.diffeqsolve` per scenario.
+
+State: the twist-coordinate state of `jaxclunk.dynamics`, followed by the surrogate
+accumulators of `jaxclunk.surrogates`. Output either at requested times `ts` or only
+the final state (metrics only, no dense storage) — the form batches and gradients use.
+The solve runs with `throw=False`; its result code is part of the output, so a failed
+member of a batch is reported, not turned into an exception.
+"""
+
+from __future__ import annotations
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array
+
+from . import contact
+from .dynamics import (
+    absolute,
+    deformations,
+    element_forces,
+    external_torques,
+    quasi_static_state,
+    split_state,
+    vector_field,
+)
+from .presets import MESHES
+from .scenario import Scenario
+from .solver import SolverOptions, result_code
+from .surrogates import Surrogates
+
+
+class Simulation(eqx.Module):
+    """Result of `simulate`: `ts` [s] and `ys` (None when metrics only), the final state
+    `y1`, the surrogate metrics `surrogates` {name: value}, the diffrax `result` code
+    (0 = successful), `n_steps` and `n_rejected`."""
+
+    ts: Array | None
+    ys: Array | None
+    y1: Array
+    surrogates: dict
+    result: Array
+    n_steps: Array
+    n_rejected: Array
+
+    @property
+    def ok(self):
+        return self.result == result_code("successful")
+
+
+def smoothed_lash_force(scenario: Scenario):
+    """`lash_force(j, element, x, ẋ)` of the smoothed law at the scenario's ε."""
+
+    def force(j, element, x, xd):
+        return contact.smoothed_lash_force(
+            x, xd, element.stiffness, element.damping, element.lash, scenario.epsilon
+        )
+
+    return force
+
+
+def mesh_names(scenario: Scenario) -> tuple[str, ...]:
+    """Short names of the lash elements (`transmission`, `final_drive` for the preset)."""
+    reverse = {v: k for k, v in MESHES.items()}
+    m = scenario.model
+    return tuple(reverse.get(m.elements[i].name, m.elements[i].name) for i in m.lash_elements)
+
+
+def lash_properties(scenario: Scenario):
+    """(lash δ, effective mass m_eff) arrays over the lash elements."""
+    m = scenario.model
+    J = m.inertia_vector()
+    lash, meff = [], []
+    for i in m.lash_elements:
+        e = m.elements[i]
+        a, b = m.node_index[i]
+        lash.append(e.lash)
+        meff.append(e.effective_mass(J[a], J[b]))
+    return jnp.stack(lash), jnp.stack(meff)
+
+
+def wheel_jerk(scenario: Scenario, t, y, dy, acc, lash_force):
+    """Vehicle fore-aft jerk r_w d(θ̈_wheel)/dt [m/s³], by forward differentiation of the
+    wheel's torque balance along the motion (element forces and external torques)."""
+    m = scenario.model
+    w = m.dof_index(scenario.wheel_node)
+    q, qd, pos, wbar = split_state(m, y)
+    theta, omega = absolute(m, q, qd)
+    B = m.deformation_matrix()
+    x, xd = deformations(m, q, qd)
+    xdd = B @ acc
+    _, Fdot = jax.jvp(lambda a, b: element_forces(m, a, b, lash_force), (x, xd), (xd, xdd))
+    n = m.n_dofs
+    s_dot, wbar_dot = dy[2 * n], dy[2 * n + 1]
+
+    def tau_w(t_, th, om, p, wb):
+        return external_torques(scenario, t_, th, om, p, wb)[0][w]
+
+    _, tau_dot = jax.jvp(
+        tau_w, (t, theta, omega, pos, wbar), (jnp.ones_like(t), omega, acc, s_dot, wbar_dot)
+    )
+    return scenario.rolling_radius * (tau_dot - B[:, w] @ Fdot) / m.inertia_vector()[w]
+
+
+def _augmented_field(t, y_aug, args):
+    scenario, surrogates = args
+    m = scenario.model
+    n_base = 2 * m.n_dofs + 2
+    y = y_aug[:n_base]
+    force = smoothed_lash_force(scenario)
+    dy, (x, xd, F, acc) = vector_field(scenario, t, y, force)
+    jerk = wheel_jerk(scenario, t, y, dy, acc, force)
+    lash, meff = lash_properties(scenario)
+    idx = jnp.array(m.lash_elements)
+    rates = surrogates.rates(lash, meff, x[idx], xd[idx], jerk, scenario.epsilon)
+    return jnp.concatenate([dy, rates])
+
+
+def initial_state(scenario: Scenario, surrogates: Surrogates | None = None):
+    """Smoothed quasi-static initial state, with zeroed accumulators appended."""
+    surrogates = Surrogates() if surrogates is None else surrogates
+    y0, _ = quasi_static_state(scenario, smoothed_lash_force(scenario))
+    n_lash = len(scenario.model.lash_elements)
+    return jnp.concatenate([y0, jnp.zeros(surrogates.n_states(n_lash))])
+
+
+@eqx.filter_jit
+def _solve(scenario: Scenario, surrogates: Surrogates, options: SolverOptions, ts):
+    m = scenario.model
+    n_lash = len(m.lash_elements)
+    y0 = initial_state(scenario, surrogates)
+    atol = options.atol_vector(m.n_dofs, surrogates.atol(n_lash))
+    saveat = diffrax.SaveAt(t1=True) if ts is None else diffrax.SaveAt(ts=ts, t1=True)
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(_augmented_field),
+        options.make_solver(),
+        t0=scenario.t0,
+        t1=scenario.t1,
+        dt0=options.dt0,
+        y0=y0,
+        args=(scenario, surrogates),
+        saveat=saveat,
+        stepsize_controller=options.controller(atol),
+        max_steps=options.max_steps,
+        throw=False,
+    )
+    return sol.ys, sol.result._value, sol.stats["num_steps"], sol.stats["num_rejected_steps"]
+
+
+def simulate(
+    scenario: Scenario,
+    ts=None,
+    *,
+    options: SolverOptions | None = None,
+    surrogates: Surrogates | None = None,
+) -> Simulation:
+    """Solve the smoothed model of `scenario`; save at `ts` [s] (or only the end).
+
+    Jit-compiled once per scenario structure, options and `ts` shape. Works under
+    `jax.vmap` over any batched leaves of `scenario` (see `jaxclunk.batch`).
+    """
+    options = SolverOptions() if options is None else options
+    surrogates = Surrogates() if surrogates is None else surrogates
+    if ts is not None:
+        ts = jnp.asarray(ts, dtype=float)
+        if ts.ndim != 1 or ts.size < 1:
+            raise ValueError(f"simulate: ts must be a non-empty 1-D array of times, got shape {ts.shape}")
+    ys, result, n_steps, n_rej = _solve(scenario, surrogates, options, ts)
+    return finish(scenario, surrogates, ts, ys, result, n_steps, n_rej)
+
+
+def finish(scenario, surrogates, ts, ys, result, n_steps, n_rej) -> Simulation:
+    m = scenario.model
+    n_base = 2 * m.n_dofs + 2
+    y1 = ys[..., -1, :]
+    metrics = surrogates.finalise(y1[..., n_base:].T if y1.ndim > 1 else y1[n_base:], mesh_names(scenario), scenario.t1 - scenario.t0) if y1.ndim == 1 else None
+    return Simulation(
+        ts=ts,
+        ys=None if ts is None else ys[..., :-1, :],
+        y1=y1,
+        surrogates=metrics,
+        result=result,
+        n_steps=n_steps,
+        n_rejected=n_rej,
+    )

@@ -1,0 +1,119 @@
+"""Solver options and result codes, shared by every simulation path.
+
+Default: Kvaerno5, an L-stable ESDIRK method. BDF-type methods above order 2 are
+stability-limited by the lightly damped 1.4–2.5 kHz mesh modes of this model; L-stable
+implicit Runge–Kutta methods are not. Error control is per component: twist angles
+(`atol_angle`), speeds (`atol_speed`), vehicle position and turbine mean speed, plus
+the surrogate accumulators, each on its own absolute scale.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import diffrax
+import equinox as eqx
+import jax.numpy as jnp
+
+from ._validation import check_positive
+
+SOLVERS = {
+    "kvaerno3": diffrax.Kvaerno3,
+    "kvaerno4": diffrax.Kvaerno4,
+    "kvaerno5": diffrax.Kvaerno5,
+    "kencarp3": diffrax.KenCarp3,  # used as a plain implicit method (ODETerm)
+    "implicit_euler": diffrax.ImplicitEuler,
+    "tsit5": diffrax.Tsit5,
+    "dopri5": diffrax.Dopri5,
+    "dopri8": diffrax.Dopri8,
+}
+IMPLICIT = {"kvaerno3", "kvaerno4", "kvaerno5", "implicit_euler"}
+
+RESULT_NAMES = (
+    "successful",
+    "max_steps_reached",
+    "dt_min_reached",
+    "event_occurred",
+    "max_steps_rejected",
+    "internal_error",
+)
+
+
+def result_code(name: str) -> int:
+    return int(getattr(diffrax.RESULTS, name)._value)
+
+
+def result_name(code) -> str:
+    """Human-readable name of a diffrax result code (an int)."""
+    code = int(code)
+    for name in RESULT_NAMES:
+        try:
+            if result_code(name) == code:
+                return name
+        except AttributeError:
+            continue
+    for name in ("nonlinear_max_steps_reached", "nonlinear_divergence", "singular"):
+        item = getattr(diffrax.RESULTS, name, None)
+        if item is not None and int(item._value) == code:
+            return name
+    return f"code_{code}"
+
+
+class SolverOptions(eqx.Module):
+    """`solver` name (see `SOLVERS`), `rtol`, absolute tolerances `atol_angle` [rad],
+    `atol_speed` [rad/s], `atol_position` [m]; `dt0` first step [s]; `max_steps`;
+    `pcoeff`, `icoeff` of the PID step-size controller; `dtmax` [s] or None."""
+
+    solver: str = eqx.field(static=True, default="kvaerno5")
+    rtol: float = eqx.field(static=True, default=1e-6)
+    atol_angle: float = eqx.field(static=True, default=1e-9)
+    atol_speed: float = eqx.field(static=True, default=1e-6)
+    atol_position: float = eqx.field(static=True, default=1e-6)
+    dt0: float = eqx.field(static=True, default=1e-5)
+    max_steps: int = eqx.field(static=True, default=400_000)
+    pcoeff: float = eqx.field(static=True, default=0.0)
+    icoeff: float = eqx.field(static=True, default=1.0)
+    dtmax: float | None = eqx.field(static=True, default=None)
+
+    def __check_init__(self):
+        if self.solver not in SOLVERS:
+            raise ValueError(f"solver: unknown solver {self.solver!r}; choose from {sorted(SOLVERS)}")
+        for name in ("rtol", "atol_angle", "atol_speed", "atol_position", "dt0"):
+            check_positive(f"solver: {name}", getattr(self, name))
+        if not isinstance(self.max_steps, int) or self.max_steps < 1:
+            raise ValueError(f"solver: max_steps must be a positive integer, got {self.max_steps!r}")
+        if self.dtmax is not None:
+            check_positive("solver: dtmax", self.dtmax)
+
+    def make_solver(self):
+        return SOLVERS[self.solver]()
+
+    def controller(self, atol_vector):
+        return diffrax.PIDController(
+            rtol=self.rtol,
+            atol=atol_vector,
+            pcoeff=self.pcoeff,
+            icoeff=self.icoeff,
+            dtmax=self.dtmax,
+        )
+
+    def atol_vector(self, n_dofs: int, extra=None):
+        """Per-component absolute tolerances for [q, q̇, s, ω̄, extra...]."""
+        parts = [
+            jnp.full(n_dofs, self.atol_angle),
+            jnp.full(n_dofs, self.atol_speed),
+            jnp.array([self.atol_position, self.atol_speed]),
+        ]
+        if extra is not None:
+            parts.append(extra)
+        return jnp.concatenate(parts)
+
+    def scaled(self, factor: float) -> "SolverOptions":
+        """The same options with every tolerance multiplied by `factor` (convergence checks)."""
+        return dataclasses.replace(
+            self,
+            rtol=self.rtol * factor,
+            atol_angle=self.atol_angle * factor,
+            atol_speed=self.atol_speed * factor,
+            atol_position=self.atol_position * factor,
+        )

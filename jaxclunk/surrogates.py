@@ -1,0 +1,99 @@
+"""Differentiable clunk-metric surrogates, accumulated online as extra ODE states.
+
+For each lash element, with a metric indicator of width w [m] placed in the gap just
+before the flank, a = δ/2 − 4w (in free flight, where ẋ is the approach velocity),
+
+    s_m(x) = σ((x − a)/w) + σ((−x − a)/w),     ṡ_m⁺ = max(ds_m/dt, 0)  (closing flux),
+
+the accumulators are
+
+    time_in_clearance   T_c = ∫ (1 − s(x)) dt,   s the contact indicator of the law (width ε)
+    onsets              N   = ∫ ṡ_m⁺ dt
+    impact_energy       E   = ∫ ½ m_eff ẋ² ṡ_m⁺ dt                        [J]
+    impact velocity     P   = ∫ (|ẋ|/v_s)^p ṡ_m⁺ dt,  peak ≈ v_s P^{1/p}   [m/s]
+
+and for the vehicle the jerk moment Q = ∫ (|j|/j_s)^p dt, with j = r_w d³θ_wheel/dt³,
+reported as the L^p mean j_s (Q/T)^{1/p} [m/s³]. Each closing crossing of the band
+contributes ∫ ṡ_m⁺ dt = 1, so N counts onsets, E sums ½ m_eff v² at onset and v_s P^{1/p}
+is the p-norm of the onset velocities: as w → 0 these tend to the exact count, energy
+and (p → ∞) peak; T_c tends to the exact time in clearance. Integrals of smooth
+functions, their gradients are stable where a max over impacts is not.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import ArrayLike
+
+from ._validation import check_positive
+from .contact import contact_indicator
+
+PER_MESH = ("time_in_clearance", "onsets", "impact_energy", "velocity_moment")
+VEHICLE = ("jerk_moment",)
+
+
+class Surrogates(eqx.Module):
+    """Smoothing of the online metrics: `width` w [m], `exponent` p [-],
+    `velocity_scale` v_s [m/s], `jerk_scale` j_s [m/s³]."""
+
+    width: ArrayLike = 5e-6
+    exponent: ArrayLike = 8.0
+    velocity_scale: ArrayLike = 0.1
+    jerk_scale: ArrayLike = 10.0
+
+    def __check_init__(self):
+        for name in ("width", "exponent", "velocity_scale", "jerk_scale"):
+            check_positive(f"surrogates: {name}", getattr(self, name))
+
+    def n_states(self, n_lash: int) -> int:
+        return len(PER_MESH) * n_lash + len(VEHICLE)
+
+    def atol(self, n_lash: int):
+        per = jnp.array([1e-6, 1e-3, 1e-7, 1e-3])
+        return jnp.concatenate([jnp.tile(per, n_lash), jnp.array([1e-3])])
+
+    def rates(self, lash, m_eff, x, xd, jerk, eps):
+        """d/dt of the accumulators, for lash deformations x, ẋ (arrays over the lash
+        elements) with clearances `lash`, effective masses `m_eff` and law width ε."""
+        w = self.width
+        half = 0.5 * lash
+        gap = 1.0 - contact_indicator(x, lash, eps)
+        a = half - 4.0 * w
+        sp_ = jax.nn.sigmoid((x - a) / w)
+        sn = jax.nn.sigmoid((-x - a) / w)
+        flux = jnp.maximum((sp_ * (1 - sp_) - sn * (1 - sn)) * xd / w, 0.0)
+        energy = 0.5 * m_eff * xd**2 * flux
+        vel = (jnp.abs(xd) / self.velocity_scale) ** self.exponent * flux
+        per = jnp.stack([gap, flux, energy, vel], axis=-1).reshape(-1)
+        jm = (jnp.abs(jerk) / self.jerk_scale) ** self.exponent
+        return jnp.concatenate([per, jnp.atleast_1d(jm)])
+
+    def finalise(self, acc, mesh_names, duration) -> dict:
+        """Metric values from the accumulated integrals."""
+        n = len(mesh_names)
+        per = acc[: len(PER_MESH) * n].reshape(n, len(PER_MESH))
+        out = {}
+        for i, mesh in enumerate(mesh_names):
+            out[f"{mesh}.time_in_clearance"] = per[i, 0]
+            out[f"{mesh}.onsets"] = per[i, 1]
+            out[f"{mesh}.impact_energy"] = per[i, 2]
+            out[f"{mesh}.peak_impact_velocity"] = self.velocity_scale * _root(per[i, 3], self.exponent)
+        q = acc[len(PER_MESH) * n]
+        out["vehicle.jerk_lp"] = self.jerk_scale * _root(q / duration, self.exponent)
+        return out
+
+
+def _root(value, p):
+    """value^(1/p) with a finite gradient at 0."""
+    safe = jnp.where(value > 0, value, 1.0)
+    return jnp.where(value > 0, safe ** (1.0 / p), 0.0)
+
+
+SURROGATE_NAMES = (
+    "time_in_clearance",
+    "onsets",
+    "impact_energy",
+    "peak_impact_velocity",
+)
