@@ -107,7 +107,10 @@ def exact_lash_force_stateless(x, xdot, k, c, lash):
 
 
 def exact_mode_guards(x, xdot, k, c, lash, mode):
-    """Two guard values per lash element, positive while `mode` stays valid.
+    """Two guard values [m] per lash element, positive while `mode` stays valid.
+
+    Force guards are divided by k (a length: g + c ẋ / k), so every guard is a distance
+    and an event root finder can use one absolute tolerance in metres.
 
     A guard crossing zero downward ends the mode:
     GAP:          (δ/2 − x → onset on the positive flank,  x + δ/2 → onset negative)
@@ -116,8 +119,8 @@ def exact_mode_guards(x, xdot, k, c, lash, mode):
     and the mirror images for the negative flank.
     """
     half = 0.5 * lash
-    f_pos = k * (x - half) + c * xdot
-    f_neg = k * (x + half) + c * xdot
+    f_pos = (x - half) + (c / k) * xdot
+    f_neg = (x + half) + (c / k) * xdot
     one = jnp.ones_like(x)
     g1 = jnp.select(
         [mode == GAP, mode == POS_CONTACT, mode == POS_CLIPPED, mode == NEG_CONTACT],

@@ -31,6 +31,8 @@ IMPLICIT = {"kvaerno3", "kvaerno4", "kvaerno5", "implicit_euler"}
 
 RESULT_NAMES = (
     "successful",
+    "nonlinear_max_steps_reached",
+    "nonlinear_divergence",
     "max_steps_reached",
     "dt_min_reached",
     "event_occurred",
