@@ -38,6 +38,13 @@ def _nonneg_float(text: str) -> float:
     return value
 
 
+def _positive_float(text: str) -> float:
+    value = _finite_float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be positive: {text!r}")
+    return value
+
+
 # --- modes ------------------------------------------------------------------------------
 def _cmd_modes(args) -> int:
     import numpy as np
@@ -76,6 +83,85 @@ def _cmd_modes(args) -> int:
     return 0
 
 
+# --- simulate -----------------------------------------------------------------------------
+def _parse_set(items: list[str]) -> dict:
+    values = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or not name:
+            raise _UsageError(f"jaxclunk simulate: error: --set expects NAME=VALUE, got {item!r}")
+        try:
+            values[name.strip()] = _finite_float(text)
+        except argparse.ArgumentTypeError as exc:
+            raise _UsageError(f"jaxclunk simulate: error: --set {name}: {exc}") from None
+    return values
+
+
+def _scenario_from_args(args):
+    from .scenario import hill_crest, set_parameters
+
+    scenario = hill_crest(turbine_drag=args.drag)
+    values = _parse_set(args.set)
+    return set_parameters(scenario, values) if values else scenario
+
+
+def _print_metrics(metrics: dict, title: str) -> None:
+    print(title)
+    rows = [
+        ("onsets (impacts)", "n_impacts", "{:d}"),
+        ("clunk events", "n_events", "{:d}"),
+        ("first separation [s]", "first_separation", "{:.4f}"),
+        ("peak impact velocity [m/s]", "peak_impact_velocity", "{:.4f}"),
+        ("impact energy [J]", "impact_energy", "{:.4g}"),
+        ("time in clearance [s]", "time_in_clearance", "{:.4f}"),
+        ("peak contact force [N]", "peak_contact_force", "{:.1f}"),
+    ]
+    names = list(metrics["meshes"])
+    print(f"{'metric':<28}" + "".join(f"{n:>16}" for n in names))
+    for label, key, fmt in rows:
+        cells = []
+        for n in names:
+            v = metrics["meshes"][n][key]
+            cells.append("-" if v is None else fmt.format(v))
+        print(f"{label:<28}" + "".join(f"{c:>16}" for c in cells))
+    for n in names:
+        ev = metrics["meshes"][n]["events"]
+        listing = ", ".join(f"{e['t']:.4f} s ({e['velocity']:.3f} m/s)" for e in ev) or "none"
+        print(f"clunk events, {n}: {listing}")
+    print(f"vehicle peak jerk [m/s^3]: {metrics['vehicle']['peak_jerk']:.2f}")
+    print(f"solver: {metrics['solver']}")
+
+
+def _cmd_simulate(args) -> int:
+    import numpy as np
+
+    from .metrics import measure
+    from .simulate import simulate
+
+    scenario = _scenario_from_args(args)
+    law = "exact" if args.exact else "smoothed"
+    sol, metrics = measure(scenario, law, sample_dt=args.sample_dt)
+    if not args.exact and not args.no_surrogates:
+        sim = simulate(scenario)
+        metrics["surrogates"] = {k: float(v) for k, v in sim.surrogates.items()}
+        metrics["solver"]["surrogate_result"] = int(sim.result)
+        metrics["solver"]["surrogate_steps"] = int(sim.n_steps)
+    if args.out:
+        from .plotting import write_simulation_figures
+
+        paths = write_simulation_figures(scenario, sol, args.out)
+        metrics["figures"] = [str(p) for p in paths]
+    if args.json:
+        print(json.dumps(metrics, indent=2, default=lambda v: float(np.asarray(v))))
+        return 0 if metrics["solver"]["result"] == "successful" else 1
+    _print_metrics(metrics, f"Hill crest, {law} backlash law, D = {args.drag:g} N m s/rad")
+    if "surrogates" in metrics:
+        print("surrogates: " + ", ".join(f"{k}={v:.4g}" for k, v in metrics["surrogates"].items()))
+    if args.out:
+        print(f"figures written to {args.out}")
+    return 0 if metrics["solver"]["result"] == "successful" else 1
+
+
 def _build_parser() -> _Parser:
     parser = _Parser(prog="jaxclunk", description="Driveline clunk and shuffle analysis.")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
@@ -83,6 +169,19 @@ def _build_parser() -> _Parser:
     p.add_argument("--drag", type=_nonneg_float, default=0.0, help="turbine drag D [N m s/rad]")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=_cmd_modes)
+
+    p = sub.add_parser("simulate", help="hill-crest transient: clunk metrics and figures")
+    p.add_argument("--drag", type=_nonneg_float, default=2.0, help="turbine drag D [N m s/rad] (default 2)")
+    p.add_argument("--exact", action="store_true", help="use the non-smooth reference law")
+    p.add_argument(
+        "--set", action="append", default=[], metavar="NAME=VALUE",
+        help="set a scenario parameter, e.g. lash_transmission=0.002 (repeatable)",
+    )
+    p.add_argument("--out", default=None, help="directory for figures")
+    p.add_argument("--json", action="store_true", help="print JSON metrics")
+    p.add_argument("--sample-dt", type=_positive_float, default=1e-4, help="dense sample interval [s]")
+    p.add_argument("--no-surrogates", action="store_true", help="skip the online surrogate solve")
+    p.set_defaults(func=_cmd_simulate)
     return parser
 
 

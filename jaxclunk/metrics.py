@@ -1,0 +1,101 @@
+"""Clunk metrics (spec §7) from an event-driven solution, exact or smoothed.
+
+Per mesh: an impact is a contact onset (|x| crossing δ/2 outward, located exactly); its
+velocity is |ẋ| there and its energy ½ m_eff ẋ². A clunk event is a burst: an onset
+less than `burst_gap` (5 ms) after the previous onset joins its burst; the event's time
+is its first onset and its velocity that of its strongest onset. Also: total time in
+clearance (|x| < δ/2), time of first separation (first entry into the clearance), peak
+contact force (over the dense samples). Vehicle: peak fore-aft jerk (dense samples).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .contact import GAP
+from .dynamics import vector_field
+from .reference import EventSolution, _lash_force
+from .scenario import Scenario
+from .simulate import lash_properties, wheel_jerk
+
+BURST_GAP = 5e-3  # s
+
+
+def group_bursts(onsets: list[dict], gap: float = BURST_GAP) -> list[dict]:
+    """Clunk events from onsets [{'t', 'velocity'}] sorted in time."""
+    events: list[dict] = []
+    last_t = None
+    for o in onsets:
+        if last_t is None or o["t"] - last_t >= gap:
+            events.append({"t": o["t"], "velocity": o["velocity"], "n_onsets": 1})
+        else:
+            ev = events[-1]
+            ev["velocity"] = max(ev["velocity"], o["velocity"])
+            ev["n_onsets"] += 1
+        last_t = o["t"]
+    return events
+
+
+def _dense_forces_and_jerk(scenario: Scenario, sol: EventSolution):
+    m = scenario.model
+    lash_idx = np.array(m.lash_elements)
+    ok = np.all(np.isfinite(sol.ys), axis=1)
+    ts = jnp.asarray(sol.ts[ok])
+    ys = jnp.asarray(sol.ys[ok])
+    modes = jnp.asarray(sol.modes[ok])
+
+    @jax.jit
+    def one(t, y, md):
+        force = _lash_force(scenario, sol.law, md)
+        dy, (x, xd, F, acc) = vector_field(scenario, t, y, force)
+        return F[lash_idx], wheel_jerk(scenario, t, y, dy, acc, force)
+
+    F, jerk = jax.vmap(one)(ts, ys, modes)
+    return np.asarray(F), np.asarray(jerk)
+
+
+def clunk_metrics(scenario: Scenario, sol: EventSolution, burst_gap: float = BURST_GAP) -> dict:
+    """The metrics dict of spec §7 (the shape `jaxclunk simulate --json` prints)."""
+    _, meff = lash_properties(scenario)
+    meff = np.asarray(meff)
+    F, jerk = _dense_forces_and_jerk(scenario, sol)
+    meshes = {}
+    for j, name in enumerate(sol.mesh_names):
+        trans = [tr for tr in sol.transitions if tr.mesh == name]
+        onsets = [{"t": tr.t, "velocity": abs(tr.velocity)} for tr in trans if tr.is_onset]
+        events = group_bursts(onsets, burst_gap)
+        separations = [tr.t for tr in trans if tr.is_separation]
+        meshes[name] = {
+            "impacts": onsets,
+            "n_impacts": len(onsets),
+            "events": events,
+            "n_events": len(events),
+            "peak_impact_velocity": max((o["velocity"] for o in onsets), default=0.0),
+            "impact_energy": float(sum(0.5 * meff[j] * o["velocity"] ** 2 for o in onsets)),
+            "time_in_clearance": float(sol.mode_time[name].get(GAP, 0.0)),
+            "first_separation": separations[0] if separations else None,
+            "peak_contact_force": float(np.max(np.abs(F[:, j]))) if F.size else 0.0,
+        }
+    vehicle = {"peak_jerk": float(np.max(np.abs(jerk))) if jerk.size else 0.0}
+    solver = {
+        "result": sol.result,
+        "law": sol.law,
+        "n_segments": sol.n_segments,
+        "n_steps": sol.n_steps,
+        "root_find_failures": sol.root_find_failures,
+    }
+    return {"meshes": meshes, "vehicle": vehicle, "solver": solver}
+
+
+def measure(scenario: Scenario, law: str = "exact", *, options=None, sample_dt: float = 1e-4):
+    """Solve `scenario` event-driven with `law` and compute its clunk metrics.
+
+    The one entry point the CLI, the studies, the notebooks and the tests use to get
+    spec §7 metrics: returns (EventSolution, metrics dict).
+    """
+    from .reference import event_driven_solve
+
+    sol = event_driven_solve(scenario, law, options=options, sample_dt=sample_dt)
+    return sol, clunk_metrics(scenario, sol)
