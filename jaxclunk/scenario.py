@@ -85,7 +85,7 @@ def hill_crest(
     model: Model | None = None,
     *,
     turbine_drag: float = 2.0,
-    epsilon: float = 1e-7,
+    epsilon: float = 1e-8,
     t1: float = 5.0,
 ) -> Scenario:
     """The hill-crest manoeuvre of spec §6 on the AT powertrain (high drag by default)."""
