@@ -1,0 +1,264 @@
+"""Vectorised parameter studies: many variants of a scenario solved as one batch.
+
+A `Variants` names scalar scenario parameters and holds one row of values per variant
+(full-factorial grids keep their grid shape). `sweep` sets the varied parameters as
+arrays on the scenario (validated per variant, e.g. knot order), then solves chunks of
+variants with `jax.vmap` of the smoothed simulation inside one jit-compiled function,
+metrics only (online surrogates, no dense trajectories). Chunks are padded to one
+shape, so the function compiles once. With several XLA host devices (see
+`jaxclunk.devices`) each chunk is split across them.
+
+A variant whose solve fails keeps its diffrax result code and is flagged; its metrics
+are NaN and `SweepResult.ok` is False there, so statistics can exclude it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .scenario import Scenario, accessor, get_parameter, set_parameters
+from .simulate import _solve, finish, mesh_names
+from .solver import SolverOptions, result_code, result_name
+from .surrogates import Surrogates
+
+
+@dataclasses.dataclass(frozen=True)
+class Variants:
+    """`names` of the varied parameters, `values` (n_variants, n_params), and the
+    `grid_shape` of a full-factorial grid (None for lists and samples)."""
+
+    names: tuple
+    values: np.ndarray
+    grid_shape: tuple | None = None
+    axes: dict | None = None
+
+    def __post_init__(self):
+        values = np.asarray(self.values, dtype=float)
+        if values.ndim != 2 or values.shape[1] != len(self.names):
+            raise ValueError(
+                f"variants: values must have shape (n_variants, {len(self.names)}), got {values.shape}"
+            )
+        if values.shape[0] < 1:
+            raise ValueError("variants: at least one variant is required")
+        if not np.all(np.isfinite(values)):
+            raise ValueError("variants: values must be finite")
+        object.__setattr__(self, "values", values)
+        object.__setattr__(self, "names", tuple(self.names))
+
+    def __len__(self):
+        return self.values.shape[0]
+
+    @classmethod
+    def grid(cls, axes: dict) -> "Variants":
+        """Full-factorial grid: {name: 1-D values}; variant order is C order over axes."""
+        if not axes:
+            raise ValueError("grid: at least one axis is required")
+        names = tuple(axes)
+        arrays = []
+        for name, vals in axes.items():
+            arr = np.asarray(vals, dtype=float)
+            if arr.ndim != 1 or arr.size < 1:
+                raise ValueError(f"grid: axis {name!r} needs at least one value")
+            arrays.append(arr)
+        mesh = np.meshgrid(*arrays, indexing="ij")
+        values = np.stack([m.ravel() for m in mesh], axis=1)
+        return cls(names, values, tuple(a.size for a in arrays), dict(zip(names, arrays)))
+
+    @classmethod
+    def linspace(cls, spec: dict) -> "Variants":
+        """Grid from {name: (start, stop, n)} (the CLI's NAME=START:STOP:N)."""
+        axes = {}
+        for name, (start, stop, n) in spec.items():
+            n = int(n)
+            if n < 1:
+                raise ValueError(f"grid {name}: N must be at least 1, got {n}")
+            if stop < start:
+                raise ValueError(f"grid {name}: STOP ({stop}) must not be below START ({start})")
+            axes[name] = np.linspace(start, stop, n)
+        return cls.grid(axes)
+
+    @classmethod
+    def sample(cls, bounds: dict, n: int, method: str = "sobol", seed: int = 0) -> "Variants":
+        """Random or quasi-random samples within {name: (low, high)}: method 'sobol',
+        'lhs' (Latin hypercube) or 'random' (scipy.stats.qmc / numpy)."""
+        from scipy.stats import qmc
+
+        if n < 1:
+            raise ValueError(f"sample: the number of samples must be at least 1, got {n}")
+        names = tuple(bounds)
+        if not names:
+            raise ValueError("sample: at least one bounded parameter is required")
+        low = np.array([bounds[k][0] for k in names], dtype=float)
+        high = np.array([bounds[k][1] for k in names], dtype=float)
+        for k, lo, hi in zip(names, low, high):
+            if not (np.isfinite(lo) and np.isfinite(hi)) or lo >= hi:
+                raise ValueError(f"sample {k}: LOW ({lo}) must be below HIGH ({hi})")
+        d = len(names)
+        if method == "sobol":
+            unit = qmc.Sobol(d, scramble=True, seed=seed).random(n)
+        elif method == "lhs":
+            unit = qmc.LatinHypercube(d, seed=seed).random(n)
+        elif method == "random":
+            unit = np.random.default_rng(seed).random((n, d))
+        else:
+            raise ValueError(f"sample: method must be 'sobol', 'lhs' or 'random', got {method!r}")
+        return cls(names, qmc.scale(unit, low, high))
+
+
+@dataclasses.dataclass
+class SweepResult:
+    """One row per variant: `values` of the varied parameters, every surrogate
+    `metrics[name]`, the diffrax `result` code, `n_steps`, `n_rejected`; `ok` flags
+    successful solves. `wall_time` [s] excludes nothing (compile included) and
+    `compile_time` is the first chunk's extra cost."""
+
+    variants: Variants
+    metrics: dict
+    result: np.ndarray
+    n_steps: np.ndarray
+    n_rejected: np.ndarray
+    wall_time: float
+    compile_time: float
+
+    @property
+    def ok(self) -> np.ndarray:
+        return self.result == result_code("successful")
+
+    @property
+    def n_failed(self) -> int:
+        return int(np.sum(~self.ok))
+
+    def metric_grid(self, name: str) -> np.ndarray:
+        """A metric reshaped to the grid (failed variants NaN)."""
+        values = np.where(self.ok, self.metrics[name], np.nan)
+        shape = self.variants.grid_shape or (len(self.variants),)
+        return values.reshape(shape)
+
+    def failures(self) -> list[dict]:
+        return [
+            {**dict(zip(self.variants.names, self.variants.values[i])), "result": result_name(self.result[i])}
+            for i in np.flatnonzero(~self.ok)
+        ]
+
+    def to_netcdf(self, path) -> None:
+        from .sweep_io import save
+
+        save(self, path)
+
+
+def batched_scenario(base: Scenario, names, values) -> Scenario:
+    """`base` with each varied parameter set to a 1-D array of values (validated)."""
+    values = np.asarray(values, dtype=float)
+    for name in names:
+        accessor(base, name)  # unknown names raise with the valid list
+        if np.ndim(get_parameter(base, name)) != 0:
+            raise ValueError(f"sweep: parameter {name!r} is not a scalar and cannot be swept")
+    return set_parameters(base, {n: values[:, i] for i, n in enumerate(names)})
+
+
+def _in_axes(scenario: Scenario, names):
+    axes = jax.tree_util.tree_map(lambda _: None, scenario)
+    accs = [accessor(scenario, n) for n in names]
+    return eqx.tree_at(lambda t: [a(t) for a in accs], axes, [0] * len(accs), is_leaf=lambda x: x is None)
+
+
+@eqx.filter_jit
+def _solve_chunk(scenario: Scenario, names: tuple, surrogates: Surrogates, options: SolverOptions):
+    in_axes = _in_axes(scenario, names)
+    return jax.vmap(lambda sc: _solve(sc, surrogates, options, None), in_axes=(in_axes,))(scenario)
+
+
+def sweep(
+    base: Scenario,
+    variants: Variants,
+    *,
+    chunk: int = 256,
+    options: SolverOptions | None = None,
+    surrogates: Surrogates | None = None,
+    progress: bool = False,
+    devices: list | None = None,
+) -> SweepResult:
+    """Solve every variant of `base` (smoothed model, metrics only), `chunk` at a time."""
+    if not isinstance(chunk, (int, np.integer)) or chunk < 1:
+        raise ValueError(f"sweep: chunk size must be a positive integer, got {chunk!r}")
+    options = SolverOptions() if options is None else options
+    surrogates = Surrogates() if surrogates is None else surrogates
+    names = variants.names
+    n = len(variants)
+    chunk = int(min(chunk, n))
+    devices = list(jax.devices()) if devices is None else devices
+    n_dev = len(devices)
+    if chunk % n_dev:
+        chunk = int(math.ceil(chunk / n_dev) * n_dev)
+    # validate every variant before solving anything
+    batched_scenario(base, names, variants.values)
+    n_chunks = int(math.ceil(n / chunk))
+    ys, codes, steps, rejected = [], [], [], []
+    t_start = time.perf_counter()
+    compile_time = 0.0
+    for c in range(n_chunks):
+        rows = variants.values[c * chunk : (c + 1) * chunk]
+        pad = chunk - rows.shape[0]
+        if pad:
+            rows = np.concatenate([rows, np.repeat(rows[-1:], pad, axis=0)])
+        scen = batched_scenario(base, names, rows)
+        if n_dev > 1:
+            scen = _shard(scen, names, devices)
+        t0 = time.perf_counter()
+        y, code, st, rj = _solve_chunk(scen, names, surrogates, options)
+        jax.block_until_ready(y)
+        dt = time.perf_counter() - t0
+        if c == 0 and n_chunks > 1:
+            compile_time = dt  # includes compilation; refined below
+        keep = chunk - pad
+        ys.append(np.asarray(y)[:keep, -1])
+        codes.append(np.asarray(code)[:keep])
+        steps.append(np.asarray(st)[:keep])
+        rejected.append(np.asarray(rj)[:keep])
+        if progress:
+            elapsed = time.perf_counter() - t_start
+            left = elapsed / (c + 1) * (n_chunks - c - 1)
+            print(
+                f"\rchunk {c + 1}/{n_chunks}  {elapsed:7.1f} s elapsed, ~{left:7.1f} s left",
+                end="" if c + 1 < n_chunks else "\n",
+                file=sys.stderr,
+                flush=True,
+            )
+        if c == 1:
+            compile_time = max(compile_time - dt, 0.0)
+    wall = time.perf_counter() - t_start
+    y1 = np.concatenate(ys)
+    result = np.concatenate(codes).astype(int)
+    n_base = 2 * base.model.n_dofs + 2
+    acc = jnp.asarray(y1[:, n_base:])
+    per = jax.vmap(lambda a: surrogates.finalise(a, mesh_names(base), base.t1 - base.t0))(acc)
+    ok = result == result_code("successful")
+    metrics = {k: np.where(ok, np.asarray(v), np.nan) for k, v in per.items()}
+    return SweepResult(
+        variants=variants,
+        metrics=metrics,
+        result=result,
+        n_steps=np.concatenate(steps),
+        n_rejected=np.concatenate(rejected),
+        wall_time=wall,
+        compile_time=compile_time,
+    )
+
+
+def _shard(scenario: Scenario, names, devices):
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+    mesh = Mesh(np.array(devices), ("variants",))
+    batched = NamedSharding(mesh, PartitionSpec("variants"))
+    accs = [accessor(scenario, n) for n in names]
+    return eqx.tree_at(
+        lambda s: [a(s) for a in accs], scenario, [jax.device_put(a(scenario), batched) for a in accs]
+    )
