@@ -1,0 +1,112 @@
+"""The studies run end to end at reduced size and write finite tables and the figures."""
+
+import csv
+import importlib.util
+import math
+from pathlib import Path
+
+import pytest
+
+STUDIES = Path(__file__).resolve().parent.parent / "studies"
+
+
+def _load(name):
+    spec = importlib.util.spec_from_file_location(f"studies_{name}", STUDIES / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _rows(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _is_number(text):
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+CREST_FIGURES = (
+    "forcing", "road", "speeds", "input_shaft_twist", "driveshaft_twist", "mesh_displacement", "output_shaft_twist",
+)
+
+
+@pytest.fixture(scope="module")
+def crest_out(tmp_path_factory):
+    out = tmp_path_factory.mktemp("crest")
+    crest = _load("crest")
+    assert crest.main(["--out", str(out), "--t1", "4.6", "--sample-dt", "1e-3"]) == 0
+    return out
+
+
+def test_crest_writes_figures_and_tables(crest_out):
+    for name in CREST_FIGURES:
+        png = crest_out / f"{name}.png"
+        assert png.exists() and png.stat().st_size > 10_000, name
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for name in ("metrics.md", "metrics.csv", "impacts.csv"):
+        assert (crest_out / name).exists(), name
+
+
+def test_crest_metrics_are_finite_and_checked(crest_out):
+    rows = _rows(crest_out / "metrics.csv")
+    assert {r["drag"] for r in rows} == {"2.0", "0.5"}
+    numeric = [float(r["value"]) for r in rows if _is_number(r["value"])]
+    assert len(numeric) > 20 and all(math.isfinite(v) for v in numeric)
+    verdicts = {r["agrees"] for r in rows if r["claim"]}
+    assert verdicts and verdicts <= {"yes", "NO"} | {v for v in verdicts if v.startswith("n/a")}
+    first = [r for r in rows if r["drag"] == "2.0" and r["quantity"] == "first separation"]
+    assert len(first) == 2 and all(4.0 < float(r["value"]) <= 4.6 for r in first)
+    md = (crest_out / "metrics.md").read_text()
+    assert "D = 2 N m s/rad" in md and "D = 0.5 N m s/rad" in md and "| agrees |" in md
+
+
+def test_crest_impact_list(crest_out):
+    rows = _rows(crest_out / "impacts.csv")
+    assert rows, "the reduced run still has impacts after the brake release"
+    for r in rows:
+        for key in ("t_s", "velocity_m_s", "energy_J"):
+            assert math.isfinite(float(r[key]))
+        assert 0.0 <= float(r["t_s"]) <= 4.6 and float(r["velocity_m_s"]) >= 0
+        assert r["mesh"] in ("transmission", "final_drive") and r["flank"] in ("drive", "coast")
+
+
+def test_crest_rejects_bad_arguments():
+    crest = _load("crest")
+    with pytest.raises(SystemExit):
+        crest.main(["--t1", "-1"])
+
+
+def test_modal_study(tmp_path):
+    modal = _load("modal")
+    assert modal.main(["--out", str(tmp_path)]) == 0
+    for name in ("modal.md", "modal.csv", "mode_shapes.png", "damping.png"):
+        assert (tmp_path / name).exists(), name
+    rows = _rows(tmp_path / "modal.csv")
+    assert len(rows) == 9
+    for r in rows:
+        values = [float(v) for k, v in r.items() if k not in ("mode", "description")]
+        assert all(math.isfinite(v) for v in values)
+    assert abs(float(rows[0]["f_model_hz"]) - 7.00) < 0.01
+    assert all(abs(float(r["f_diff_percent"])) < 1.0 for r in rows[1:])
+    # the turbine drag damps shuffle
+    assert float(rows[0]["zeta_D2_percent"]) > float(rows[0]["zeta_D0.5_percent"]) > float(rows[0]["zeta_D0_percent"])
+
+
+def test_plotted_forcing_matches_the_dynamics(crest_out, tmp_path):
+    # after the crest fixture the segment solve is compiled: a short run is cheap
+    from jaxclunk import plotting
+    from jaxclunk.reference import event_driven_solve
+    from jaxclunk.scenario import hill_crest
+
+    scenario = hill_crest(t1=0.05)
+    sol = event_driven_solve(scenario, law="exact", sample_dt=1e-3)
+    assert plotting.check_forcing(scenario, sol) < 1e-9
+    h = plotting.histories(scenario, sol)
+    assert h.x.shape == (h.t.size, len(scenario.model.elements)) and abs(h.position[0] + 50.0) < 1e-12
+    paths = plotting.plot_road(scenario, sol, tmp_path)  # horizon shorter than the zoom: one column
+    assert [Path(p).name for p in paths] == ["road.png"]
