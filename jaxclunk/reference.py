@@ -121,13 +121,15 @@ def _next_mode(law: str, mode: int, guard: int) -> int:
 
 
 @eqx.filter_jit
-def _segment(scenario: Scenario, law: str, options: SolverOptions, modes, t_start, y_start, grid, order):
+def _segment(scenario: Scenario, law: str, options: SolverOptions, modes, t_start, y_start, grid, order, extra=None):
     m = scenario.model
     n_lash = len(m.lash_elements)
+    n_base = 2 * m.n_dofs + 2
 
     def field(t, y, args):
         sc, md = args
-        return vector_field(sc, t, y, _lash_force(sc, law, md))[0]
+        dy, aux = vector_field(sc, t, y[:n_base], _lash_force(sc, law, md))
+        return dy if extra is None else jnp.concatenate([dy, extra.rates(sc, t, y[:n_base], dy, aux)])
 
     def make_cond(k):
         def cond(t, y, args, **kwargs):
@@ -151,7 +153,7 @@ def _segment(scenario: Scenario, law: str, options: SolverOptions, modes, t_star
         y0=y_start,
         args=(scenario, modes),
         saveat=diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts), diffrax.SubSaveAt(t1=True)]),
-        stepsize_controller=options.controller(options.atol_vector(m.n_dofs)),
+        stepsize_controller=options.controller(options.atol_vector(m.n_dofs, None if extra is None else extra.atol)),
         max_steps=options.max_steps,
         event=event,
         throw=False,
@@ -183,11 +185,16 @@ def event_driven_solve(
     options: SolverOptions | None = None,
     sample_dt: float = 1e-4,
     max_events: int = 20000,
+    extra=None,
 ) -> EventSolution:
     """Chained event-located solves of `scenario` with `law` = "exact" (the non-smooth
     reference of spec §4) or "smoothed" (the smoothed law, located |x| = δ/2 crossings).
 
     Dense samples every `sample_dt` [s] for figures; the metrics use the located events.
+    `extra`: optional accumulators integrated alongside (e.g. `jaxclunk.energy`), an
+    object with `atol` (one absolute tolerance per extra state) and
+    `rates(scenario, t, y, dy, aux)` (their time derivatives, given the base state y and
+    `vector_field`'s output); they start at zero and are appended to `ys`.
     """
     if law not in ("exact", "smoothed"):
         raise ValueError(f"event_driven_solve: law must be 'exact' or 'smoothed', got {law!r}")
@@ -203,6 +210,8 @@ def event_driven_solve(
     else:
         y, _ = quasi_static_state(scenario, smoothed_lash_force(scenario))
     modes = _initial_modes(scenario, law, y)
+    if extra is not None:
+        y = jnp.concatenate([y, jnp.zeros_like(extra.atol)])
     t = t0
     n_grid = grid.shape[0]
     ys = np.full((n_grid, y.shape[0]), np.nan)
@@ -225,7 +234,7 @@ def event_driven_solve(
         order = np.arange(n_guards)
         for _ in range(n_guards):
             t_end, seg_ys, y_end, fired, guards, code, steps = _segment(
-                scenario, law, options, jnp.asarray(modes), jnp.asarray(t), y, grid, jnp.asarray(order)
+                scenario, law, options, jnp.asarray(modes), jnp.asarray(t), y, grid, jnp.asarray(order), extra
             )
             missed = [k for k in np.argsort(np.asarray(guards)) if guards[k] < -1e-12 and k != int(fired)]
             if not missed:
