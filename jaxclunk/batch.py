@@ -185,15 +185,24 @@ def sweep(
     surrogates: Surrogates | None = None,
     progress: bool = False,
     devices: list | None = None,
+    pad: bool = False,
 ) -> SweepResult:
-    """Solve every variant of `base` (smoothed model, metrics only), `chunk` at a time."""
+    """Solve every variant of `base` (smoothed model, metrics only), `chunk` at a time.
+
+    A sweep smaller than `chunk` runs as one chunk of its own size unless `pad`: then it
+    is padded to `chunk` variants, so it runs the very program a full chunk runs. Lanes of
+    a batch do not interact, so a variant gets the same result alone (padded) as inside
+    any batch of that chunk size. A program compiled for another batch size may differ
+    in the last bits, which the rattling (chaotic) phases of the manoeuvre amplify to
+    differences of the order of the solver tolerance.
+    """
     if not isinstance(chunk, (int, np.integer)) or chunk < 1:
         raise ValueError(f"sweep: chunk size must be a positive integer, got {chunk!r}")
     options = SolverOptions() if options is None else options
     surrogates = Surrogates() if surrogates is None else surrogates
     names = variants.names
     n = len(variants)
-    chunk = int(min(chunk, n))
+    chunk = int(chunk if pad else min(chunk, n))
     devices = list(jax.devices()) if devices is None else devices
     n_dev = len(devices)
     if chunk % n_dev:

@@ -100,7 +100,7 @@ def _parse_set(items: list[str]) -> dict:
 def _scenario_from_args(args):
     from .scenario import hill_crest, set_parameters
 
-    scenario = hill_crest(turbine_drag=args.drag)
+    scenario = hill_crest(turbine_drag=args.drag, t1=args.t1)
     values = _parse_set(args.set)
     return set_parameters(scenario, values) if values else scenario
 
@@ -181,6 +181,7 @@ def _build_parser() -> _Parser:
     p.add_argument("--json", action="store_true", help="print JSON metrics")
     p.add_argument("--sample-dt", type=_positive_float, default=1e-4, help="dense sample interval [s]")
     p.add_argument("--no-surrogates", action="store_true", help="skip the online surrogate solve")
+    p.add_argument("--t1", type=_positive_float, default=5.0, help="end of the horizon [s] (default 5)")
     p.set_defaults(func=_cmd_simulate)
     return parser
 

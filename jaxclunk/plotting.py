@@ -516,15 +516,23 @@ def plot_mode_shapes(model, modes, out_dir, *, n_modes: int = 5, descriptions=No
 
 
 # --- the crest set ---------------------------------------------------------------------
+def write_simulation_figures(scenario, sol, out_dir, *, other=None, other_scenario=None, labels=None,
+                             zoom=DEFAULT_ZOOM) -> list[str]:
+    """Figures (a)–(g) of one solution, optionally overlaid with a second one."""
+    kw = dict(other=other, other_scenario=other_scenario, zoom=zoom)
+    if labels is not None:
+        kw["labels"] = labels
+    paths: list[str] = []
+    paths += plot_forcing(scenario, sol, out_dir, zoom=zoom)
+    paths += plot_road(scenario, sol, out_dir, zoom=zoom)
+    paths += plot_speeds(scenario, sol, out_dir, **kw)
+    paths += plot_input_shaft_twist(scenario, sol, out_dir, **kw)
+    paths += plot_driveshaft_twist(scenario, sol, out_dir, **kw)
+    paths += plot_mesh_displacement(scenario, sol, out_dir, **kw)
+    paths += plot_output_shaft_twist(scenario, sol, out_dir, **kw)
+    return paths
+
+
 def write_crest_figures(high, low, scenario_high, scenario_low, out_dir, *, zoom=DEFAULT_ZOOM) -> list[str]:
     """All hill-crest figures (a)–(g) for a high-drag and a low-drag solution."""
-    kw = dict(other=low, other_scenario=scenario_low, zoom=zoom)
-    paths: list[str] = []
-    paths += plot_forcing(scenario_high, high, out_dir, zoom=zoom)
-    paths += plot_road(scenario_high, high, out_dir, zoom=zoom)
-    paths += plot_speeds(scenario_high, high, out_dir, **kw)
-    paths += plot_input_shaft_twist(scenario_high, high, out_dir, **kw)
-    paths += plot_driveshaft_twist(scenario_high, high, out_dir, **kw)
-    paths += plot_mesh_displacement(scenario_high, high, out_dir, **kw)
-    paths += plot_output_shaft_twist(scenario_high, high, out_dir, **kw)
-    return paths
+    return write_simulation_figures(scenario_high, high, out_dir, other=low, other_scenario=scenario_low, zoom=zoom)

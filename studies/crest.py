@@ -43,14 +43,12 @@ DEFAULT_OUT = "out/crest"
 # --- running ---------------------------------------------------------------------------
 def run(drag: float, law: str, t1: float, sample_dt: float, epsilon: float) -> dict:
     """Solve the default hill crest at turbine drag `drag` with `law`; metrics + timing."""
-    from jaxclunk.metrics import clunk_metrics
-    from jaxclunk.reference import event_driven_solve
+    from jaxclunk.metrics import measure
     from jaxclunk.scenario import hill_crest
 
     scenario = hill_crest(turbine_drag=drag, epsilon=epsilon, t1=t1)
     start = time.perf_counter()
-    sol = event_driven_solve(scenario, law=law, sample_dt=sample_dt)
-    metrics = clunk_metrics(scenario, sol)
+    sol, metrics = measure(scenario, law, sample_dt=sample_dt)
     return {"drag": drag, "law": law, "scenario": scenario, "sol": sol, "metrics": metrics,
             "seconds": time.perf_counter() - start}
 
