@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike
 
-from ._validation import check_finite, check_nonnegative, check_positive, check_sorted
+from ._validation import check_finite, check_nonnegative, check_positive, check_sorted, is_concrete
 
 GRAVITY = 9.81  # m/s²
 RAD_S_TO_RPM = 60.0 / (2.0 * np.pi)
@@ -91,7 +91,15 @@ class BrakeProfile(eqx.Module):
             check_nonnegative(f"brake: {name}", getattr(self, name))
         for name in ("tap_rise", "release_duration", "reapply_rise", "release_time"):
             check_positive(f"brake: {name}", getattr(self, name))
-        check_sorted("brake: knot times", self.knots()[0], axis=0)
+        times = self.knots()[0]
+        # with the durations positive, the only knot order that can break is the release
+        # before the end of the tap: say so by name rather than by knot list
+        if is_concrete(times) and np.any(np.asarray(times)[3] < np.asarray(times)[2]):
+            raise ValueError(
+                f"brake: release_time = {np.asarray(self.release_time).tolist()} s must not be before the end "
+                f"of the tap, tap_time + tap_rise = {np.asarray(times)[2].tolist()} s"
+            )
+        check_sorted("brake: knot times", times, axis=0)
 
     def knots(self):
         t_tap = jnp.asarray(self.tap_time, dtype=float)
@@ -149,9 +157,11 @@ class EngineMap(eqx.Module):
         rows = [ln.strip() for ln in text.splitlines() if ln.strip() and not ln.startswith("#")]
         header = rows[0].split(",")
         speed = [float(v) for v in header[1:]]
-        data = np.array([[float(v) for v in r.split(",")] for r in rows[1:]])
-        if data.ndim != 2 or data.shape[1] != len(speed) + 1:
+        cells = [r.split(",") for r in rows[1:]]
+        # check before np.array: a ragged list raises numpy's own, unhelpful ValueError
+        if not cells or any(len(c) != len(speed) + 1 for c in cells):
             raise ValueError(f"engine map {path or 'default'}: every row needs {len(speed) + 1} values")
+        data = np.array([[float(v) for v in c] for c in cells])
         return cls(data[:, 0], speed, data[:, 1:])
 
     def __call__(self, throttle, speed_rad_s):
