@@ -102,10 +102,15 @@ X0_FLIGHT = -HALF + 1e-6  # 1 µm inside the gap from the coast flank (10 ε)
 T_FLIGHT = (HALF - X0_FLIGHT) / V_FLIGHT  # 0.01999 s
 
 
+EPSILONS = [1e-7, 1e-8]  # m: the scale the brief names and the package default (hill_crest)
+
+
 @pytest.fixture(scope="module")
 def flights():
-    sc = gear_pair(t1=T_FLIGHT + 1e-4)
-    return {law: solve(sc, X0_FLIGHT, V_FLIGHT, law) for law in ("exact", "smoothed")}
+    out = {"exact": solve(gear_pair(t1=T_FLIGHT + 1e-4), X0_FLIGHT, V_FLIGHT, "exact")}
+    for eps in EPSILONS:
+        out[eps] = solve(gear_pair(t1=T_FLIGHT + 1e-4, epsilon=eps), X0_FLIGHT, V_FLIGHT, "smoothed")
+    return out
 
 
 def test_free_flight_exact(flights):
@@ -122,8 +127,9 @@ def test_free_flight_exact(flights):
     assert sol.mode_time["transmission"][GAP] == pytest.approx(T_FLIGHT, rel=1e-6)
 
 
-def test_free_flight_smoothed(flights):
-    sol = flights["smoothed"]
+@pytest.mark.parametrize("eps", EPSILONS)
+def test_free_flight_smoothed(flights, eps):
+    sol = flights[eps]
     onset = sol.transitions[0]
     assert (onset.before, onset.after) == (GAP, POS_CONTACT)
     assert onset.t == pytest.approx(T_FLIGHT, rel=1e-2)
@@ -216,8 +222,9 @@ def bounces():
     out = {}
     for zeta in ZETAS:
         c = 2 * zeta * np.sqrt(K * M_EFF)
-        sc = gear_pair(c, t1=LEAD + 5e-4)
-        out[zeta] = {law: solve(sc, X0_IMPACT, V_IMPACT, law) for law in ("exact", "smoothed")}
+        out[zeta] = {"exact": solve(gear_pair(c, t1=LEAD + 5e-4), X0_IMPACT, V_IMPACT, "exact")}
+        for eps in EPSILONS:
+            out[zeta][eps] = solve(gear_pair(c, t1=LEAD + 5e-4, epsilon=eps), X0_IMPACT, V_IMPACT, "smoothed")
     return out
 
 
@@ -236,12 +243,14 @@ def test_clipped_restitution_exact(bounces, zeta):
     assert -sep.velocity / V_IMPACT == pytest.approx(e, rel=1e-6)  # no force while clipped
 
 
+@pytest.mark.parametrize("eps", EPSILONS)
 @pytest.mark.parametrize("zeta", ZETAS)
-def test_clipped_restitution_smoothed(bounces, zeta):
-    """Smoothed law at ε = 1e-7 m (peak penetration v/ω ≈ 6.5 µm = 65 ε): the same bounce
-    within 1 %, read at the located |x| = δ/2 crossings (contact onset and return)."""
+def test_clipped_restitution_smoothed(bounces, zeta, eps):
+    """Smoothed law at ε = 1e-7 and 1e-8 m (peak penetration v/ω ≈ 6.5 µm = 65 ε at 1e-7):
+    the same bounce within 1 %, read at the located |x| = δ/2 crossings (contact onset
+    and return)."""
     t_e, e, t_back = clipped_bounce(zeta)
-    tr = bounces[zeta]["smoothed"].transitions
+    tr = bounces[zeta][eps].transitions
     assert [(x.before, x.after) for x in tr] == [(GAP, POS_CONTACT), (POS_CONTACT, GAP)]
     onset, sep = tr
     assert onset.t == pytest.approx(LEAD, rel=1e-2)
