@@ -162,6 +162,78 @@ def _cmd_simulate(args) -> int:
     return 0 if metrics["solver"]["result"] == "successful" else 1
 
 
+# --- sweep --------------------------------------------------------------------------------
+def _split_spec(flag: str, item: str, n_parts: int) -> tuple[str, list[float]]:
+    name, sep, text = item.partition("=")
+    parts = text.split(":")
+    if not sep or not name or len(parts) != n_parts:
+        form = "START:STOP:N" if n_parts == 3 else "LOW:HIGH"
+        raise _UsageError(f"jaxclunk sweep: error: {flag} expects NAME={form}, got {item!r}")
+    try:
+        values = [_finite_float(p) for p in parts]
+    except argparse.ArgumentTypeError as exc:
+        raise _UsageError(f"jaxclunk sweep: error: {flag} {name}: {exc}") from None
+    return name.strip(), values
+
+
+def _cmd_sweep(args) -> int:
+    import time
+
+    import numpy as np
+
+    from .batch import Variants, sweep
+    from .scenario import accessor, hill_crest, set_parameters
+
+    scenario = hill_crest(turbine_drag=args.drag, t1=args.t1)
+    fixed = _parse_set(args.set)
+    if fixed:
+        scenario = set_parameters(scenario, fixed)
+    if bool(args.grid) == bool(args.sample):
+        raise _UsageError("jaxclunk sweep: error: give either --grid axes or --sample bounds")
+    if args.grid:
+        spec = {}
+        for item in args.grid:
+            name, (start, stop, n) = _split_spec("--grid", item, 3)
+            if n != int(n):
+                raise _UsageError(f"jaxclunk sweep: error: --grid {name}: N must be a whole number")
+            spec[name] = (start, stop, int(n))
+        variants = Variants.linspace(spec)
+    else:
+        if args.samples is None or args.samples < 1:
+            raise _UsageError("jaxclunk sweep: error: --sample needs --samples N with N >= 1")
+        bounds = dict(_split_spec("--sample", item, 2) for item in args.sample)
+        variants = Variants.sample(bounds, args.samples, args.method, seed=args.seed)
+    for name in variants.names:
+        accessor(scenario, name)
+    if args.chunk < 1:
+        raise _UsageError("jaxclunk sweep: error: --chunk must be at least 1")
+    start = time.perf_counter()
+    result = sweep(scenario, variants, chunk=args.chunk, progress=not args.quiet)
+    wall = time.perf_counter() - start
+    n = len(variants)
+    print(f"variants: {n}, failed: {result.n_failed}, wall time: {wall:.1f} s, "
+          f"{n / wall:.3g} variants/s (first chunk incl. compile {result.compile_time:.1f} s)")
+    print(f"steps per variant: median {np.median(result.n_steps):.0f}, max {np.max(result.n_steps)}; "
+          f"rejected: median {np.median(result.n_rejected):.0f}")
+    for f in result.failures():
+        print(f"failed: {f}")
+    if args.metric not in result.metrics:
+        raise _UsageError(f"jaxclunk sweep: error: unknown metric {args.metric!r}; choose from {sorted(result.metrics)}")
+    ok = result.ok
+    vals = result.metrics[args.metric][ok]
+    if vals.size:
+        print(f"{args.metric}: min {vals.min():.4g}, median {np.median(vals):.4g}, max {vals.max():.4g}")
+    if args.out:
+        result.to_netcdf(args.out)
+        print(f"results written to {args.out}")
+    if args.figure:
+        from .plotting import plot_sweep_heatmap
+
+        path = plot_sweep_heatmap(result, args.metric, args.figure)
+        print(f"heat map written to {path}")
+    return 0
+
+
 def _build_parser() -> _Parser:
     parser = _Parser(prog="jaxclunk", description="Driveline clunk and shuffle analysis.")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
@@ -183,6 +255,22 @@ def _build_parser() -> _Parser:
     p.add_argument("--no-surrogates", action="store_true", help="skip the online surrogate solve")
     p.add_argument("--t1", type=_positive_float, default=5.0, help="end of the horizon [s] (default 5)")
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("sweep", help="batched parameter study of the hill crest (smoothed, online metrics)")
+    p.add_argument("--grid", action="append", default=[], metavar="NAME=START:STOP:N", help="grid axis (repeatable)")
+    p.add_argument("--sample", action="append", default=[], metavar="NAME=LOW:HIGH", help="sampled parameter")
+    p.add_argument("--samples", type=int, default=None, help="number of samples")
+    p.add_argument("--method", choices=["sobol", "lhs", "random"], default="sobol")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--chunk", type=int, default=256, help="variants per compiled batch")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="fixed parameter")
+    p.add_argument("--drag", type=_nonneg_float, default=2.0, help="turbine drag D [N m s/rad] (default 2)")
+    p.add_argument("--t1", type=_positive_float, default=5.0, help="end of the horizon [s] (default 5)")
+    p.add_argument("--metric", default="transmission.impact_energy", help="metric for the summary and heat map")
+    p.add_argument("--out", default=None, help="NetCDF file for the results")
+    p.add_argument("--figure", default=None, help="PNG heat map over the first two grid axes")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_sweep)
     return parser
 
 

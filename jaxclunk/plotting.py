@@ -536,3 +536,41 @@ def write_simulation_figures(scenario, sol, out_dir, *, other=None, other_scenar
 def write_crest_figures(high, low, scenario_high, scenario_low, out_dir, *, zoom=DEFAULT_ZOOM) -> list[str]:
     """All hill-crest figures (a)–(g) for a high-drag and a low-drag solution."""
     return write_simulation_figures(scenario_high, high, out_dir, other=low, other_scenario=scenario_low, zoom=zoom)
+
+
+def plot_sweep_heatmap(result, metric: str, path) -> str:
+    """Heat map of `metric` over the first two grid axes of a sweep (a line plot for a
+    one-axis grid, a scatter over the first two parameters for samples); failed variants
+    are blank."""
+    import matplotlib.pyplot as plt
+
+    v = result.variants
+    values = np.where(result.ok, result.metrics[metric], np.nan)
+    fig, ax = plt.subplots(figsize=(7, 5))
+    names = v.names
+    if v.grid_shape is not None and len(v.grid_shape) >= 2:
+        grid = values.reshape(v.grid_shape)
+        grid = grid.reshape(v.grid_shape[0], v.grid_shape[1], -1)[:, :, 0]
+        x, y = v.axes[names[1]], v.axes[names[0]]
+        mesh = ax.pcolormesh(x, y, grid, shading="nearest")
+        fig.colorbar(mesh, ax=ax, label=metric)
+        ax.set_xlabel(names[1])
+        ax.set_ylabel(names[0])
+        if len(v.grid_shape) > 2:
+            ax.set_title(f"{metric} (first value of the other axes)")
+    elif len(names) >= 2:
+        sc = ax.scatter(v.values[:, 1], v.values[:, 0], c=values)
+        fig.colorbar(sc, ax=ax, label=metric)
+        ax.set_xlabel(names[1])
+        ax.set_ylabel(names[0])
+    else:
+        ax.plot(v.values[:, 0], values, "o-")
+        ax.set_xlabel(names[0])
+        ax.set_ylabel(metric)
+    ax.set_title(ax.get_title() or f"{metric} over the sweep")
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return str(path)

@@ -56,18 +56,25 @@ def test_metric_grid_shape_and_physics(batched):
     assert np.all(tic[1] > tic[0])
 
 
-def test_failed_member_is_flagged_not_crashing(short_crest):
-    """max_steps too small for the rattling low-drag member only: it fails, the others finish."""
-    v = Variants(("turbine_drag",), [[2.0], [0.3]])
-    probe = sweep(short_crest, v, chunk=2)
-    limit = int((probe.n_steps[0] + probe.n_steps[1]) // 2)
-    assert probe.n_steps[1] > probe.n_steps[0]
-    res = sweep(short_crest, v, chunk=2, options=SolverOptions(max_steps=limit))
-    assert res.ok[0] and not res.ok[1]
-    assert res.result[1] == result_code("max_steps_reached")
-    assert np.isnan(res.metrics["transmission.impact_energy"][1])
-    assert np.isfinite(res.metrics["transmission.impact_energy"][0])
-    assert res.failures()[0]["result"] == "max_steps_reached"
+def test_failed_member_is_flagged_not_crashing(short_crest, grid, batched):
+    """max_steps between the step counts of two members: the member that needs more steps
+    fails with 'max_steps_reached' and is flagged, the other finishes (same compiled
+    chunk shape as the `batched` fixture, so only the max_steps change recompiles)."""
+    steps = dict(zip(map(tuple, grid.values), batched.n_steps))
+    lo, hi = sorted(steps, key=steps.get)[0], sorted(steps, key=steps.get)[-1]
+    assert steps[hi] > steps[lo]
+    limit = int((steps[lo] + steps[hi]) // 2)
+    v = Variants(grid.names, [lo, lo, lo, hi])
+    res = sweep(short_crest, v, chunk=4, options=SolverOptions(max_steps=limit))
+    assert res.ok[:3].all() and not res.ok[3]
+    assert res.result[3] == result_code("max_steps_reached")
+    assert np.isnan(res.metrics["transmission.impact_energy"][3])
+    np.testing.assert_allclose(
+        res.metrics["transmission.impact_energy"][0],
+        batched.metrics["transmission.impact_energy"][list(steps).index(lo)],
+        rtol=1e-9,
+    )
+    assert res.n_failed == 1 and res.failures()[0]["result"] == "max_steps_reached"
 
 
 @pytest.mark.parametrize(
@@ -103,3 +110,56 @@ def test_samples_within_bounds():
         assert v.values.shape == (16, 2)
         assert np.all((v.values[:, 0] >= 0.5) & (v.values[:, 0] <= 2.0))
         assert np.all((v.values[:, 1] >= 3e-3) & (v.values[:, 1] <= 5e-3))
+
+
+def test_netcdf_roundtrip_keeps_grid(batched, tmp_path):
+    from jaxclunk.sweep_io import load
+
+    path = tmp_path / "sweep.nc"
+    batched.to_netcdf(path)
+    back = load(path)
+    assert back.variants.grid_shape == (2, 2)
+    assert back.variants.names == batched.variants.names
+    np.testing.assert_array_equal(back.result, batched.result)
+    np.testing.assert_array_equal(back.n_steps, batched.n_steps)
+    for name, values in batched.metrics.items():
+        np.testing.assert_allclose(back.metrics[name], values, rtol=0, atol=0)
+
+
+def test_cli_sweep_summary_and_outputs(tmp_path, capsys):
+    from jaxclunk.cli import main
+
+    nc = tmp_path / "s.nc"
+    png = tmp_path / "map.png"
+    rc = main([
+        "sweep", "--grid", "turbine_drag=1.5:2.5:2", "--grid", "lash_transmission=0.0015:0.0025:2",
+        "--t1", "1.0", "--set", "throttle_tip_out_time=0.3", "--set", "brake_tap_time=0.3",
+        "--set", "brake_release_time=0.78", "--chunk", "4", "--quiet",
+        "--metric", "transmission.time_in_clearance", "--out", str(nc), "--figure", str(png),
+    ])
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "variants: 4, failed: 0" in out
+    assert "variants/s" in out
+    assert nc.exists() and png.stat().st_size > 1000
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["sweep", "--grid", "turbine_drag=1:2:0"],
+        ["sweep", "--grid", "turbine_drag=2:1:3"],
+        ["sweep", "--grid", "turbine_drag=1:2"],
+        ["sweep", "--sample", "turbine_drag=2:1", "--samples", "4"],
+        ["sweep", "--sample", "turbine_drag=1:2"],
+        ["sweep", "--grid", "no_such=1:2:2"],
+        ["sweep", "--grid", "turbine_drag=1:2:2", "--chunk", "0"],
+        ["sweep"],
+    ],
+)
+def test_cli_sweep_bad_arguments(argv, capsys):
+    from jaxclunk.cli import main
+
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
