@@ -185,8 +185,17 @@ def accessor(scenario: Scenario, name: str) -> Callable:
     return acc
 
 
+def _read(scenario: Scenario, name: str, acc: Callable):
+    """acc(scenario), with a named parameter that the scenario's parts do not have (e.g.
+    `brake_tap_time` when the brake is a `PiecewiseLinear`) reported as a ValueError."""
+    try:
+        return acc(scenario)
+    except AttributeError as err:
+        raise ValueError(f"scenario parameter {name!r} does not apply to this scenario: {err}") from None
+
+
 def get_parameter(scenario: Scenario, name: str):
-    value = accessor(scenario, name)(scenario)
+    value = _read(scenario, name, accessor(scenario, name))
     if value is None:
         raise ValueError(f"scenario parameter {name!r} is not set in this scenario (None)")
     return value
@@ -202,7 +211,7 @@ def set_parameters(scenario: Scenario, values: dict) -> Scenario:
     combination (e.g. knot order) is validated as a whole."""
     for name, value in values.items():
         acc = accessor(scenario, name)
-        if acc(scenario) is None:
+        if _read(scenario, name, acc) is None:
             raise ValueError(f"scenario parameter {name!r} is not set in this scenario (None)")
         scenario = eqx.tree_at(acc, scenario, jnp.asarray(value, dtype=float))
     return revalidate(scenario)
@@ -225,10 +234,12 @@ def revalidate(scenario: Scenario) -> Scenario:
             Spring(e.name, *e.nodes, e.stiffness, e.damping)
         elif isinstance(e, Damper):
             Damper(e.name, *e.nodes, e.damping)
-    for part in (scenario.harmonics, scenario.throttle, scenario.brake, scenario.hill, scenario.turbine_drag):
+    parts = {"harmonics": scenario.harmonics, "throttle": scenario.throttle, "brake": scenario.brake,
+             "hill": scenario.hill, "turbine_drag": scenario.turbine_drag}
+    for part_name, part in parts.items():
         if hasattr(part, "__check_init__"):
             part.__check_init__()
         elif isinstance(part, PiecewiseLinear):
-            PiecewiseLinear(part.times, part.values)
+            PiecewiseLinear(part.times, part.values, name=part_name)
     scenario.__check_init__()
     return scenario

@@ -180,3 +180,35 @@ def test_parameters_set_are_validated_elementwise(scenario):
         set_parameter(scenario, "turbine_drag", [2.0, 0.5, -0.1])
     s = set_parameter(scenario, "turbine_drag", [2.0, 0.5])
     assert get_parameter(s, "turbine_drag").shape == (2,)
+
+
+# --- scenarios with knot-list profiles -------------------------------------------------------
+@pytest.fixture(scope="module")
+def knot_scenario():
+    import equinox as eqx
+
+    s = hill_crest()
+    s = eqx.tree_at(lambda s: s.brake, s, PiecewiseLinear([0.0, 4.0, 4.1], [0.0, 0.0, 900.0], name="brake"))
+    return eqx.tree_at(lambda s: s.throttle, s, PiecewiseLinear([0.0, 4.0], [10.0, 5.0], name="throttle"))
+
+
+def test_profile_parameter_not_in_a_knot_profile(knot_scenario):
+    """`brake_tap_time` names a field of `BrakeProfile`: on a knot-list brake it is a
+    ValueError naming the parameter, not an AttributeError."""
+    for name in ("brake_tap_time", "throttle_tip_out_time"):
+        with pytest.raises(ValueError, match=rf"scenario parameter '{name}' does not apply"):
+            set_parameter(knot_scenario, name, 1.0)
+        with pytest.raises(ValueError, match=rf"scenario parameter '{name}' does not apply"):
+            get_parameter(knot_scenario, name)
+
+
+@pytest.mark.parametrize("part", ["brake", "throttle"])
+def test_edited_knot_profile_revalidated_by_name(knot_scenario, part):
+    """An `eqx.tree_at` edit that unsorts a knot list is caught by `validate()`, and the
+    message says which profile."""
+    import equinox as eqx
+
+    unsorted = {"brake": [0.0, 4.1, 4.0], "throttle": [4.0, 0.0]}[part]
+    s = eqx.tree_at(lambda s: getattr(s, part).times, knot_scenario, jnp.array(unsorted))
+    with pytest.raises(ValueError, match=rf"^{part}: knot times"):
+        s.validate()
