@@ -1,0 +1,312 @@
+"""Baseline for benchmarks/transient.py: the exact (non-smooth) model integrated by
+scipy's Radau with event location and restarts.
+
+The model is jaxclunk's own: the right-hand side is `jaxclunk.dynamics.vector_field`
+with the exact lash force of the current contact modes
+(`jaxclunk.reference._lash_force(s, "exact", modes)`), jitted with `jax.jit` and
+called from scipy with numpy arrays; the Jacobian is `jax.jacfwd` of the same
+function, jitted, passed to Radau's `jac=`. The contact guards are
+`jaxclunk.reference._guards(s, "exact", y, modes)`, one scipy terminal event per guard
+(direction −1: a guard crossing zero downward ends the mode, as in
+`jaxclunk.contact.exact_mode_guards`); at an event the modes switch by
+`jaxclunk.contact.next_mode` and `solve_ivp` restarts from the located event state.
+Same rtol and per-component atol vector as jaxclunk (`SolverOptions`), same start
+state (`quasi_static_state`) and initial modes (`_initial_modes`).
+
+The modes are a traced argument, so each jitted function compiles once; `warm_up`
+compiles them before anything is timed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from scipy.integrate import solve_ivp
+
+import jaxclunk  # noqa: F401  (float64)
+from jaxclunk import contact
+from jaxclunk.contact import GAP
+from jaxclunk.dynamics import deformations, quasi_static_state, split_state, vector_field
+from jaxclunk.reference import Transition, _guards, _initial_modes, _lash_force
+from jaxclunk.simulate import mesh_names
+from jaxclunk.solver import SolverOptions
+
+
+@dataclasses.dataclass
+class ScipySolution:
+    transitions: list
+    t_final: float
+    y_final: np.ndarray
+    status: str
+    n_segments: int
+    n_steps: int  # accepted steps, summed over segments
+    nfev: int  # RHS calls reported by scipy (no finite-difference Jacobians: jac= given)
+    njev: int
+    nlu: int
+    rhs_calls: int  # RHS calls counted in the wrapper (cross-check of nfev)
+    guard_evals: int  # distinct (t, y) at which the guard vector was evaluated
+    mode_time: dict  # mesh -> {mode: time [s]}
+    wall: float  # seconds, integration loop only
+
+
+class ScipyRadauExact:
+    """Jitted rhs / Jacobian / guards of scenario `s` for the exact law."""
+
+    def __init__(self, s, options: SolverOptions | None = None):
+        self.s = s
+        self.options = SolverOptions() if options is None else options
+        m = s.model
+        self.n = m.n_dofs
+        self.names = mesh_names(s)
+        self.lash_idx = np.array(m.lash_elements)
+        self.n_guards = 2 * len(m.lash_elements)
+
+        def f(t, y, modes):
+            return vector_field(s, t, y, _lash_force(s, "exact", modes))[0]
+
+        def g(y, modes):
+            return jnp.stack(_guards(s, "exact", y, modes))
+
+        def xdot(y):
+            q, qd, _, _ = split_state(m, y)
+            return deformations(m, q, qd)[1][self.lash_idx]
+
+        self._f_raw = f
+        self._f = jax.jit(f)
+        self._jac = jax.jit(jax.jacfwd(f, argnums=1))
+        self._g = jax.jit(g)
+        self._xdot = jax.jit(xdot)
+        self.atol = np.asarray(self.options.atol_vector(m.n_dofs))
+        self.rtol = float(self.options.rtol)
+
+    def initial(self):
+        y0, _ = quasi_static_state(self.s)
+        y0 = np.asarray(y0, dtype=np.float64)
+        modes = [int(v) for v in _initial_modes(self.s, "exact", jnp.asarray(y0))]
+        return y0, modes
+
+    def warm_up(self):
+        y0, modes = self.initial()
+        md = np.asarray(modes, dtype=np.int64)
+        t = np.asarray(0.0)
+        np.asarray(self._f(t, y0, md))
+        np.asarray(self._jac(t, y0, md))
+        np.asarray(self._g(y0, md))
+        np.asarray(self._xdot(y0))
+
+    def per_call_cost(self, calls: int = 200, batches: int = 5) -> dict:
+        """Wall µs per call from numpy of the jitted rhs, Jacobian and guards (as the
+        scipy wrappers call them; fastest of `batches` batches, the machine is shared),
+        and µs per rhs evaluation inside one compiled XLA loop (no Python dispatch):
+        how much of the baseline is call overhead."""
+        y0, modes = self.initial()
+        md = np.asarray(modes, dtype=np.int64)
+        t = np.asarray(0.1)
+        fns = {
+            "rhs": lambda: np.asarray(self._f(t, y0, md)),
+            "jac": lambda: np.asarray(self._jac(t, y0, md)),
+            "guards": lambda: np.asarray(self._g(y0, md)),
+        }
+        out = {}
+        for name, fn in fns.items():
+            fn()
+            per = []
+            for _ in range(batches):
+                start = time.perf_counter()
+                for _ in range(calls):
+                    fn()
+                per.append((time.perf_counter() - start) / calls * 1e6)
+            out[name] = float(np.min(per))
+        f = self._f_raw
+        n_loop = 2000
+
+        @jax.jit
+        def loop(y):
+            def body(i, y):
+                return y + 1e-12 * f(i * 1e-6, y, jnp.asarray(md))
+
+            return jax.lax.fori_loop(0, n_loop, body, y)
+
+        yj = jnp.asarray(y0)
+        loop(yj).block_until_ready()
+        per = []
+        for _ in range(batches):
+            start = time.perf_counter()
+            loop(yj).block_until_ready()
+            per.append((time.perf_counter() - start) / n_loop * 1e6)
+        out["rhs_in_xla_loop"] = float(np.min(per))
+        return out
+
+    def cache_sizes(self):
+        """Number of compiled versions of each jitted function (1 each if no retracing)."""
+        return {k: getattr(self, k)._cache_size() for k in ("_f", "_jac", "_g", "_xdot")}
+
+    def solve(self, *, first_step: float | None = None, max_events: int = 20000) -> ScipySolution:
+        s = self.s
+        t0, t1 = float(s.t0), float(s.t1)
+        y, modes = self.initial()
+        counters = {"rhs": 0, "guard": 0}
+        transitions: list[Transition] = []
+        mode_time = {name: {} for name in self.names}
+        n_segments = n_steps = nfev = njev = nlu = 0
+        status = "successful"
+        first_step = self.options.dt0 if first_step is None else first_step
+        t = t0
+        start = time.perf_counter()
+        while t < t1:
+            md = np.asarray(modes, dtype=np.int64)
+
+            def fun(tt, yy, md=md):
+                counters["rhs"] += 1
+                return np.asarray(self._f(np.asarray(tt, dtype=np.float64), yy, md))
+
+            def jac(tt, yy, md=md):
+                return np.asarray(self._jac(np.asarray(tt, dtype=np.float64), yy, md))
+
+            # scipy evaluates every event function at each step on the same (t, y):
+            # evaluate the guard vector once per distinct point.
+            cache = {"key": None, "val": None}
+
+            def guards(tt, yy, md=md, cache=cache):
+                key = (float(tt), yy.tobytes())
+                if cache["key"] != key:
+                    counters["guard"] += 1
+                    cache["val"] = np.asarray(self._g(yy, md))
+                    cache["key"] = key
+                return cache["val"]
+
+            events = []
+            for k in range(self.n_guards):
+
+                def ev(tt, yy, k=k):
+                    return guards(tt, yy)[k]
+
+                ev.terminal = True
+                ev.direction = -1
+                events.append(ev)
+
+            sol = solve_ivp(
+                fun,
+                (t, t1),
+                y,
+                method="Radau",
+                rtol=self.rtol,
+                atol=self.atol,
+                jac=jac,
+                events=events,
+                first_step=min(first_step, t1 - t),
+            )
+            n_segments += 1
+            n_steps += len(sol.t) - 1
+            nfev += sol.nfev
+            njev += sol.njev
+            nlu += sol.nlu
+            t_end = float(sol.t[-1])
+            for name, mode in zip(self.names, modes):
+                mode_time[name][mode] = mode_time[name].get(mode, 0.0) + (t_end - t)
+            if sol.status == -1:
+                status = f"failed: {sol.message}"
+                y = sol.y[:, -1]
+                t = t_end
+                break
+            if sol.status == 0:  # reached t1
+                y = sol.y[:, -1]
+                t = t1
+                break
+            # terminal event: the one located at t_end
+            fired = [k for k in range(self.n_guards) if len(sol.t_events[k])]
+            if len(fired) != 1:
+                # two guards at the same located time: take them in index order
+                fired = fired[:1]
+            k = fired[0]
+            t = float(sol.t_events[k][0])
+            y = np.asarray(sol.y_events[k][0])
+            j, guard = divmod(k, 2)
+            vel = float(np.asarray(self._xdot(y))[j])
+            new = contact.next_mode(modes[j], guard, None)
+            transitions.append(Transition(t, self.names[j], int(modes[j]), int(new), vel))
+            modes = list(modes)
+            modes[j] = new
+            if len(transitions) >= max_events:
+                status = "max_events_reached"
+                break
+        wall = time.perf_counter() - start
+        return ScipySolution(
+            transitions=transitions,
+            t_final=t,
+            y_final=np.asarray(y),
+            status=status,
+            n_segments=n_segments,
+            n_steps=n_steps,
+            nfev=nfev,
+            njev=njev,
+            nlu=nlu,
+            rhs_calls=counters["rhs"],
+            guard_evals=counters["guard"],
+            mode_time=mode_time,
+            wall=wall,
+        )
+
+
+def summarise_transitions(transitions, names, strong: float = 0.05):
+    """Per mesh: first separation time, onsets (all, and those faster than `strong`
+    [m/s]), peak onset |ẋ| [m/s], separations, all transitions."""
+    out = {}
+    for name in names:
+        tr = [x for x in transitions if x.mesh == name]
+        seps = [x.t for x in tr if x.after == GAP]
+        onsets = [abs(x.velocity) for x in tr if x.before == GAP and x.after != GAP]
+        out[name] = {
+            "first_separation": seps[0] if seps else None,
+            "n_onsets": len(onsets),
+            "n_onsets_strong": sum(v > strong for v in onsets),
+            "peak_onset_velocity": max(onsets, default=0.0),
+            "n_separations": len(seps),
+            "n_transitions": len(tr),
+        }
+    return out
+
+
+def main(argv=None):
+    """`python benchmarks/_scipy_reference.py [--t1 5] [--tol-factor 0.01] [--json out.json]`:
+    the baseline alone, at tolerances scaled by --tol-factor (a convergence check)."""
+    import argparse
+    import json
+
+    from jaxclunk.scenario import hill_crest
+
+    ap = argparse.ArgumentParser(description=main.__doc__)
+    ap.add_argument("--t1", type=float, default=5.0)
+    ap.add_argument("--tol-factor", type=float, default=1.0)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+    s = hill_crest(turbine_drag=2.0, t1=args.t1)
+    options = SolverOptions().scaled(args.tol_factor) if args.tol_factor != 1.0 else SolverOptions()
+    base = ScipyRadauExact(s, options)
+    base.warm_up()
+    sol = base.solve()
+    summary = summarise_transitions(sol.transitions, base.names)
+    print(f"tolerances x{args.tol_factor:g}: {sol.status}, wall {sol.wall:.2f} s, steps {sol.n_steps}, "
+          f"RHS calls {sol.nfev}, events {len(sol.transitions)}")
+    for name, v in summary.items():
+        print(f"  {name}: {v}")
+    if args.json:
+        out = {
+            "tol_factor": args.tol_factor,
+            "status": sol.status,
+            "wall": sol.wall,
+            "n_steps": sol.n_steps,
+            "nfev": sol.nfev,
+            "summary": summary,
+            "transitions": [dataclasses.asdict(x) for x in sol.transitions],
+        }
+        with open(args.json, "w") as f:
+            json.dump(out, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()
