@@ -64,7 +64,11 @@ def result_name(code) -> str:
 class SolverOptions(eqx.Module):
     """`solver` name (see `SOLVERS`), `rtol`, absolute tolerances `atol_angle` [rad],
     `atol_speed` [rad/s], `atol_position` [m]; `dt0` first step [s]; `max_steps`;
-    `pcoeff`, `icoeff` of the PID step-size controller; `dtmax` [s] or None."""
+    `pcoeff`, `icoeff` of the PID step-size controller; `dtmax` [s] or None.
+
+    PID coefficients 0.3/0.4 instead of diffrax's integral-only default: on the short
+    crest (1 s) the I-controller rejected half of its 12.8k steps; the PID takes 4.8k with
+    1.0k rejected, and its metrics change less when the tolerances are halved."""
 
     solver: str = eqx.field(static=True, default="kvaerno5")
     rtol: float = eqx.field(static=True, default=1e-6)
@@ -73,8 +77,8 @@ class SolverOptions(eqx.Module):
     atol_position: float = eqx.field(static=True, default=1e-6)
     dt0: float = eqx.field(static=True, default=1e-5)
     max_steps: int = eqx.field(static=True, default=400_000)
-    pcoeff: float = eqx.field(static=True, default=0.0)
-    icoeff: float = eqx.field(static=True, default=1.0)
+    pcoeff: float = eqx.field(static=True, default=0.3)
+    icoeff: float = eqx.field(static=True, default=0.4)
     dtmax: float | None = eqx.field(static=True, default=None)
 
     def __check_init__(self):

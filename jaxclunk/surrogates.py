@@ -51,8 +51,10 @@ class Surrogates(eqx.Module):
         return len(PER_MESH) * n_lash + len(VEHICLE)
 
     def atol(self, n_lash: int):
-        per = jnp.array([1e-6, 1e-3, 1e-7, 1e-3])
-        return jnp.concatenate([jnp.tile(per, n_lash), jnp.array([1e-3])])
+        """Absolute tolerances of the accumulators: time [s], onsets [-], energy [J],
+        velocity moment [-] per lash element, then the jerk moment [-]."""
+        per = jnp.array([1e-4, 1e-1, 1e-5, 1e-1])
+        return jnp.concatenate([jnp.tile(per, n_lash), jnp.array([1e-1])])
 
     def rates(self, lash, m_eff, x, xd, jerk, eps):
         """d/dt of the accumulators, for lash deformations x, ẋ (arrays over the lash
