@@ -37,6 +37,13 @@ from .simulate import mesh_names, smoothed_lash_force
 from .solver import SolverOptions, result_code, result_name
 
 
+#: Default tolerances of the event-driven solves: 100x tighter than `SolverOptions()`.
+#: At the plain defaults Kvaerno5 separates the meshes 1e-8 s late, which the rattle after
+#: the brake release amplifies (transmission peak impact velocity +22 %); at 1e-2 of them
+#: the reference agrees with scipy's Radau and with a 1e-4 run (benchmarks/README.md).
+REFERENCE_OPTIONS = SolverOptions().scaled(1e-2)
+
+
 @dataclasses.dataclass
 class Transition:
     """One contact change: `t` [s], `mesh`, `before`/`after` modes, `velocity` ẋ [m/s]."""
@@ -198,7 +205,7 @@ def event_driven_solve(
     """
     if law not in ("exact", "smoothed"):
         raise ValueError(f"event_driven_solve: law must be 'exact' or 'smoothed', got {law!r}")
-    options = SolverOptions() if options is None else options
+    options = REFERENCE_OPTIONS if options is None else options
     if not sample_dt > 0:
         raise ValueError(f"event_driven_solve: sample_dt must be positive, got {sample_dt}")
     m = scenario.model
