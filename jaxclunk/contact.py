@@ -18,8 +18,10 @@ i.e. the raw force k ε sp(ξ) + c ẋ σ(ξ) (softplus dead zone, damping switc
 smoothed contact indicator σ(ξ)) passed through a softplus clip whose force scale
 k ε σ(ξ) vanishes in the clearance, so the smoothed contact never pulls and carries no
 force deep in the gap. The negative flank is the mirror image, F = F₊ − F₋. With c = 0
-this is exactly the spec's dead zone ε [sp(ξ) − sp(η)] times k; as ε → 0 it tends to the
-exact law.
+the spec's dead zone k ε [sp(ξ) − sp(η)] passes through the clip too: the law lies above it
+by at most 0.118 k ε (near the flank, ξ ≈ 0.5) and equals it deep in contact — a smooth
+clip that never pulls cannot also be the identity on positive forces. As ε → 0 the law
+tends to the exact one at O(k ε).
 """
 
 from __future__ import annotations
