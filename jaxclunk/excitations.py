@@ -96,8 +96,8 @@ class BrakeProfile(eqx.Module):
         # before the end of the tap: say so by name rather than by knot list
         if is_concrete(times) and np.any(np.asarray(times)[3] < np.asarray(times)[2]):
             raise ValueError(
-                f"brake: release_time = {np.asarray(self.release_time).tolist()} s must not be before the end "
-                f"of the tap, tap_time + tap_rise = {np.asarray(times)[2].tolist()} s"
+                f"brake: knot times out of order: release_time = {np.asarray(self.release_time).tolist()} s "
+                f"is before the end of the tap, tap_time + tap_rise = {np.asarray(times)[2].tolist()} s"
             )
         check_sorted("brake: knot times", times, axis=0)
 

@@ -155,7 +155,13 @@ def test_smoothed_event_times_match_exact(high_drag, high_drag_smoothed, mesh):
 
 @pytest.mark.parametrize("mesh", MESHES)
 def test_smoothed_peak_impact_velocity_matches_exact(high_drag, high_drag_smoothed, mesh):
-    """Peak impact velocity per mesh within 10 % (default ε and tolerances)."""
+    """Peak impact velocity per mesh within 10 % (default ε and tolerances).
+
+    Caveat (measured, not asserted): the transmission's peak is the strongest re-engagement
+    of a kHz bounce burst and is not converged at the default tolerances — the exact law
+    gives 0.249, 0.238, 0.205, 0.205, 0.204 m/s at tolerances ×1, ×0.5, ×0.1, ×0.03, ×0.01,
+    the smoothed law (ε = 1e-8) 0.248, 0.183, 0.183 at ×1, ×0.1, ×0.03: converged, they
+    differ by 10.6 %. The final drive's (0.222 m/s) agrees to 0.2 % at every tolerance."""
     _compare_peak(high_drag[1], high_drag_smoothed[1], mesh)
 
 
