@@ -140,9 +140,8 @@ def _compare_peak(exact, smoothed, mesh, rel=0.10):
             "transmission",
             marks=pytest.mark.xfail(
                 strict=True,
-                reason="measured at ε = 1e-8, default tolerances: events agree to < 0.3 ms except the "
-                "5th (4.6568 s smoothed vs 4.6639 s exact, 7.1 ms); the exact law itself moves that "
-                "event by 6.9 ms when the tolerances are cut tenfold",
+                reason="measured at ε = 1e-8 with the reference tolerances: 7 events each, all within "
+                "0.62 ms except the 6th, a 1 cm/s tap at 4.6625 s smoothed vs 4.6658 s exact (3.3 ms)",
             ),
         ),
         "final_drive",
@@ -155,13 +154,12 @@ def test_smoothed_event_times_match_exact(high_drag, high_drag_smoothed, mesh):
 
 @pytest.mark.parametrize("mesh", MESHES)
 def test_smoothed_peak_impact_velocity_matches_exact(high_drag, high_drag_smoothed, mesh):
-    """Peak impact velocity per mesh within 10 % (default ε and tolerances).
+    """Peak impact velocity per mesh within 10 % (default ε, reference tolerances).
 
-    Caveat (measured, not asserted): the transmission's peak is the strongest re-engagement
-    of a kHz bounce burst and is not converged at the default tolerances — the exact law
-    gives 0.249, 0.238, 0.205, 0.205, 0.204 m/s at tolerances ×1, ×0.5, ×0.1, ×0.03, ×0.01,
-    the smoothed law (ε = 1e-8) 0.248, 0.183, 0.183 at ×1, ×0.1, ×0.03: converged, they
-    differ by 10.6 %. The final drive's (0.222 m/s) agrees to 0.2 % at every tolerance."""
+    Measured: transmission 0.1864 smoothed vs 0.2046 m/s exact (−8.9 %), final drive
+    0.2218 vs 0.2220 (−0.1 %). The transmission's peak is the strongest re-engagement of a
+    kHz bounce burst and needs the reference tolerances: at `SolverOptions()` the exact law
+    gives 0.249 m/s (0.238 at ×0.5, 0.205 at ×0.1, 0.204 at ×0.01)."""
     _compare_peak(high_drag[1], high_drag_smoothed[1], mesh)
 
 
