@@ -25,7 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .scenario import Scenario, accessor, get_parameter, set_parameters
-from .simulate import _solve, finish, mesh_names
+from .simulate import SurrogateRates, _solve, mesh_names
 from .solver import SolverOptions, result_code, result_name
 from .surrogates import Surrogates
 
@@ -173,7 +173,7 @@ def _in_axes(scenario: Scenario, names):
 @eqx.filter_jit
 def _solve_chunk(scenario: Scenario, names: tuple, surrogates: Surrogates, options: SolverOptions):
     in_axes = _in_axes(scenario, names)
-    return jax.vmap(lambda sc: _solve(sc, surrogates, options, None), in_axes=(in_axes,))(scenario)
+    return jax.vmap(lambda sc: _solve(sc, SurrogateRates(sc, surrogates), options, None), in_axes=(in_axes,))(scenario)
 
 
 def sweep(

@@ -44,7 +44,6 @@ balance — drive against gradient, brake — do not make the normaliser small).
 
 from __future__ import annotations
 
-import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -53,10 +52,10 @@ from jax.scipy.special import spence
 from jaxtyping import Array
 
 from . import contact
-from .dynamics import absolute, deformations, quasi_static_state, split_state, vector_field
+from .dynamics import absolute, deformations, split_state
 from .excitations import GRAVITY
 from .scenario import Scenario
-from .simulate import smoothed_lash_force
+from .simulate import _solve
 from .solver import SolverOptions, result_name
 
 #: External work sources, in the order of the accumulator states.
@@ -183,35 +182,6 @@ def _energy_rates(scenario: Scenario, law: str, atol_energy: float) -> EnergyRat
 
 
 # --- solves ------------------------------------------------------------------------
-@eqx.filter_jit
-def _smoothed_solve(scenario: Scenario, options: SolverOptions, extra: EnergyRates, ts):
-    m = scenario.model
-    force = smoothed_lash_force(scenario)
-    y0, _ = quasi_static_state(scenario, force)
-    n_base = y0.shape[0]
-    y0 = jnp.concatenate([y0, jnp.zeros_like(extra.atol)])
-
-    def field(t, y, sc):
-        f = smoothed_lash_force(sc)
-        dy, aux = vector_field(sc, t, y[:n_base], f)
-        return jnp.concatenate([dy, extra.rates(sc, t, y[:n_base], dy, aux)])
-
-    sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(field),
-        options.make_solver(),
-        t0=scenario.t0,
-        t1=scenario.t1,
-        dt0=options.dt0,
-        y0=y0,
-        args=scenario,
-        saveat=diffrax.SaveAt(ts=ts),
-        stepsize_controller=options.controller(options.atol_vector(m.n_dofs, extra.atol)),
-        max_steps=options.max_steps,
-        throw=False,
-    )
-    return sol.ys, sol.result._value, sol.stats["num_steps"]
-
-
 def _sample_grid(scenario: Scenario, sample_dt):
     t0, t1 = float(scenario.t0), float(scenario.t1)
     dt = t1 - t0 if sample_dt is None else float(sample_dt)
@@ -273,7 +243,8 @@ def energy_balance(
         info.update(result=sol.result, n_steps=sol.n_steps, n_segments=sol.n_segments,
                     n_transitions=len(sol.transitions))
     else:
-        ys, code, steps = _smoothed_solve(scenario, options, extra, jnp.asarray(grid))
+        ys, code, steps, _ = _solve(scenario, extra, options, jnp.asarray(grid))
+        ys = ys[:-1]  # the last row repeats t1
         ys, ts = np.asarray(ys), grid
         info.update(result=result_name(code), n_steps=int(steps), n_segments=1, n_transitions=None)
     series = _series(scenario, law, ys, n_base)

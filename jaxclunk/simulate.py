@@ -103,45 +103,51 @@ def wheel_jerk(scenario: Scenario, t, y, dy, acc, lash_force):
     return scenario.rolling_radius * (tau_dot - B[:, w] @ Fdot) / m.inertia_vector()[w]
 
 
-def _augmented_field(t, y_aug, args):
-    scenario, surrogates = args
-    m = scenario.model
-    n_base = 2 * m.n_dofs + 2
-    y = y_aug[:n_base]
-    force = smoothed_lash_force(scenario)
-    dy, (x, xd, F, acc) = vector_field(scenario, t, y, force)
-    jerk = wheel_jerk(scenario, t, y, dy, acc, force)
-    lash, meff = lash_properties(scenario)
-    idx = jnp.array(m.lash_elements)
-    rates = surrogates.rates(lash, meff, x[idx], xd[idx], jerk, scenario.epsilon)
-    return jnp.concatenate([dy, rates])
+class SurrogateRates(eqx.Module):
+    """The online surrogates as accumulators for `_solve` (and the `extra` hook of
+    `jaxclunk.reference.event_driven_solve`): `atol` per state, `rates(scenario, t, y,
+    dy, aux)` their time derivatives from the base state and `vector_field`'s output."""
 
+    surrogates: Surrogates
+    atol: Array
 
-def initial_state(scenario: Scenario, surrogates: Surrogates | None = None):
-    """Smoothed quasi-static initial state, with zeroed accumulators appended."""
-    surrogates = Surrogates() if surrogates is None else surrogates
-    y0, _ = quasi_static_state(scenario, smoothed_lash_force(scenario))
-    n_lash = len(scenario.model.lash_elements)
-    return jnp.concatenate([y0, jnp.zeros(surrogates.n_states(n_lash))])
+    def __init__(self, scenario: Scenario, surrogates: Surrogates):
+        self.surrogates = surrogates
+        self.atol = surrogates.atol(len(scenario.model.lash_elements))
+
+    def rates(self, scenario, t, y, dy, aux):
+        x, xd, _, acc = aux
+        jerk = wheel_jerk(scenario, t, y, dy, acc, smoothed_lash_force(scenario))
+        lash, meff = lash_properties(scenario)
+        idx = jnp.array(scenario.model.lash_elements)
+        return self.surrogates.rates(lash, meff, x[idx], xd[idx], jerk, scenario.epsilon)
 
 
 @eqx.filter_jit
-def _solve(scenario: Scenario, surrogates: Surrogates, options: SolverOptions, ts):
+def _solve(scenario: Scenario, extra, options: SolverOptions, ts):
+    """One smoothed solve of the base state plus the accumulators `extra` (an object
+    with `atol` and `rates(scenario, t, y, dy, aux)`, started at zero and under error
+    control); saved at `ts` (if given) and at t1."""
     m = scenario.model
-    n_lash = len(m.lash_elements)
-    y0 = initial_state(scenario, surrogates)
-    atol = options.atol_vector(m.n_dofs, surrogates.atol(n_lash))
+    y0, _ = quasi_static_state(scenario, smoothed_lash_force(scenario))
+    n_base = y0.shape[0]
+    y0 = jnp.concatenate([y0, jnp.zeros_like(extra.atol)])
+
+    def field(t, y, sc):
+        dy, aux = vector_field(sc, t, y[:n_base], smoothed_lash_force(sc))
+        return jnp.concatenate([dy, extra.rates(sc, t, y[:n_base], dy, aux)])
+
     saveat = diffrax.SaveAt(t1=True) if ts is None else diffrax.SaveAt(ts=ts, t1=True)
     sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(_augmented_field),
+        diffrax.ODETerm(field),
         options.make_solver(),
         t0=scenario.t0,
         t1=scenario.t1,
         dt0=options.dt0,
         y0=y0,
-        args=(scenario, surrogates),
+        args=scenario,
         saveat=saveat,
-        stepsize_controller=options.controller(atol),
+        stepsize_controller=options.controller(options.atol_vector(m.n_dofs, extra.atol)),
         max_steps=options.max_steps,
         throw=False,
     )
@@ -166,18 +172,13 @@ def simulate(
         ts = jnp.asarray(ts, dtype=float)
         if ts.ndim != 1 or ts.size < 1:
             raise ValueError(f"simulate: ts must be a non-empty 1-D array of times, got shape {ts.shape}")
-    ys, result, n_steps, n_rej = _solve(scenario, surrogates, options, ts)
-    return finish(scenario, surrogates, ts, ys, result, n_steps, n_rej)
-
-
-def finish(scenario, surrogates, ts, ys, result, n_steps, n_rej) -> Simulation:
-    m = scenario.model
-    n_base = 2 * m.n_dofs + 2
-    y1 = ys[..., -1, :]
-    metrics = surrogates.finalise(y1[..., n_base:].T if y1.ndim > 1 else y1[n_base:], mesh_names(scenario), scenario.t1 - scenario.t0) if y1.ndim == 1 else None
+    ys, result, n_steps, n_rej = _solve(scenario, SurrogateRates(scenario, surrogates), options, ts)
+    n_base = 2 * scenario.model.n_dofs + 2
+    y1 = ys[-1]
+    metrics = surrogates.finalise(y1[n_base:], mesh_names(scenario), scenario.t1 - scenario.t0)
     return Simulation(
         ts=ts,
-        ys=None if ts is None else ys[..., :-1, :],
+        ys=None if ts is None else ys[:-1],
         y1=y1,
         surrogates=metrics,
         result=result,
