@@ -27,15 +27,15 @@ plus an exact-vs-smoothed mesh figure per drag.
 
 from __future__ import annotations
 
-import argparse
 import csv
-import math
 import sys
 import time
 from pathlib import Path
 
-HIGH_DRAG = 2.0  # N m s/rad
-LOW_DRAG = 0.5
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _common as common  # noqa: E402
+from _common import HIGH_DRAG, LOW_DRAG  # noqa: E402
+
 AFTER_RELEASE_WINDOW = 0.2  # s, "several single-sided impacts over the next 0.2 s"
 DEFAULT_OUT = "out/crest"
 
@@ -43,14 +43,10 @@ DEFAULT_OUT = "out/crest"
 # --- running ---------------------------------------------------------------------------
 def run(drag: float, law: str, t1: float, sample_dt: float, epsilon: float) -> dict:
     """Solve the default hill crest at turbine drag `drag` with `law`; metrics + timing."""
-    from jaxclunk.metrics import measure
     from jaxclunk.scenario import hill_crest
 
-    scenario = hill_crest(turbine_drag=drag, epsilon=epsilon, t1=t1)
-    start = time.perf_counter()
-    sol, metrics = measure(scenario, law, sample_dt=sample_dt)
-    return {"drag": drag, "law": law, "scenario": scenario, "sol": sol, "metrics": metrics,
-            "seconds": time.perf_counter() - start}
+    scenario = common.as_arrays(hill_crest(turbine_drag=drag, epsilon=epsilon, t1=t1))
+    return common.measure_run(scenario, law, sample_dt, f"D = {drag:g} N m s/rad, {law} law", drag=drag)
 
 
 # --- claims ----------------------------------------------------------------------------
@@ -89,23 +85,6 @@ def _flank(mode: int) -> str:
     return "drive" if mode > 0 else "coast"
 
 
-def _yes(ok: bool) -> str:
-    return "yes" if ok else "NO"
-
-
-def _fmt(value) -> str:
-    """Table cell: 5 significant digits (exponent form outside 1e-3 … 1e5)."""
-    if value is None:
-        return "none"
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return str(value)
-    if isinstance(value, int):
-        return str(value)
-    if value == 0 or 1e-3 <= abs(value) < 1e5:
-        return f"{value:.5g}"
-    return f"{value:.4e}"
-
-
 def table_rows(res: dict, high: dict | None) -> list[dict]:
     """Rows of the metrics table of one run: quantity, unit, per-mesh values, a total /
     vehicle value, the claim it is checked against and whether it agrees."""
@@ -124,7 +103,7 @@ def table_rows(res: dict, high: dict | None) -> list[dict]:
     if is_high:
         ok = all(v is not None and v >= t_rel for v in first.values())
         row("first separation", "s", first, None,
-            f"high drag: no separation before the brake release (≥ {t_rel:g} s)", _yes(ok))
+            f"high drag: no separation before the brake release (≥ {t_rel:g} s)", common.yes(ok))
     else:
         before = [v for v in first.values() if v is not None and v < t_rel]
         row("first separation", "s", first, None,
@@ -132,19 +111,19 @@ def table_rows(res: dict, high: dict | None) -> list[dict]:
             f"n/a: separates at {min(before):.3f} s, before the release" if before else "n/a")
     seps = {k: facts[k]["separations_after_release"] for k in meshes}
     row("separations after the brake release", "-", seps, None,
-        f"both meshes separate after the release (≥ {t_rel:g} s)", _yes(all(v > 0 for v in seps.values())))
+        f"both meshes separate after the release (≥ {t_rel:g} s)", common.yes(all(v > 0 for v in seps.values())))
     win = {k: facts[k]["window_events"] for k in meshes}
     single = all(len(facts[k]["window_flanks"]) == 1 for k in meshes)
     flanks = {k: "/".join(sorted(facts[k]["window_flanks"])) or "none" for k in meshes}
     row(f"clunk events within {AFTER_RELEASE_WINDOW:g} s of that separation", "-", win, None,
-        "several (≥ 2) impacts in each mesh over the next 0.2 s", _yes(all(v >= 2 for v in win.values())))
-    row("flank struck in that window", "-", flanks, None, "single-sided impacts", _yes(single))
+        "several (≥ 2) impacts in each mesh over the next 0.2 s", common.yes(all(v >= 2 for v in win.values())))
+    row("flank struck in that window", "-", flanks, None, "single-sided impacts", common.yes(single))
     events = {k: m[k]["n_events"] for k in meshes}
     total = sum(events.values())
     if high is not None and not is_high:
         high_total = sum(v["n_events"] for v in high["metrics"]["meshes"].values())
         row("clunk events (bursts)", "-", events, total,
-            f"more clunk events than with high drag ({high_total})", _yes(total > high_total))
+            f"more clunk events than with high drag ({high_total})", common.yes(total > high_total))
     else:
         row("clunk events (bursts)", "-", events, total)
     row("impacts (contact onsets)", "-", {k: m[k]["n_impacts"] for k in meshes},
@@ -180,11 +159,10 @@ def write_metrics(results: list[dict], out: Path) -> list[str]:
                f"{sm['n_steps']} steps, {sm['root_find_failures']} root-find fallbacks; "
                f"solve + metrics {res['seconds']:.1f} s.", ""]
         head = ["quantity", "unit", *[k.replace("_", " ") for k in meshes], "total / vehicle", "published claim", "agrees"]
-        md += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        md += common.markdown_table(head, [[r["quantity"], r["unit"], *(r[k] for k in meshes),
+                                            "" if r["total"] is None else r["total"], r["claim"], r["agrees"]]
+                                           for r in rows])
         for r in rows:
-            cells = [r["quantity"], r["unit"], *["" if r[k] == "" else _fmt(r[k]) for k in meshes],
-                     "" if r["total"] is None else _fmt(r["total"]), r["claim"], r["agrees"]]
-            md.append("| " + " | ".join(cells) + " |")
             for where in [*meshes, "total"]:
                 if (where == "total" and r[where] is None) or r[where] == "":
                     continue
@@ -193,13 +171,7 @@ def write_metrics(results: list[dict], out: Path) -> list[str]:
                               "value": r[where] if r[where] is not None else "none",
                               "claim": r["claim"], "agrees": r["agrees"]})
         md.append("")
-    md_path, csv_path = out / "metrics.md", out / "metrics.csv"
-    md_path.write_text("\n".join(md))
-    with open(csv_path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=["drag", "law", "quantity", "unit", "where", "value", "claim", "agrees"])
-        w.writeheader()
-        w.writerows(lines)
-    return [str(md_path), str(csv_path)]
+    return common.write_tables(out, "metrics", lines, md)
 
 
 def write_impacts(results: list[dict], out: Path) -> list[str]:
@@ -245,39 +217,26 @@ def write_figures(results: list[dict], out: Path) -> list[str]:
 
 
 # --- command line ----------------------------------------------------------------------
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be positive and finite: {text!r}")
-    return value
-
-
-def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="crest", description=__doc__.splitlines()[0])
-    p.add_argument("--out", default=DEFAULT_OUT, help=f"output directory (default {DEFAULT_OUT})")
-    p.add_argument("--t1", type=_positive, default=5.0, help="horizon [s] (default 5)")
-    p.add_argument("--sample-dt", type=_positive, default=1e-4, help="figure sampling step [s] (default 1e-4)")
+def parser():
+    p = common.parser("crest", __doc__, DEFAULT_OUT)
+    p.add_argument("--t1", type=common.positive, default=common.FULL_T1,
+                   help=f"horizon [s] (default {common.FULL_T1:g})")
+    p.add_argument("--sample-dt", type=common.positive, default=common.FULL_SAMPLE_DT,
+                   help=f"figure sampling step [s] (default {common.FULL_SAMPLE_DT:g})")
     p.add_argument("--smoothed", action="store_true", help="also run the smoothed law")
-    p.add_argument("--epsilon", type=_positive, default=1e-7, help="smoothing width ε [m] (default 1e-7)")
+    p.add_argument("--epsilon", type=common.positive, default=1e-7, help="smoothing width ε [m] (default 1e-7)")
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = common.output_dir(args)
     start = time.perf_counter()
     laws = ["exact", "smoothed"] if args.smoothed else ["exact"]
     results = []
     for law in laws:
         for drag in (HIGH_DRAG, LOW_DRAG):
-            res = run(drag, law, args.t1, args.sample_dt, args.epsilon)
-            sm = res["metrics"]["solver"]
-            print(f"{_title(res)}: {sm['result']}, {sm['n_segments']} segments, {res['seconds']:.1f} s", flush=True)
-            results.append(res)
+            results.append(run(drag, law, args.t1, args.sample_dt, args.epsilon))
     tables = write_metrics(results, out) + write_impacts(results, out)
     figures = write_figures(results, out)
     for res in results:

@@ -110,3 +110,83 @@ def test_plotted_forcing_matches_the_dynamics(crest_out, tmp_path):
     assert h.x.shape == (h.t.size, len(scenario.model.elements)) and abs(h.position[0] + 50.0) < 1e-12
     paths = plotting.plot_road(scenario, sol, tmp_path)  # horizon shorter than the zoom: one column
     assert [Path(p).name for p in paths] == ["road.png"]
+
+
+# --- convergence, brake release, drag vs axle damping (--quick: the manoeuvre moved to
+# 0.3–0.8 s on a 1 s horizon; with `_common.as_arrays` every study, crest included, shares
+# one compiled exact segment, so only the first test in the module pays for it) -------
+def _png(path):
+    assert path.exists() and path.stat().st_size > 10_000, path.name
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def _run_quick(name, tmp_path, figures):
+    """Run study `name` with --quick into tmp_path; check its figures; (CSV rows, Markdown)."""
+    assert _load(name).main(["--out", str(tmp_path), "--quick"]) == 0
+    for fig in figures:
+        _png(tmp_path / f"{fig}.png")
+    md = (tmp_path / f"{name}.md").read_text()
+    assert "| agrees |" in md and "## Claims" in md
+    return _rows(tmp_path / f"{name}.csv"), md
+
+
+def _finite_cells(rows, skip=()):
+    """Every cell that reads as a number is finite; returns how many there were."""
+    n = 0
+    for r in rows:
+        for k, v in r.items():
+            if k in skip or not _is_number(v):
+                continue
+            assert math.isfinite(float(v)), (k, v)
+            n += 1
+    return n
+
+
+def test_convergence_study(tmp_path):
+    rows, md = _run_quick("convergence", tmp_path,
+                          ("epsilon_error", "solver_error", "mesh_displacement_exact_vs_smoothed"))
+    assert {r["group"] for r in rows} == {"reference", "epsilon"}
+    assert {r["mesh"] for r in rows} == {"transmission", "final_drive"}
+    assert _finite_cells(rows) > 30
+    checked = [r for r in rows if r["agrees"]]
+    assert checked and {r["agrees"] for r in checked} <= {"yes", "NO"}
+    # ε = 1e-8 tracks the exact law: the first separation within 0.1 ms in both meshes
+    first = [r for r in rows if r["group"] == "epsilon" and r["metric"] == "first separation"]
+    assert len(first) == 2 and all(abs(float(r["difference"])) < 1e-4 for r in first)
+    assert "ε = 1e-08 m" in md
+
+
+def test_brake_release_study(tmp_path):
+    rows, _ = _run_quick("brake_release", tmp_path,
+                         ("release_duration", "tap_level", "deceleration", "mesh_displacement_fast_vs_slow"))
+    assert [float(r["release_duration_s"]) for r in rows] == [0.02, 0.1]
+    assert _finite_cells(rows) > 30
+    assert rows[0]["agrees"] == "reference" and rows[1]["agrees"] in ("yes", "NO")
+    # the cost: a slower release is a slower drop of the deceleration
+    lags = [float(r["response.release_lag"]) for r in rows]
+    assert 0 < lags[0] < lags[1]
+    # ... and the gain: the 0.1 s release leaves the gears in mesh where 0.02 s clunks
+    energy = [float(r["total.impact_energy"]) for r in rows]
+    assert energy[0] > 0.1 and energy[1] < 0.5 * energy[0]
+
+
+def test_drag_vs_axle_damping_study(tmp_path):
+    rows, _ = _run_quick("drag_vs_axle_damping", tmp_path,
+                         ("clunk_vs_damping", "modal_damping", "mesh_displacement_axle_damping"))
+    grid = {(float(r["turbine_drag_N_m_s_rad"]), float(r["axle_damping_scale"])): r for r in rows}
+    assert set(grid) == {(1.0, 1.0), (2.0, 1.0), (1.0, 2.0), (2.0, 2.0)}
+    assert _finite_cells(rows) > 40
+    # doubling the driveshaft/tyre damping doubles the axle-mode damping; the drag damps shuffle
+    z = {k: (float(r["zeta_shuffle"]), float(r["zeta_mode2"])) for k, r in grid.items()}
+    assert abs(z[(1.0, 2.0)][1] / z[(1.0, 1.0)][1] - 2.0) < 0.05
+    assert z[(2.0, 1.0)][0] > z[(1.0, 1.0)][0] and abs(z[(2.0, 1.0)][1] - z[(1.0, 1.0)][1]) < 1e-3
+    # the published remark, on the shortened manoeuvre: doubling the axle damping cuts the impact energy
+    energy = {k: float(r["total.impact_energy"]) for k, r in grid.items()}
+    assert all(energy[(d, 2.0)] < 0.8 * energy[(d, 1.0)] for d in (1.0, 2.0)), energy
+
+
+def test_new_studies_reject_bad_arguments():
+    for name, argv in (("convergence", ["--epsilons", "-1"]), ("brake_release", ["--durations", "0"]),
+                       ("drag_vs_axle_damping", ["--drags", "nan"])):
+        with pytest.raises(SystemExit):
+            _load(name).main(argv)
