@@ -330,27 +330,35 @@ def claims(rows: list[dict], trend: list[dict]) -> list[dict]:
     return out
 
 
+MESH_STYLE = {"transmission": dict(ls="-", marker="o"), "final_drive": dict(ls="--", marker="s", mfc="none")}
+
+
+def _mesh_style(mesh: str) -> dict:
+    return MESH_STYLE.get(mesh, dict(ls=":", marker="^"))
+
+
 def plot_epsilon_error(trend: list[dict], out: Path) -> list[str]:
-    """Log–log error of each metric against ε, per mesh; zero errors drawn at the floor."""
+    """Log–log error of each metric against ε, per mesh (solid ○ transmission, dashed □
+    final drive); a zero error is drawn at the floor."""
     import numpy as np
 
     plt = common.pyplot()
-
-    kinds = [("relative", "relative error [-]"), ("time", "|Δ first separation| [s]"), ("count", "Δ clunk events")]
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4.4), constrained_layout=True)
-    styles = {"transmission": "-", "final_drive": "--"}
-    floor = {"relative": 1e-8, "time": 1e-10}
+    kinds = [("relative", "|relative error| [-]"), ("time", "|Δ first separation| [s]"),
+             ("count", "Δ clunk events (smoothed − exact) [-]")]
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.8), constrained_layout=True)
+    floor = {"relative": 1e-6, "time": 1e-11}
     for ax, (kind, ylabel) in zip(axes, kinds):
-        colours = [m for _, m, _, kd in METRICS if kd == kind]
+        names = [m for _, m, _, kd in METRICS if kd == kind]
+        zero = False
         for t in (x for x in trend if x["kind"] == kind):
             eps = np.array(t["epsilons"])
-            style = dict(marker="o", color=f"C{colours.index(t['metric'])}",
-                         label=f"{t['metric']}, {t['mesh'].replace('_', ' ')}")
+            colour = f"C{list(MESH_STYLE).index(t['mesh'])}" if kind == "count" else f"C{names.index(t['metric'])}"
+            style = dict(color=colour, label=f"{t['metric']}, {t['mesh'].replace('_', ' ')}", **_mesh_style(t["mesh"]))
             if kind == "count":  # signed integer differences on a linear axis
-                ax.semilogx(eps, [np.nan if e is None else e for e in t["signed"]], styles.get(t["mesh"], "-"), **style)
+                ax.semilogx(eps, [np.nan if e is None else e for e in t["signed"]], **style)
                 continue
-            err = np.array([np.nan if e is None else max(e, floor[kind]) for e in t["errors"]])
-            ax.loglog(eps, err, styles.get(t["mesh"], "-"), **style)
+            zero = zero or any(e == 0 for e in t["errors"])
+            ax.loglog(eps, [np.nan if e is None else max(e, floor[kind]) for e in t["errors"]], **style)
         if kind == "relative":
             ax.axhline(RELATIVE_TOL, color="k", lw=0.8, ls=":", label=f"criterion {RELATIVE_TOL * 100:g} %")
             errs = [e for t in trend if t["kind"] == kind for e in t["errors"] if e]
@@ -361,31 +369,31 @@ def plot_epsilon_error(trend: list[dict], out: Path) -> list[str]:
             ax.axhline(SEPARATION_TOL, color="k", lw=0.8, ls=":", label=f"criterion {SEPARATION_TOL * 1e3:g} ms")
         else:
             ax.axhline(0, color="k", lw=0.8, ls=":")
+            lo, hi = ax.get_ylim()
+            ax.set_ylim(min(lo, -1.5), max(hi, 1.5))
             ax.yaxis.get_major_locator().set_params(integer=True)
-        if kind in floor:
-            ax.axhline(floor[kind], color="0.8", lw=0.6)
-        ax.set_xlabel("smoothing width ε [m]")
+        if zero:
+            ax.axhline(floor[kind], color="0.7", lw=0.6, label=f"zero error drawn at {floor[kind]:g}")
+        ax.set_xlabel("smoothing width ε [m] (decreasing →)")
         ax.set_ylabel(ylabel)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
         ax.invert_xaxis()
-    axes[0].set_title("impact velocity / energy / clearance time", fontsize=10)
+    axes[0].set_title("peak impact velocity, impact energy, time in clearance", fontsize=10)
     axes[1].set_title("first separation", fontsize=10)
-    axes[2].set_title("clunk events (smoothed − exact)", fontsize=10)
-    fig.suptitle("Smoothed law against the exact reference: metric error vs smoothing width ε (ε decreasing →; "
-                 f"zero drawn at {floor['relative']:g} / {floor['time']:g} s)")
+    axes[2].set_title("clunk events", fontsize=10)
+    fig.suptitle("Smoothed law against the exact reference (D = 2 hill crest): metric error vs smoothing width ε")
     return common.save(fig, out / "epsilon_error.png")
 
 
 def plot_solver_error(ref: dict, variants: list[dict], out: Path) -> list[str]:
-    """Relative change of the continuous metrics (and |Δ first separation|) against the
-    tolerance factor and against dtmax."""
+    """Relative change of the continuous metrics (and |Δ first separation| in s) against
+    the tolerance factor and against dtmax; the clunk-event changes written in a box."""
     import numpy as np
 
     plt = common.pyplot()
-
-    groups = [("tolerance", "tolerance factor (× default)", "tol_factor"), ("dtmax", "dtmax [s]", "dtmax")]
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.4), constrained_layout=True, squeeze=False)
+    groups = [("tolerance", "tolerance factor (× event-driven default)", "tol_factor"), ("dtmax", "dtmax [s]", "dtmax")]
+    fig, axes = plt.subplots(1, 2, figsize=(14, 5.6), constrained_layout=True, squeeze=False)
     floor = 1e-10
     for ax, (group, xlabel, xkey) in zip(axes[0], groups):
         runs = sorted((v for v in variants if v["group"] == group), key=lambda v: v[xkey])
@@ -395,20 +403,28 @@ def plot_solver_error(ref: dict, variants: list[dict], out: Path) -> list[str]:
             continue
         x = np.array([v[xkey] for v in runs])
         for k, (key, name, unit, kind) in enumerate(m for m in METRICS if m[3] in ("relative", "time")):
-            for mesh, ls in (("transmission", "-"), ("final_drive", "--")):
+            for mesh in ref["sol"].mesh_names:
                 err = [_error(kind, v["metrics"]["meshes"][mesh][key], ref["metrics"]["meshes"][mesh][key])
                        for v in runs]
                 err = np.array([np.nan if e is None else max(e, floor) for e in err])
                 lab = f"{name}{' [s, absolute]' if kind == 'time' else ''}, {mesh.replace('_', ' ')}"
-                ax.loglog(x, err, ls, marker="o", color=f"C{k}", label=lab)
-        ax.axhline(RELATIVE_TOL, color="k", lw=0.8, ls=":", label=f"{RELATIVE_TOL * 100:g} %")
+                ax.loglog(x, err, color=f"C{k}", label=lab, **_mesh_style(mesh))
+        ax.axhline(RELATIVE_TOL, color="k", lw=0.8, ls=":", label=f"criterion {RELATIVE_TOL * 100:g} %")
+        common.log_ticks(ax, x)
+        events = [f"{v['label']}: " + ", ".join(
+            f"{m.replace('_', ' ')} {v['metrics']['meshes'][m]['n_events'] - ref['metrics']['meshes'][m]['n_events']:+d}"
+            for m in ref["sol"].mesh_names) for v in runs]
+        ax.text(0.02, 0.98, "Δ clunk events vs reference\n" + "\n".join(events), transform=ax.transAxes,
+                fontsize=7, va="top", ha="left", bbox=dict(fc="white", ec="0.7", alpha=0.9))
         ax.set_xlabel(xlabel)
-        ax.set_ylabel("|relative change| vs reference [-]")
+        ax.set_ylabel("|relative change| vs reference [-] (first separation: [s])")
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=7)
-        ax.set_title(f"exact law: {group}", fontsize=10)
-    fig.suptitle("Exact reference: change of the clunk metrics with solver tolerance and maximum step "
-                 f"(zero drawn at {floor:g})")
+        ax.set_title(f"exact law: {group} (solid ○ transmission, dashed □ final drive)", fontsize=10)
+    handles, labels = next((ax.get_legend_handles_labels() for ax in axes[0] if ax.get_lines()), ([], []))
+    if handles:
+        fig.legend(handles, labels, loc="outside lower center", ncol=5, fontsize=8)
+    fig.suptitle("Exact reference (D = 2 hill crest): change of the clunk metrics with solver tolerance and maximum "
+                 f"step (a zero change is drawn at {floor:g})")
     return common.save(fig, out / "solver_error.png")
 
 
