@@ -258,7 +258,7 @@ def plot_modal(records: list[dict], out: Path) -> list[str]:
     axes[0].set_xlabel("turbine drag D [N m s/rad]")
     axes[0].set_ylabel("modal damping ratio ζ [%]")
     axes[0].set_title("modal damping (modal_analysis)", fontsize=10)
-    axes[0].legend(fontsize=6, ncol=len(scales), loc="upper left")
+    axes[0].legend(fontsize=6, ncol=len(scales), loc="upper center", bbox_to_anchor=(0.5, -0.16))
     for ax, key, xlabel in ((axes[1], "zeta_mode2", "axle-mode damping ζ₂ [%]"),
                             (axes[2], "zeta_shuffle", "shuffle damping ζ₁ [%]")):
         for k, f in enumerate(scales):
@@ -269,7 +269,8 @@ def plot_modal(records: list[dict], out: Path) -> list[str]:
                 ax.annotate(f"D={r['turbine_drag_N_m_s_rad']:g}", (r[key] * 100, r["total.impact_energy"]),
                             fontsize=7, xytext=(3, 3), textcoords="offset points")
         ax.set_xlabel(xlabel)
-        ax.set_ylabel("total impact energy (both meshes) [J]")
+        ax.set_yscale("log")
+        ax.set_ylabel("total impact energy (both meshes) [J] (log)")
         ax.legend(fontsize=7)
         ax.set_title(f"clunk against {xlabel.split(' ζ')[0]}", fontsize=10)
     for ax in axes:
