@@ -1,5 +1,7 @@
-"""Baseline for benchmarks/transient.py: the exact (non-smooth) model integrated by
-scipy's Radau with event location and restarts.
+"""Baselines for benchmarks/transient.py — the exact (non-smooth) model integrated by
+scipy's Radau with event location and restarts (`ScipyRadauExact`) — and for
+benchmarks/batch.py — the smoothed model with the online surrogates, one Radau solve
+per variant (`ScipyRadauSmoothed`, at the end of this docstring).
 
 The model is jaxclunk's own: the right-hand side is `jaxclunk.dynamics.vector_field`
 with the exact lash force of the current contact modes
@@ -15,6 +17,11 @@ state (`quasi_static_state`) and initial modes (`_initial_modes`).
 
 The modes are a traced argument, so each jitted function compiles once; `warm_up`
 compiles them before anything is timed.
+
+`ScipyRadauSmoothed` integrates the state and right-hand side of
+`jaxclunk.simulate._solve` (`smoothed_field`: `vector_field` with the smoothed law,
+then the surrogate rates), rhs and `jax.jacfwd` Jacobian jitted once for all variants
+of a sweep (the scenario is a jit argument).
 """
 
 from __future__ import annotations
@@ -22,6 +29,7 @@ from __future__ import annotations
 import dataclasses
 import time
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -250,6 +258,88 @@ class ScipyRadauExact:
             mode_time=mode_time,
             wall=wall,
         )
+
+
+class ScipyRadauSmoothed:
+    """scipy Radau on jaxclunk's smoothed model with the online surrogates: the state and
+    right-hand side `jaxclunk.simulate._solve` integrates (`vector_field` with
+    `smoothed_lash_force`, then `Surrogates.rates` with `wheel_jerk`), one solve from
+    t0 to t1 with no events, same rtol, per-component atol (`atol_vector` with the
+    surrogates' atol), first step and start state.
+
+    The rhs and its `jax.jacfwd` are `eqx.filter_jit`-ed functions of (t, y, scenario):
+    variants that differ in array leaves of the scenario (swept parameters set with
+    `set_parameters`) share one compiled version; `warm_up` compiles them."""
+
+    def __init__(self, s, options: SolverOptions | None = None, surrogates=None):
+        from jaxclunk.surrogates import Surrogates
+
+        self.s = s
+        self.options = SolverOptions() if options is None else options
+        self.surrogates = Surrogates() if surrogates is None else surrogates
+        m = s.model
+        self.n_base = 2 * m.n_dofs + 2
+        self.names = mesh_names(s)
+        sg = self.surrogates
+        self.atol = np.asarray(self.options.atol_vector(m.n_dofs, sg.atol(len(m.lash_elements))))
+        self.rtol = float(self.options.rtol)
+        self._f = eqx.filter_jit(lambda t, y, sc: smoothed_field(sc, sg, t, y))
+        self._jac = eqx.filter_jit(jax.jacfwd(lambda t, y, sc: smoothed_field(sc, sg, t, y), argnums=1))
+
+    def initial(self, sc):
+        from jaxclunk.simulate import smoothed_lash_force
+
+        y0, _ = quasi_static_state(sc, smoothed_lash_force(sc))
+        return np.concatenate([np.asarray(y0, dtype=np.float64), np.zeros(self.atol.size - self.n_base)])
+
+    def warm_up(self, sc=None):
+        sc = self.s if sc is None else sc
+        y0 = self.initial(sc)
+        np.asarray(self._f(np.asarray(0.0), y0, sc))
+        np.asarray(self._jac(np.asarray(0.0), y0, sc))
+
+    def solve(self, sc=None):
+        """(final state, stats dict with status/n_steps/nfev/njev/nlu, wall seconds);
+        the timed part covers the start state and the integration."""
+        sc = self.s if sc is None else sc
+        counters = {"rhs": 0}
+        start = time.perf_counter()
+        y0 = self.initial(sc)
+
+        def fun(tt, yy):
+            counters["rhs"] += 1
+            return np.asarray(self._f(np.asarray(tt, dtype=np.float64), yy, sc))
+
+        def jac(tt, yy):
+            return np.asarray(self._jac(np.asarray(tt, dtype=np.float64), yy, sc))
+
+        sol = solve_ivp(fun, (float(sc.t0), float(sc.t1)), y0, method="Radau", rtol=self.rtol, atol=self.atol,
+                        jac=jac, first_step=self.options.dt0)
+        wall = time.perf_counter() - start
+        stats = {"status": int(sol.status), "message": sol.message, "n_steps": len(sol.t) - 1,
+                 "nfev": int(sol.nfev), "njev": int(sol.njev), "nlu": int(sol.nlu), "rhs_calls": counters["rhs"]}
+        return np.asarray(sol.y[:, -1]), stats, wall
+
+    def metrics(self, y1, sc=None):
+        sc = self.s if sc is None else sc
+        fin = self.surrogates.finalise(jnp.asarray(y1[self.n_base :]), self.names, float(sc.t1) - float(sc.t0))
+        return {k: float(v) for k, v in fin.items()}
+
+
+def smoothed_field(sc, surrogates, t, y):
+    """d/dt of [base state, surrogate accumulators] for the smoothed law: the field
+    `jaxclunk.simulate._solve` integrates."""
+    from jaxclunk.simulate import lash_properties, smoothed_lash_force, wheel_jerk
+
+    n_base = 2 * sc.model.n_dofs + 2
+    yb = y[:n_base]
+    force = smoothed_lash_force(sc)
+    dy, (x, xd, _, acc) = vector_field(sc, t, yb, force)
+    jerk = wheel_jerk(sc, t, yb, dy, acc, force)
+    lash, meff = lash_properties(sc)
+    idx = jnp.array(sc.model.lash_elements)
+    rates = surrogates.rates(lash, meff, x[idx], xd[idx], jerk, sc.epsilon)
+    return jnp.concatenate([dy, rates])
 
 
 def summarise_transitions(transitions, names, strong: float = 0.05):

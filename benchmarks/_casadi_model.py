@@ -1,0 +1,388 @@
+"""Baseline for benchmarks/batch.py: jaxclunk's smoothed model written as a CasADi SX
+expression and integrated by CVODES (SUNDIALS) through `casadi.integrator`.
+
+The translator reads the numbers of a `jaxclunk.scenario.Scenario` and writes the same
+vector field as `jaxclunk.simulate._solve` integrates, term by term:
+
+- `jaxclunk.dynamics.vector_field`: twist coordinates, element forces F = k x + c ẋ with
+  B, k, c from the `Model`, the smoothed lash law of `jaxclunk.contact` on the lash
+  elements, J θ̈ = τ_ext − Bᵀ F; engine map (bilinear, clamped: written as a sum of
+  tensor-product hat functions, which is bilinear interpolation), firing harmonics,
+  turbine drag and its mean-speed low-pass, brake and throttle knot profiles
+  (`jnp.interp`, held at the ends: a sum of clipped ramps), parabolic hill, road load;
+- the online surrogates of `jaxclunk.surrogates.Surrogates.rates`, with the vehicle jerk
+  of `jaxclunk.simulate.wheel_jerk` (directional derivatives by `casadi.jtimes`).
+
+Swept parameters (named scenario parameters, e.g. lash_transmission, turbine_drag,
+brake_release_time) are CasADi parameters `p`, so one integrator, built once, solves
+every variant. CasADi's CVODES interface takes one scalar `abstol`; jaxclunk's error
+control is per component, so CVODES integrates the scaled state z = y / atol with
+abstol = 1 and the same rtol: CVODES' weight 1/(rtol |z_i| + 1) on z is jaxclunk's
+1/(rtol |y_i| + atol_i) on y, the same error norm.
+
+`check_rhs` compares the SX right-hand side with jaxclunk's at random states.
+"""
+
+from __future__ import annotations
+
+import time
+
+import casadi as ca
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+
+import jaxclunk  # noqa: F401  (float64)
+from jaxclunk.dynamics import quasi_static_state, vector_field
+from jaxclunk.excitations import GRAVITY, RAD_S_TO_RPM, PiecewiseLinear
+from jaxclunk.presets import MESHES
+from jaxclunk.scenario import get_parameter, set_parameters
+from jaxclunk.simulate import lash_properties, mesh_names, smoothed_lash_force, wheel_jerk
+from jaxclunk.solver import SolverOptions
+from jaxclunk.surrogates import Surrogates
+
+
+# --- smooth functions, written so that neither they nor their derivatives overflow ----
+def softplus(z):
+    return ca.fmax(z, 0) + ca.log1p(ca.exp(-ca.fabs(z)))
+
+
+def sigmoid(z):
+    """1/(1 + e^{−z}), as XLA evaluates `jax.nn.sigmoid` (the same rounding, which the
+    flux 1 − σ deep in contact depends on); z clipped at −700 so that neither the value
+    nor its derivative meets inf/inf (σ(−700) = 1e−304)."""
+    return 1.0 / (1.0 + ca.exp(-ca.fmax(z, -700.0)))
+
+
+def sp_over_sigmoid(z):
+    """sp(z)/σ(z) as `jaxclunk.contact._sp_over_sigmoid`."""
+    neg = z < 0
+    u = ca.exp(ca.fmin(z, 0))
+    small = u < 1e-8
+    u_safe = ca.if_else(small, 1.0, u)
+    ratio_neg = (1.0 + u) * ca.if_else(small, 1.0 - 0.5 * u, ca.log1p(u_safe) / u_safe)
+    z_pos = ca.if_else(neg, 1.0, z)
+    ratio_pos = softplus(z_pos) * (1.0 + ca.exp(-z_pos))
+    return ca.if_else(neg, ratio_neg, ratio_pos)
+
+
+def sx_lash_force(x, xd, k, c, lash, eps):
+    half = 0.5 * lash
+    rate = c * xd / (k * eps)
+
+    def flank(z, r):
+        return k * eps * sigmoid(z) * softplus(sp_over_sigmoid(z) + r)
+
+    return flank((x - half) / eps, rate) - flank((-x - half) / eps, -rate)
+
+
+def interp(t, times, values):
+    """`jnp.interp(t, times, values)` for sorted knots (held constant outside)."""
+    out = values[0]
+    for k in range(len(times) - 1):
+        dv = values[k + 1] - values[k]
+        if isinstance(dv, float) and dv == 0.0:
+            continue
+        out = out + dv * ca.fmin(ca.fmax((t - times[k]) / (times[k + 1] - times[k]), 0), 1)
+    return out
+
+
+def hats(x, grid):
+    """Piecewise-linear hat basis on `grid` at x (clamped): Σ h_i f_i is `interp`."""
+    g = [float(v) for v in grid]
+    x = ca.fmin(ca.fmax(x, g[0]), g[-1])
+    n = len(g)
+    out = []
+    for i in range(n):
+        up = (x - g[i - 1]) / (g[i] - g[i - 1]) if i > 0 else None
+        down = (g[i + 1] - x) / (g[i + 1] - g[i]) if i < n - 1 else None
+        if up is None:
+            out.append(ca.fmin(ca.fmax(down, 0), 1))
+        elif down is None:
+            out.append(ca.fmin(ca.fmax(up, 0), 1))
+        else:
+            out.append(ca.fmax(0, ca.fmin(up, down)))
+    return out
+
+
+class CasadiModel:
+    """The smoothed model of `scenario` with its surrogates, as CasADi SX functions of
+    (t, y, p), `p` the values of the parameters `params` (names of scenario parameters)."""
+
+    def __init__(self, scenario, params=(), *, surrogates: Surrogates | None = None,
+                 options: SolverOptions | None = None):
+        self.s = s = scenario
+        self.params = tuple(params)
+        self.surrogates = sg = Surrogates() if surrogates is None else surrogates
+        self.options = SolverOptions() if options is None else options
+        m = s.model
+        n = self.n = m.n_dofs
+        self.n_lash = len(m.lash_elements)
+        self.n_base = 2 * n + 2
+        self.n_state = self.n_base + sg.n_states(self.n_lash)
+        self.names = mesh_names(s)
+        p = ca.SX.sym("p", len(self.params))
+        t = ca.SX.sym("t")
+        y = ca.SX.sym("y", self.n_state)
+        self._p, self._t, self._y = p, t, y
+
+        def par(name):
+            if name in self.params:
+                return p[self.params.index(name)]
+            return float(np.asarray(get_parameter(s, name)))
+
+        lash_param = {m.element_index(full): f"lash_{short}" for short, full in MESHES.items()
+                      if full in m.element_names}
+        for name in self.params:
+            get_parameter(s, name)  # unknown names raise
+            if name.startswith("lash_") or name in ("turbine_drag",) or name.startswith(("brake_", "throttle_")):
+                continue
+            if name not in ("epsilon", "road_load", "hill_height", "hill_width", "turbine_time_constant",
+                            "harmonic_fraction", "harmonic_offset"):
+                raise ValueError(f"casadi translator: parameter {name!r} is not translated")
+
+        J = np.asarray(m.inertia_vector(), dtype=float)
+        B = np.asarray(m.deformation_matrix(), dtype=float)
+        kv = np.asarray(m.stiffness_vector(), dtype=float)
+        cv = np.asarray(m.damping_vector(), dtype=float)
+        rho = np.asarray(m.rigid_body_mode(), dtype=float)
+        rho_t = rho.copy()
+        r = m.reference
+        rho_t[r] = 0.0
+        eps = par("epsilon")
+        e = m.dof_index(s.engine_node)
+        w = m.dof_index(s.wheel_node)
+        brake_idx = [m.dof_index(b) for b in s.brake_nodes]
+        r_w = float(s.rolling_radius)
+        mass = J[w] / r_w**2
+
+        lash_el = list(m.lash_elements)
+
+        def lash_of(i):
+            return par(lash_param[i]) if i in lash_param else float(m.elements[i].lash)
+
+        def forces(x, xd):
+            F = []
+            for i in range(B.shape[0]):
+                if i in lash_el:
+                    el = m.elements[i]
+                    F.append(sx_lash_force(x[i], xd[i], float(el.stiffness), float(el.damping), lash_of(i), eps))
+                else:
+                    F.append(kv[i] * x[i] + cv[i] * xd[i])
+            return ca.vertcat(*F)
+
+        # excitations
+        thr_grid = np.asarray(s.engine.throttle, dtype=float)
+        rpm_grid = np.asarray(s.engine.speed_rpm, dtype=float)
+        T_map = np.asarray(s.engine.torque, dtype=float)
+
+        def engine(thr, speed):
+            hu = hats(thr, thr_grid)
+            hv = hats(speed * RAD_S_TO_RPM, rpm_grid)
+            return sum(T_map[i, j] * hu[i] * hv[j] for i in range(len(hu)) for j in range(len(hv)))
+
+        if isinstance(s.throttle, PiecewiseLinear):
+            throttle = lambda tt: interp(tt, *[list(np.asarray(a, float)) for a in s.throttle.knots()])  # noqa: E731
+        else:
+            t_out = par("throttle_tip_out_time")
+            thr_i, thr_f = par("throttle_initial"), par("throttle_final")
+            throttle = lambda tt: interp(tt, [0.0, t_out, t_out + par("throttle_tip_out_duration")],  # noqa: E731
+                                         [thr_i, thr_i, thr_f])
+        if isinstance(s.brake, PiecewiseLinear):
+            brake = lambda tt: interp(tt, *[list(np.asarray(a, float)) for a in s.brake.knots()])  # noqa: E731
+        else:
+            t_tap, t_rel = par("brake_tap_time"), par("brake_release_time")
+            t_off = t_rel + par("brake_release_duration")
+            t_on = t_off + par("brake_reapply_delay")
+            lvl, hold = par("brake_tap_level"), par("brake_hold_level")
+            times = [0.0, t_tap, t_tap + par("brake_tap_rise"), t_rel, t_off, t_on, t_on + par("brake_reapply_rise")]
+            brake = lambda tt: interp(tt, times, [0.0, 0.0, lvl, lvl, 0.0, 0.0, hold])  # noqa: E731
+        h, wd = par("hill_height"), par("hill_width")
+        frac, offs, order = par("harmonic_fraction"), par("harmonic_offset"), float(s.harmonics.order)
+        D, tau_c = par("turbine_drag"), par("turbine_time_constant")
+        road = par("road_load")
+
+        def angle(pos):
+            inside = ca.fabs(pos) <= 0.5 * wd
+            return ca.atan(ca.if_else(inside, -8.0 * h * pos / wd**2, 0.0))
+
+        def external(tt, theta, omega, pos, wbar):
+            tau = [0.0] * n
+            speed = omega[e]
+            mean = engine(throttle(tt), speed)
+            tau[e] = tau[e] + mean + (frac * ca.fmax(mean, 0.0) + offs) * ca.sin(order * theta[e]) - D * (speed - wbar)
+            b = brake(tt)
+            for i in brake_idx:
+                tau[i] = tau[i] - b / len(brake_idx)
+            phi = angle(pos)
+            tau[w] = tau[w] + (-mass * GRAVITY * ca.sin(phi) * r_w) - road
+            return ca.vertcat(*tau), r_w * omega[w] * ca.cos(phi), (speed - wbar) / tau_c
+
+        q, qd, pos, wbar = y[:n], y[n : 2 * n], y[2 * n], y[2 * n + 1]
+        theta = q + rho_t * q[r]
+        omega = qd + rho_t * qd[r]
+        q0 = ca.vertcat(*[0.0 if i == r else q[i] for i in range(n)])
+        qd0 = ca.vertcat(*[0.0 if i == r else qd[i] for i in range(n)])
+        x = ca.mtimes(ca.DM(B), q0)
+        xd = ca.mtimes(ca.DM(B), qd0)
+        F = forces(x, xd)
+        tau, s_dot, wbar_dot = external(t, theta, omega, pos, wbar)
+        acc = (tau - ca.mtimes(ca.DM(B.T), F)) / ca.DM(J)
+        qdd = acc - ca.DM(rho_t) * acc[r]
+        dy = ca.vertcat(qd, qdd, s_dot, wbar_dot)
+
+        # vehicle jerk (jaxclunk.simulate.wheel_jerk): d/dt of the wheel's torque balance
+        xs, xds, dxs, dxds = (ca.SX.sym(nm, B.shape[0]) for nm in ("xs", "xds", "dxs", "dxds"))
+        Fdot_fn = ca.Function("Fdot", [xs, xds, dxs, dxds, p],
+                              [ca.jtimes(forces(xs, xds), ca.vertcat(xs, xds), ca.vertcat(dxs, dxds))])
+        ts_, th_, om_, ps_, wb_ = ca.SX.sym("ts"), ca.SX.sym("th", n), ca.SX.sym("om", n), ca.SX.sym("ps"), ca.SX.sym("wb")
+        dts_, dth_, dom_, dps_, dwb_ = ca.SX.sym("dts"), ca.SX.sym("dth", n), ca.SX.sym("dom", n), ca.SX.sym("dps"), ca.SX.sym("dwb")
+        tau_w = external(ts_, th_, om_, ps_, wb_)[0][w]
+        args = ca.vertcat(ts_, th_, om_, ps_, wb_)
+        seeds = ca.vertcat(dts_, dth_, dom_, dps_, dwb_)
+        taudot_fn = ca.Function("taudot", [ts_, th_, om_, ps_, wb_, dts_, dth_, dom_, dps_, dwb_, p],
+                                [ca.jtimes(tau_w, args, seeds)])
+        xdd = ca.mtimes(ca.DM(B), acc)
+        Fdot = Fdot_fn(x, xd, xd, xdd, p)
+        tau_dot = taudot_fn(t, theta, omega, pos, wbar, 1.0, omega, acc, s_dot, wbar_dot, p)
+        jerk = r_w * (tau_dot - ca.mtimes(ca.DM(B[:, w]).T, Fdot)) / J[w]
+
+        # surrogates (jaxclunk.surrogates.Surrogates.rates)
+        wid, pexp = float(sg.width), float(sg.exponent)
+        vs, js = float(sg.velocity_scale), float(sg.jerk_scale)
+        Jn = J
+        rates = []
+        for i in lash_el:
+            el = m.elements[i]
+            a_, b_ = m.node_index[i]
+            meff = float(el.effective_mass(Jn[a_], Jn[b_]))
+            lash = lash_of(i)
+            half = 0.5 * lash
+            xi, xdi = x[i], xd[i]
+            gap = 1.0 - (sigmoid((xi - half) / eps) + sigmoid((-xi - half) / eps))
+            a = half - 4.0 * wid
+            sp_ = sigmoid((xi - a) / wid)
+            sn = sigmoid((-xi - a) / wid)
+            flux = ca.fmax((sp_ * (1 - sp_) - sn * (1 - sn)) * xdi / wid, 0.0)
+            rates += [gap, flux, 0.5 * meff * xdi**2 * flux, (ca.fabs(xdi) / vs) ** pexp * flux]
+        rates.append((ca.fabs(jerk) / js) ** pexp)
+        self.rhs_expr = ca.vertcat(dy, *rates)
+        self.rhs = ca.Function("rhs", [t, y, p], [self.rhs_expr])
+        self.atol = np.asarray(self.options.atol_vector(n, sg.atol(self.n_lash)), dtype=float)
+
+    def scenario_for(self, values):
+        return set_parameters(self.s, dict(zip(self.params, [float(v) for v in values])))
+
+    def initial_state(self, values):
+        sc = self.scenario_for(values)
+        y0, _ = quasi_static_state(sc, smoothed_lash_force(sc))
+        return np.concatenate([np.asarray(y0, dtype=float), np.zeros(self.n_state - self.n_base)])
+
+    def integrator(self, *, max_order: int = 2, jit: bool = False, max_num_steps: int = 2_000_000):
+        """CVODES (BDF, `max_order`) from t0 to t1 on the scaled state z = y / atol.
+        `jit`: the DAE function is compiled to C (CasADi's `jit` with the system C
+        compiler); otherwise CasADi evaluates the SX graph in its virtual machine."""
+        z = ca.SX.sym("z", self.n_state)
+        A = ca.DM(self.atol)
+        ode = self.rhs(self._t, A * z, self._p) / A
+        opts = {
+            "linear_multistep_method": "bdf",
+            "max_order": float(max_order),
+            "reltol": float(self.options.rtol),
+            "abstol": 1.0,
+            "max_num_steps": int(max_num_steps),
+            "step0": float(self.options.dt0),
+        }
+        if jit:
+            fopts = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"], "verbose": False},
+                     "jit_temp_suffix": False}
+            empty = ca.SX(0, 1)
+            dae = ca.Function("dae", [self._t, z, ca.SX.sym("zalg", 0), self._p, ca.SX.sym("u", 0)],
+                              [ode, empty, empty, empty], ca.dyn_in(), ca.dyn_out(), fopts)
+        else:
+            dae = {"x": z, "p": self._p, "t": self._t, "ode": ode}
+        return ca.integrator("cvodes_crest", "cvodes", dae, float(self.s.t0), [float(self.s.t1)], opts)
+
+    def solve(self, integrator, values):
+        """(final state y1, stats dict, wall seconds, CPU seconds) of the integration call;
+        the start state (jaxclunk's quasi-static Newton solve, eager JAX) is not timed."""
+        y0 = self.initial_state(values)
+        start, cpu = time.perf_counter(), time.process_time()
+        out = integrator(x0=y0 / self.atol, p=np.asarray(values, dtype=float))
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+        y1 = np.asarray(out["xf"]).ravel() * self.atol
+        return y1, dict(integrator.stats()), wall, cpu
+
+    def metrics(self, y1):
+        fin = self.surrogates.finalise(jnp.asarray(y1[self.n_base :]), self.names, float(self.s.t1) - float(self.s.t0))
+        return {k: float(v) for k, v in fin.items()}
+
+    def jax_rhs(self, t, y, values):
+        """jaxclunk's own right-hand side (base state and surrogates) at (t, y)."""
+        return np.asarray(_jax_rhs(self.scenario_for(values), self.surrogates, jnp.asarray(t), jnp.asarray(y)))
+
+    def blocks(self):
+        """Index blocks of the state for the normwise comparison: q̇, q̈, (ṡ, dω̄/dt),
+        then each accumulator rate on its own."""
+        n, nb = self.n, self.n_base
+        return [np.arange(0, n), np.arange(n, 2 * n), np.arange(2 * n, nb)] + [
+            np.array([i]) for i in range(nb, self.n_state)
+        ]
+
+    def rel_diff(self, fc, fj):
+        """max over blocks of ‖fc − fj‖∞ / max(‖fj‖∞, 1e-200) (blockwise relative
+        difference; the floor ignores rates of 1e-300, the σ(z < −700) clip)."""
+        worst = 0.0
+        for b in self.blocks():
+            scale = max(float(np.max(np.abs(fj[b]))), 1e-200)
+            worst = max(worst, float(np.max(np.abs(fc[b] - fj[b]))) / scale)
+        return worst
+
+    def check_rhs(self, values_list, n_states: int = 3, seed: int = 0) -> float:
+        """Largest blockwise relative difference (`rel_diff`) of the SX right-hand side
+        from jaxclunk's, at random states around the start state of each variant (twists
+        and speeds perturbed, random times and hill positions) and with each lash
+        deformation placed at δ/2 − 3ε, δ/2, δ/2 + 2ε (clearance, flank, contact)."""
+        rng = np.random.default_rng(seed)
+        worst = 0.0
+        m = self.s.model
+        B = np.asarray(m.deformation_matrix())
+
+        def compare(t, y, values):
+            fj = self.jax_rhs(t, y, values)
+            fc = np.asarray(self.rhs(t, y, np.asarray(values, float))).ravel()
+            return self.rel_diff(fc, fj)
+
+        for values in values_list:
+            y0 = self.initial_state(values)
+            for _ in range(n_states):
+                y = y0.copy()
+                y[: self.n] += rng.normal(scale=2e-3, size=self.n) * (np.arange(self.n) != m.reference)
+                y[self.n : 2 * self.n] += rng.normal(scale=0.5, size=self.n)
+                y[2 * self.n] = rng.uniform(-60, 60)
+                y[self.n_base :] = rng.uniform(0, 1, size=self.n_state - self.n_base)
+                worst = max(worst, compare(float(rng.uniform(float(self.s.t0), float(self.s.t1))), y, values))
+            sc = self.scenario_for(values)
+            for i, li in zip(m.lash_elements, np.asarray(lash_properties(sc)[0])):
+                for off in (-3.0, 0.0, 2.0):
+                    y = y0.copy()
+                    q = y[: self.n].copy()
+                    q[m.reference] = 0.0
+                    a_ = m.node_index[i][0]
+                    y[a_] += (0.5 * li + off * float(sc.epsilon) - B[i] @ q) / B[i, a_]
+                    y[self.n + a_] += rng.normal(scale=0.05)
+                    worst = max(worst, compare(float(rng.uniform(float(self.s.t0), float(self.s.t1))), y, values))
+        return worst
+
+
+@eqx.filter_jit
+def _jax_rhs(sc, surrogates, t, y):
+    n_base = 2 * sc.model.n_dofs + 2
+    yb = y[:n_base]
+    force = smoothed_lash_force(sc)
+    dy, (x, xd, _, acc) = vector_field(sc, t, yb, force)
+    jerk = wheel_jerk(sc, t, yb, dy, acc, force)
+    lash, meff = lash_properties(sc)
+    idx = jnp.array(sc.model.lash_elements)
+    rates = surrogates.rates(lash, meff, x[idx], xd[idx], jerk, sc.epsilon)
+    return jnp.concatenate([dy, rates])
