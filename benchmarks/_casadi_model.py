@@ -259,7 +259,12 @@ class CasadiModel:
             lash = lash_of(i)
             half = 0.5 * lash
             xi, xdi = x[i], xd[i]
-            gap = 1.0 - (sigmoid((xi - half) / eps) + sigmoid((-xi - half) / eps))
+            if hasattr(sg, "clearance_width"):  # time-in-clearance band of its own width
+                wc = float(sg.clearance_width)
+                ac = half - float(sg.clearance_offset) * wc
+                gap = 1.0 - (sigmoid((xi - ac) / wc) + sigmoid((-xi - ac) / wc))
+            else:  # the contact indicator of the law (width ε)
+                gap = 1.0 - (sigmoid((xi - half) / eps) + sigmoid((-xi - half) / eps))
             a = half - 4.0 * wid
             sp_ = sigmoid((xi - a) / wid)
             sn = sigmoid((-xi - a) / wid)

@@ -134,7 +134,7 @@ def worker(spec: dict) -> dict:
     compile_wall, compile_cpu = time.perf_counter() - t0, time.process_time() - c0
     rss_compile = peak_rss_mb()
     c0, t0 = time.process_time(), time.perf_counter()
-    res = sweep(base, variants, chunk=chunk, options=options)
+    res = sweep(base, variants, chunk=chunk, options=options, progress=bool(spec.get("progress")))
     run_wall, run_cpu = time.perf_counter() - t0, time.process_time() - c0
     n = len(variants)
     eff_chunk = min(chunk, n)
@@ -187,6 +187,7 @@ def run_worker(solver, size, args, order=None) -> dict:
             "axes": {k: v.tolist() for k, v in axes_for(size, args.t1).items()}}
     if order is not None:
         spec["order"] = [int(i) for i in order]
+    spec["progress"] = bool(args.progress)
     env = dict(os.environ)
     flags = env.get("XLA_FLAGS", "")
     if args.devices > 1:
@@ -197,11 +198,14 @@ def run_worker(solver, size, args, order=None) -> dict:
         with open(spec_path, "w") as f:
             json.dump(spec, f)
         start = time.perf_counter()
+        # with --progress the worker's stderr (the chunk progress bar) goes to ours
         proc = subprocess.run([sys.executable, os.path.abspath(__file__), "--worker", spec_path, out_path],
-                              env=env, capture_output=True, text=True)
+                              env=env, stdout=subprocess.PIPE, stderr=None if args.progress else subprocess.PIPE,
+                              text=True)
         if proc.returncode != 0:
-            sys.stderr.write(proc.stderr[-4000:])
-            return {"solver": solver, "size": size, "error": proc.stderr[-2000:]}
+            err = proc.stderr or ""
+            sys.stderr.write(err[-4000:])
+            return {"solver": solver, "size": size, "error": err[-2000:] or f"exit status {proc.returncode}"}
         with open(out_path) as f:
             out = json.load(f)
         out["process_wall"] = time.perf_counter() - start
@@ -354,7 +358,10 @@ def main(argv=None):
     ap.add_argument("--devices", type=int, default=2, help="XLA host devices of the jaxclunk subprocesses")
     ap.add_argument("--chunk", type=int, default=256)
     ap.add_argument("--baselines", default="cvodes,scipy", help="comma list of cvodes, cvodes-jit, scipy, or none")
-    ap.add_argument("--sort", action="store_true", help="order the variants by brake release time (cost proxy)")
+    ap.add_argument("--sort-by", default=None, choices=PARAMS,
+                    help="solve the variants in the order of this parameter (chunks of similar cost: turbine_drag "
+                         "drives Kvaerno5's step count); results are reported in grid order")
+    ap.add_argument("--progress", action="store_true", help="show the chunk progress of each jaxclunk run")
     ap.add_argument("--out", default=None)
     ap.add_argument("--worker", nargs=2, metavar=("SPEC", "OUT"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -409,9 +416,9 @@ def main(argv=None):
     for solver in solvers:
         for size in (tsit_sizes if solver == "tsit5" else sizes):
             order = None
-            if args.sort:
+            if args.sort_by:
                 g = Variants.grid(axes_for(size, args.t1))
-                order = np.argsort(g.values[:, PARAMS.index("brake_release_time")], kind="stable")
+                order = np.argsort(g.values[:, PARAMS.index(args.sort_by)], kind="stable")
             print(f"jaxclunk {solver}, {size} variants ...", flush=True)
             r = run_worker(solver, size, args, order)
             report["jaxclunk"].append(r)
