@@ -15,7 +15,7 @@ def test_notebook_runs_quick(path, tmp_path, monkeypatch):
     nbformat = pytest.importorskip("nbformat")
     nbclient = pytest.importorskip("nbclient")
     monkeypatch.setenv("JAXCLUNK_QUICK", "1")
-    monkeypatch.setenv("MPLBACKEND", "agg")
+    monkeypatch.delenv("MPLBACKEND", raising=False)  # the kernel's inline backend shows figures
     nb = nbformat.read(path, as_version=4)
     # run in a scratch directory: figures the notebook writes (out/...) land there
     client = nbclient.NotebookClient(nb, timeout=600, kernel_name="python3",
