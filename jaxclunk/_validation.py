@@ -73,3 +73,20 @@ def _show(arr: np.ndarray) -> str:
     flat = arr.ravel()
     text = np.array2string(flat[:8], precision=6, separator=", ")
     return text if flat.size <= 8 else text[:-1] + ", ...]"
+
+
+def check_bounds(what: str, bounds: dict) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
+    """{name: (low, high)} with finite low < high → (names, lows, highs)."""
+    if not bounds:
+        raise ValueError(f"{what}: at least one bounded parameter is required")
+    names, low, high = tuple(bounds), [], []
+    for name in names:
+        try:
+            lo, hi = (float(v) for v in bounds[name])
+        except (TypeError, ValueError):
+            raise ValueError(f"{what} {name}: bounds must be a pair (LOW, HIGH), got {bounds[name]!r}") from None
+        if not (np.isfinite(lo) and np.isfinite(hi)) or lo >= hi:
+            raise ValueError(f"{what} {name}: LOW ({lo}) must be below HIGH ({hi}), both finite")
+        low.append(lo)
+        high.append(hi)
+    return names, np.asarray(low), np.asarray(high)

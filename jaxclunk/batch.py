@@ -24,6 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._validation import check_bounds
 from .scenario import Scenario, accessor, get_parameter, set_parameters
 from .simulate import SurrogateRates, _solve, mesh_names
 from .solver import SolverOptions, result_code, result_name
@@ -93,14 +94,7 @@ class Variants:
 
         if n < 1:
             raise ValueError(f"sample: the number of samples must be at least 1, got {n}")
-        names = tuple(bounds)
-        if not names:
-            raise ValueError("sample: at least one bounded parameter is required")
-        low = np.array([bounds[k][0] for k in names], dtype=float)
-        high = np.array([bounds[k][1] for k in names], dtype=float)
-        for k, lo, hi in zip(names, low, high):
-            if not (np.isfinite(lo) and np.isfinite(hi)) or lo >= hi:
-                raise ValueError(f"sample {k}: LOW ({lo}) must be below HIGH ({hi})")
+        names, low, high = check_bounds("sample", bounds)
         d = len(names)
         if method == "sobol":
             unit = qmc.Sobol(d, scramble=True, seed=seed).random(n)
@@ -209,43 +203,19 @@ def sweep(
         chunk = int(math.ceil(chunk / n_dev) * n_dev)
     # validate every variant before solving anything
     batched_scenario(base, names, variants.values)
-    n_chunks = int(math.ceil(n / chunk))
-    ys, codes, steps, rejected = [], [], [], []
-    t_start = time.perf_counter()
-    compile_time = 0.0
-    for c in range(n_chunks):
-        rows = variants.values[c * chunk : (c + 1) * chunk]
-        pad = chunk - rows.shape[0]
-        if pad:
-            rows = np.concatenate([rows, np.repeat(rows[-1:], pad, axis=0)])
+    def build(rows):
         scen = batched_scenario(base, names, rows)
-        if n_dev > 1:
-            scen = _shard(scen, names, devices)
-        t0 = time.perf_counter()
-        y, code, st, rj = _solve_chunk(scen, names, surrogates, options)
-        jax.block_until_ready(y)
-        dt = time.perf_counter() - t0
-        if c == 0 and n_chunks > 1:
-            compile_time = dt  # includes compilation; refined below
-        keep = chunk - pad
-        ys.append(np.asarray(y)[:keep, -1])
-        codes.append(np.asarray(code)[:keep])
-        steps.append(np.asarray(st)[:keep])
-        rejected.append(np.asarray(rj)[:keep])
-        if progress:
-            elapsed = time.perf_counter() - t_start
-            left = elapsed / (c + 1) * (n_chunks - c - 1)
-            print(
-                f"\rchunk {c + 1}/{n_chunks}  {elapsed:7.1f} s elapsed, ~{left:7.1f} s left",
-                end="" if c + 1 < n_chunks else "\n",
-                file=sys.stderr,
-                flush=True,
-            )
-        if c == 1:
-            compile_time = max(compile_time - dt, 0.0)
-    wall = time.perf_counter() - t_start
-    y1 = np.concatenate(ys)
-    result = np.concatenate(codes).astype(int)
+        return _shard(scen, names, devices) if n_dev > 1 else scen
+
+    (y1, result, n_steps, n_rejected), wall, compile_time = map_chunks(
+        lambda scen: _solve_chunk(scen, names, surrogates, options),
+        build,
+        variants.values,
+        chunk,
+        progress=progress,
+        keep=lambda out: (out[0][:, -1], *out[1:]),
+    )
+    result = result.astype(int)
     n_base = 2 * base.model.n_dofs + 2
     acc = jnp.asarray(y1[:, n_base:])
     per = jax.vmap(lambda a: surrogates.finalise(a, mesh_names(base), base.t1 - base.t0))(acc)
@@ -255,11 +225,49 @@ def sweep(
         variants=variants,
         metrics=metrics,
         result=result,
-        n_steps=np.concatenate(steps),
-        n_rejected=np.concatenate(rejected),
+        n_steps=n_steps,
+        n_rejected=n_rejected,
         wall_time=wall,
         compile_time=compile_time,
     )
+
+
+def map_chunks(solve, build, values, chunk: int, *, progress=False, keep=None):
+    """Run `solve(build(rows))` over `values` (variants × parameters), `chunk` rows at a
+    time, the last chunk padded (repeating its last row) so that every call has the
+    same shape and compiles once. `keep(outputs)` selects what to keep of each call (default: all
+    outputs), and the kept arrays are concatenated over chunks with the padding dropped.
+
+    Returns (outputs as numpy arrays, wall time [s], compile time [s]: the first chunk's
+    time less the second's, 0 with a single chunk).
+    """
+    keep = (lambda out: out) if keep is None else keep
+    n = values.shape[0]
+    n_chunks = int(math.ceil(n / chunk))
+    parts, times = [], []
+    t_start = time.perf_counter()
+    for c in range(n_chunks):
+        rows = values[c * chunk : (c + 1) * chunk]
+        n_pad = chunk - rows.shape[0]
+        if n_pad:
+            rows = np.concatenate([rows, np.repeat(rows[-1:], n_pad, axis=0)])
+        batch = build(rows)
+        t0 = time.perf_counter()
+        out = jax.block_until_ready(solve(batch))
+        times.append(time.perf_counter() - t0)
+        parts.append([np.asarray(a)[: chunk - n_pad] for a in keep(out)])
+        if progress:
+            elapsed = time.perf_counter() - t_start
+            left = elapsed / (c + 1) * (n_chunks - c - 1)
+            print(
+                f"\rchunk {c + 1}/{n_chunks}  {elapsed:7.1f} s elapsed, ~{left:7.1f} s left",
+                end="" if c + 1 < n_chunks else "\n",
+                file=sys.stderr,
+                flush=True,
+            )
+    wall = time.perf_counter() - t_start
+    compile_time = max(times[0] - times[1], 0.0) if len(times) > 1 else 0.0
+    return tuple(np.concatenate(a) for a in zip(*parts)), wall, compile_time
 
 
 def _shard(scenario: Scenario, names, devices):

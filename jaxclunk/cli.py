@@ -89,11 +89,11 @@ def _parse_set(items: list[str]) -> dict:
     for item in items:
         name, sep, text = item.partition("=")
         if not sep or not name:
-            raise _UsageError(f"jaxclunk simulate: error: --set expects NAME=VALUE, got {item!r}")
+            raise _UsageError(f"jaxclunk: error: --set expects NAME=VALUE, got {item!r}")
         try:
             values[name.strip()] = _finite_float(text)
         except argparse.ArgumentTypeError as exc:
-            raise _UsageError(f"jaxclunk simulate: error: --set {name}: {exc}") from None
+            raise _UsageError(f"jaxclunk: error: --set {name}: {exc}") from None
     return values
 
 
@@ -234,6 +234,42 @@ def _cmd_sweep(args) -> int:
     return 0
 
 
+# --- sensitivity ------------------------------------------------------------------------------
+def _cmd_sensitivity(args) -> int:
+    import numpy as np
+
+    from .sensitivity import default_parameters, gradient, sensitivity_map
+
+    scenario = _scenario_from_args(args)
+    if args.map:
+        if len(args.map) != 2:
+            raise _UsageError("jaxclunk sensitivity: error: --map needs exactly two axes NAME=START:STOP:N")
+        axes = {}
+        for item in args.map:
+            name, (start, stop, n) = _split_spec("--map", item, 3)
+            if n != int(n) or n < 2:
+                raise _UsageError(f"jaxclunk sensitivity: error: --map {name}: N must be a whole number >= 2")
+            if stop <= start:
+                raise _UsageError(f"jaxclunk sensitivity: error: --map {name}: STOP must be above START")
+            axes[name] = np.linspace(start, stop, int(n))
+        figure = args.figure or "sensitivity_map.png"
+        smap = sensitivity_map(scenario, args.metric, axes, mode=args.mode, progress=not args.quiet)
+        from .plotting import plot_sensitivity_map
+
+        path = plot_sensitivity_map(smap, figure)
+        failed = int(np.sum(~smap.sensitivity.ok))
+        print(f"sensitivity map of {args.metric} over {' x '.join(smap.names)}: "
+              f"{smap.value.size} points, {failed} failed; figure written to {path}")
+        return 0 if failed == 0 else 1
+    params = args.param or default_parameters(scenario)
+    sens = gradient(scenario, args.metric, params, mode=args.mode)
+    if args.json:
+        print(json.dumps(sens.to_json(), indent=2))
+    else:
+        print(sens.table(top=args.top))
+    return 0 if bool(sens.ok[0]) else 1
+
+
 def _build_parser() -> _Parser:
     parser = _Parser(prog="jaxclunk", description="Driveline clunk and shuffle analysis.")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
@@ -271,6 +307,23 @@ def _build_parser() -> _Parser:
     p.add_argument("--figure", default=None, help="PNG heat map over the first two grid axes")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_sweep)
+
+    p = sub.add_parser("sensitivity", help="gradients of a clunk surrogate: ranked table, JSON or a map")
+    p.add_argument("--metric", default="transmission.impact_energy",
+                   help="surrogate metric, e.g. transmission.impact_energy (see simulate --json 'surrogates')")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="evaluation point")
+    p.add_argument("--param", action="append", default=[], metavar="NAME",
+                   help="parameter to differentiate by (repeatable; default: every scalar parameter)")
+    p.add_argument("--mode", choices=["reverse", "forward"], default="reverse", help="autodiff mode")
+    p.add_argument("--map", action="append", default=[], metavar="NAME=START:STOP:N",
+                   help="sensitivity map axis (give two)")
+    p.add_argument("--figure", default=None, help="PNG for the map (default sensitivity_map.png)")
+    p.add_argument("--drag", type=_nonneg_float, default=2.0, help="turbine drag D [N m s/rad] (default 2)")
+    p.add_argument("--t1", type=_positive_float, default=5.0, help="end of the horizon [s] (default 5)")
+    p.add_argument("--top", type=int, default=None, help="print only the N most influential parameters")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_sensitivity)
     return parser
 
 

@@ -574,3 +574,49 @@ def plot_sweep_heatmap(result, metric: str, path) -> str:
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return str(path)
+
+
+def plot_sensitivity_map(smap, path, units: dict | None = None) -> str:
+    """Sensitivity map: the metric as a heat map with its gradient as arrows (each
+    component scaled by its axis span, so an arrow shows the direction of steepest
+    ascent in the plotted, normalised axes), and the elasticity ∂ ln m/∂ ln p of each
+    parameter as its own map."""
+    from .scenario import PARAMETERS
+
+    units = {} if units is None else units
+    n0, n1 = smap.names
+    y, x = smap.axes[n0], smap.axes[n1]
+
+    def label(name):
+        unit = units.get(name, PARAMETERS.get(name, (None, ""))[1])
+        return f"{name} [{unit}]" if unit else name
+
+    fig, axes = plt.subplots(1, 3, figsize=(16, 4.8))
+    ax = axes[0]
+    mesh = ax.pcolormesh(x, y, smap.value, shading="nearest")
+    fig.colorbar(mesh, ax=ax, label=smap.metric)
+    X, Y = np.meshgrid(x, y)
+    span = np.array([np.ptp(y), np.ptp(x)])
+    g0 = smap.gradient[..., 0] * span[0]
+    g1 = smap.gradient[..., 1] * span[1]
+    norm = np.nanmax(np.hypot(g0, g1)) or 1.0
+    c = 0.8 / (max(len(x), len(y)) - 1)  # longest arrow: 0.8 of a cell in normalised axes
+    ax.quiver(X, Y, g1 / norm * span[1] * c, g0 / norm * span[0] * c, angles="xy", scale_units="xy",
+              scale=1.0, color="white", width=0.006)
+    ax.set_xlabel(label(n1))
+    ax.set_ylabel(label(n0))
+    ax.set_title(f"{smap.metric} and its gradient (arrows: ascent)")
+    e = smap.elasticity
+    lim = np.nanmax(np.abs(e)) if np.any(np.isfinite(e)) else 1.0
+    for k, (ax, name) in enumerate(zip(axes[1:], (n0, n1))):
+        mesh = ax.pcolormesh(x, y, e[..., k], shading="nearest", cmap="RdBu_r", vmin=-lim, vmax=lim)
+        fig.colorbar(mesh, ax=ax, label=f"∂ ln m / ∂ ln {name} [-]")
+        ax.set_xlabel(label(n1))
+        ax.set_ylabel(label(n0))
+        ax.set_title(f"elasticity w.r.t. {name}")
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return str(path)

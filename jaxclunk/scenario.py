@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import Callable
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 from jaxtyping import ArrayLike
 
@@ -88,8 +89,12 @@ def hill_crest(
     epsilon: float = 1e-8,
     t1: float = 5.0,
 ) -> Scenario:
-    """The hill-crest manoeuvre of spec §6 on the AT powertrain (high drag by default)."""
-    return Scenario(
+    """The hill-crest manoeuvre of spec §6 on the AT powertrain (high drag by default).
+
+    Every numeric leaf is a float64 array: `eqx.filter_jit` treats Python floats as
+    static, so with floats each new value of a parameter would compile the solvers
+    again; with arrays every scenario of this structure runs one compiled program."""
+    return _float_leaves_as_arrays(Scenario(
         model=at_second_gear() if model is None else model,
         engine=EngineMap.from_csv(),
         harmonics=FiringHarmonics(),
@@ -107,6 +112,21 @@ def hill_crest(
         engine_node="turbine",
         brake_nodes=("right_hub", "left_hub"),
         wheel_node="vehicle",
+    ))
+
+
+def _float_leaves_as_arrays(tree):
+    return jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype=float) if isinstance(x, float) else x, tree)
+
+
+def short_hill_crest(model: Model | None = None, *, turbine_drag: float = 2.0, epsilon: float = 1e-8,
+                     t1: float = 1.0) -> Scenario:
+    """The hill crest compressed into the first second (tip-out and brake tap at 0.3 s,
+    release at 0.78 s) for tests, quick studies and notebooks: the same sequence of
+    tip-out, tap, release and hold on the hill, about a third of the full run's steps."""
+    return set_parameters(
+        hill_crest(model, turbine_drag=turbine_drag, epsilon=epsilon, t1=t1),
+        {"throttle_tip_out_time": 0.3, "brake_tap_time": 0.3, "brake_release_time": 0.78},
     )
 
 

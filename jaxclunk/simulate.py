@@ -149,6 +149,7 @@ def _solve(scenario: Scenario, extra, options: SolverOptions, ts):
         saveat=saveat,
         stepsize_controller=options.controller(options.atol_vector(m.n_dofs, extra.atol)),
         max_steps=options.max_steps,
+        adjoint=options.make_adjoint(),
         throw=False,
     )
     return sol.ys, sol.result._value, sol.stats["num_steps"], sol.stats["num_rejected_steps"]

@@ -14,6 +14,7 @@ import dataclasses
 import diffrax
 import equinox as eqx
 import jax.numpy as jnp
+from jaxtyping import Array
 
 from ._validation import check_positive
 
@@ -27,6 +28,7 @@ SOLVERS = {
     "dopri5": diffrax.Dopri5,
     "dopri8": diffrax.Dopri8,
 }
+ADJOINTS = ("reverse", "forward")
 IMPLICIT = {"kvaerno3", "kvaerno4", "kvaerno5", "implicit_euler"}
 
 RESULT_NAMES = (
@@ -61,25 +63,37 @@ def result_name(code) -> str:
     return f"code_{code}"
 
 
+def _tolerance(value):
+    """Tolerances are float64 arrays, so they are traced, not compiled in: a convergence
+    check at halved tolerances reuses the compiled solve."""
+    return jnp.asarray(value, dtype=float)
+
+
 class SolverOptions(eqx.Module):
     """`solver` name (see `SOLVERS`), `rtol`, absolute tolerances `atol_angle` [rad],
     `atol_speed` [rad/s], `atol_position` [m]; `dt0` first step [s]; `max_steps`;
-    `pcoeff`, `icoeff` of the PID step-size controller; `dtmax` [s] or None.
+    `pcoeff`, `icoeff` of the PID step-size controller; `dtmax` [s] or None; `adjoint`
+    ("reverse" or "forward", see `make_adjoint`) and reverse-mode `checkpoints`.
 
     PID coefficients 0.3/0.4 instead of diffrax's integral-only default: on the short
     crest (1 s) the I-controller rejected half of its 12.8k steps; the PID takes 4.8k with
-    1.0k rejected, and its metrics change less when the tolerances are halved."""
+    1.0k rejected, and its metrics change less when the tolerances are halved.
+
+    The tolerances are traced array leaves (every other option is static): programs
+    compiled for one set of tolerances run any other."""
 
     solver: str = eqx.field(static=True, default="kvaerno5")
-    rtol: float = eqx.field(static=True, default=1e-6)
-    atol_angle: float = eqx.field(static=True, default=1e-9)
-    atol_speed: float = eqx.field(static=True, default=1e-6)
-    atol_position: float = eqx.field(static=True, default=1e-6)
+    rtol: Array = eqx.field(converter=_tolerance, default=1e-6)
+    atol_angle: Array = eqx.field(converter=_tolerance, default=1e-9)
+    atol_speed: Array = eqx.field(converter=_tolerance, default=1e-6)
+    atol_position: Array = eqx.field(converter=_tolerance, default=1e-6)
     dt0: float = eqx.field(static=True, default=1e-5)
     max_steps: int = eqx.field(static=True, default=400_000)
     pcoeff: float = eqx.field(static=True, default=0.3)
     icoeff: float = eqx.field(static=True, default=0.4)
     dtmax: float | None = eqx.field(static=True, default=None)
+    adjoint: str = eqx.field(static=True, default="reverse")
+    checkpoints: int | None = eqx.field(static=True, default=None)
 
     def __check_init__(self):
         if self.solver not in SOLVERS:
@@ -90,9 +104,22 @@ class SolverOptions(eqx.Module):
             raise ValueError(f"solver: max_steps must be a positive integer, got {self.max_steps!r}")
         if self.dtmax is not None:
             check_positive("solver: dtmax", self.dtmax)
+        if self.adjoint not in ADJOINTS:
+            raise ValueError(f"solver: adjoint must be one of {ADJOINTS}, got {self.adjoint!r}")
+        if self.checkpoints is not None and (not isinstance(self.checkpoints, int) or self.checkpoints < 1):
+            raise ValueError(f"solver: checkpoints must be a positive integer or None, got {self.checkpoints!r}")
 
     def make_solver(self):
         return SOLVERS[self.solver]()
+
+    def make_adjoint(self):
+        """diffrax adjoint: "reverse" is discretise-then-optimise backpropagation with
+        recursive checkpointing (`checkpoints` states kept; None: diffrax's log(max_steps),
+        O(n log n) recomputation); "forward" enables `jax.jvp`/`jax.jacfwd` through the
+        solve (diffrax.ForwardMode)."""
+        if self.adjoint == "forward":
+            return diffrax.ForwardMode()
+        return diffrax.RecursiveCheckpointAdjoint(checkpoints=self.checkpoints)
 
     def controller(self, atol_vector):
         return diffrax.PIDController(

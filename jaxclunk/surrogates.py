@@ -7,7 +7,8 @@ before the flank, a = δ/2 − 4w (in free flight, where ẋ is the approach vel
 
 the accumulators are
 
-    time_in_clearance   T_c = ∫ (1 − s(x)) dt,   s the contact indicator of the law (width ε)
+    time_in_clearance   T_c = ∫ (1 − s_c(x)) dt,  s_c(x) = σ((x − a_c)/w_c) + σ((−x − a_c)/w_c),
+                        a_c = δ/2 − 2 w_c, w_c = `clearance_width` (1 µm)
     onsets              N   = ∫ ṡ_m⁺ dt
     impact_energy       E   = ∫ ½ m_eff ẋ² ṡ_m⁺ dt                        [J]
     impact velocity     P   = ∫ (|ẋ|/v_s)^p ṡ_m⁺ dt,  peak ≈ v_s P^{1/p}   [m/s]
@@ -16,8 +17,16 @@ and for the vehicle the jerk moment Q = ∫ (|j|/j_s)^p dt, with j = r_w d³θ_w
 reported as the L^p mean j_s (Q/T)^{1/p} [m/s³]. Each closing crossing of the band
 contributes ∫ ṡ_m⁺ dt = 1, so N counts onsets, E sums ½ m_eff v² at onset and v_s P^{1/p}
 is the p-norm of the onset velocities: as w → 0 these tend to the exact count, energy
-and (p → ∞) peak; T_c tends to the exact time in clearance. Integrals of smooth
-functions, their gradients are stable where a max over impacts is not.
+and (p → ∞) peak; T_c tends to the exact time in clearance as w_c → 0.
+
+The widths trade fidelity against gradient quality. An indicator as sharp as the
+contact law (ε = 10 nm) is crossed in a fraction of a µs, far inside one step: the
+integral's value is fine but its derivative (through a step sequence held fixed) was
+20–50 % off finite differences. At w_c = 1 µm the steps resolve the crossing and the
+gradients match finite differences to ~1e-3, while T_c stays within 0.2 % (final drive)
+and 3.3 % (transmission) of the exact reference on the short crest; centring the band
+2 w_c inside the flank keeps lightly loaded contact (µm deflections) out of T_c.
+Integrals of smooth functions, their gradients are stable where a max over impacts is not.
 """
 
 from __future__ import annotations
@@ -35,16 +44,20 @@ VEHICLE = ("jerk_moment",)
 
 
 class Surrogates(eqx.Module):
-    """Smoothing of the online metrics: `width` w [m], `exponent` p [-],
-    `velocity_scale` v_s [m/s], `jerk_scale` j_s [m/s³]."""
+    """Smoothing of the online metrics: `width` w [m] of the onset band,
+    `clearance_width` w_c [m] and `clearance_offset` (a_c = δ/2 − offset·w_c) of the
+    time-in-clearance indicator, `exponent` p [-], `velocity_scale` v_s [m/s],
+    `jerk_scale` j_s [m/s³]."""
 
     width: ArrayLike = 5e-6
+    clearance_width: ArrayLike = 1e-6
+    clearance_offset: ArrayLike = 2.0
     exponent: ArrayLike = 8.0
     velocity_scale: ArrayLike = 0.1
     jerk_scale: ArrayLike = 10.0
 
     def __check_init__(self):
-        for name in ("width", "exponent", "velocity_scale", "jerk_scale"):
+        for name in ("width", "clearance_width", "exponent", "velocity_scale", "jerk_scale"):
             check_positive(f"surrogates: {name}", getattr(self, name))
 
     def n_states(self, n_lash: int) -> int:
@@ -61,7 +74,8 @@ class Surrogates(eqx.Module):
         elements) with clearances `lash`, effective masses `m_eff` and law width ε."""
         w = self.width
         half = 0.5 * lash
-        gap = 1.0 - contact_indicator(x, lash, eps)
+        wc = self.clearance_width
+        gap = 1.0 - contact_indicator(x, lash - 2.0 * self.clearance_offset * wc, wc)
         a = half - 4.0 * w
         sp_ = jax.nn.sigmoid((x - a) / w)
         sn = jax.nn.sigmoid((-x - a) / w)

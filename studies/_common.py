@@ -93,21 +93,6 @@ def report(name: str, paths: list[str], start: float, claims: list[dict] = ()) -
 
 
 # --- scenarios and runs ----------------------------------------------------------------
-def as_arrays(scenario):
-    """Every numeric leaf as a float64 array: `eqx.filter_jit` treats Python floats as
-    static, so without this each parameter value would compile the solver again; with it
-    every run of every study shares one compiled segment per law."""
-    import jax
-    import jax.numpy as jnp
-
-    def leaf(x):
-        if isinstance(x, (float, int)) and not isinstance(x, bool):
-            return jnp.asarray(x, dtype=float)
-        return x
-
-    return jax.tree_util.tree_map(leaf, scenario)
-
-
 def base_scenario(args, drag: float = HIGH_DRAG):
     """The spec §6 hill crest at turbine drag `drag` on the horizon `args.t1`, the
     manoeuvre shortened with `args.quick`."""
@@ -116,7 +101,7 @@ def base_scenario(args, drag: float = HIGH_DRAG):
     s = hill_crest(turbine_drag=drag, t1=args.t1)
     if args.quick:
         s = set_parameters(s, SHORT_MANOEUVRE)
-    return as_arrays(s)
+    return s
 
 
 def is_quick(scenario) -> bool:

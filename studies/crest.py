@@ -45,7 +45,7 @@ def run(drag: float, law: str, t1: float, sample_dt: float, epsilon: float) -> d
     """Solve the default hill crest at turbine drag `drag` with `law`; metrics + timing."""
     from jaxclunk.scenario import hill_crest
 
-    scenario = common.as_arrays(hill_crest(turbine_drag=drag, epsilon=epsilon, t1=t1))
+    scenario = hill_crest(turbine_drag=drag, epsilon=epsilon, t1=t1)
     return common.measure_run(scenario, law, sample_dt, f"D = {drag:g} N m s/rad, {law} law", drag=drag)
 
 
