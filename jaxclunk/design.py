@@ -1,0 +1,114 @@
+"""Gradient-based design: minimise a clunk surrogate over a few bounded parameters.
+
+    minimise  m(p)   subject to  lo_i ≤ p_i ≤ hi_i,
+
+solved by L-BFGS-B (scipy.optimize, a bounded quasi-Newton method) on the scaled
+variables u_i = (p_i − lo_i)/(hi_i − lo_i) ∈ [0, 1], with the value and gradient from one
+gradient solve per iteration (`jaxclunk.sensitivity`). A failed solve at a trial
+point is reported as an infinite value, so the line search backs off from it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy.optimize import minimize
+
+from ._validation import check_bounds as _check_pairs
+from .scenario import Scenario, get_parameter, set_parameters
+from .sensitivity import check_request, gradient
+from .solver import SolverOptions
+from .surrogates import Surrogates
+
+
+@dataclasses.dataclass(frozen=True)
+class Design:
+    """Result of `optimise`: the parameter `names`, `bounds` [(lo, hi)], the `start` and
+    `optimum` values, the metric at both, the `history` of (values, metric) per
+    evaluation, and scipy's `message` and `success`."""
+
+    metric: str
+    names: tuple[str, ...]
+    bounds: tuple[tuple[float, float], ...]
+    start: np.ndarray
+    optimum: np.ndarray
+    start_value: float
+    optimum_value: float
+    history: list
+    n_iterations: int
+    success: bool
+    message: str
+
+    @property
+    def reduction(self) -> float:
+        """Relative reduction 1 − m(optimum)/m(start) [-]."""
+        return 1.0 - self.optimum_value / self.start_value
+
+    def scenario(self, base: Scenario) -> Scenario:
+        """`base` with the optimum set (for re-simulation, e.g. with the exact reference)."""
+        return set_parameters(base, dict(zip(self.names, self.optimum)))
+
+
+def check_bounds(scenario: Scenario, bounds: dict) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
+    """Names, lower and upper bounds; each bound finite with lo < hi, and the scenario
+    valid at both (so a negative bound of a positive parameter is refused here)."""
+    names, lo, hi = _check_pairs("bounds", bounds)
+    for end in (lo, hi):  # each end alone is a valid scenario (positivity, knot order)
+        for name, v in zip(names, end):
+            try:
+                set_parameters(scenario, {name: v})
+            except ValueError as err:
+                raise ValueError(f"design: bound {v} of {name!r} is not a valid value: {err}") from None
+    return names, lo, hi
+
+
+def optimise(
+    base: Scenario,
+    metric: str,
+    bounds: dict,
+    *,
+    start: dict | None = None,
+    mode: str = "forward",
+    options: SolverOptions | None = None,
+    surrogates: Surrogates | None = None,
+    max_iterations: int = 15,
+    tolerance: float = 1e-4,
+) -> Design:
+    """Minimise surrogate `metric` of `base` over `bounds` {name: (lo, hi)} from `start`
+    (default: the values in `base`, clipped into the bounds)."""
+    names, lo, hi = check_bounds(base, bounds)
+    check_request(base, metric, names)
+    p_start = np.array([float(get_parameter(base, n)) if start is None or n not in start else float(start[n])
+                        for n in names])
+    p_start = np.clip(p_start, lo, hi)
+    span = hi - lo
+    history = []
+
+    def objective(u):
+        p = lo + span * np.asarray(u)
+        sens = gradient(set_parameters(base, dict(zip(names, p))), metric, names, mode=mode, options=options,
+                        surrogates=surrogates)
+        value, grad = float(sens.metric_value[0]), sens.gradient[0] * span
+        ok = bool(sens.ok[0]) and np.isfinite(value) and np.all(np.isfinite(grad))
+        history.append((p.copy(), value if ok else np.inf))
+        return (value, grad) if ok else (np.inf, np.zeros_like(grad))
+
+    u0 = (p_start - lo) / span
+    res = minimize(objective, u0, jac=True, method="L-BFGS-B", bounds=[(0.0, 1.0)] * len(names),
+                   options={"maxiter": max_iterations, "ftol": tolerance, "gtol": 1e-10})
+    start_value = history[0][1]
+    best = min(history, key=lambda h: h[1])
+    return Design(
+        metric=metric,
+        names=names,
+        bounds=tuple(zip(lo.tolist(), hi.tolist())),
+        start=p_start,
+        optimum=best[0],
+        start_value=float(start_value),
+        optimum_value=float(best[1]),
+        history=history,
+        n_iterations=int(res.nit),
+        success=bool(res.success),
+        message=str(res.message),
+    )

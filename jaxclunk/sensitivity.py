@@ -1,0 +1,392 @@
+"""Gradients of the clunk-metric surrogates with respect to scenario parameters.
+
+For parameters p (named as in `jaxclunk.scenario.parameter_names`) and a surrogate
+metric m (a name of `metric_names`, e.g. `transmission.impact_energy`),
+
+    m(p) = finalise(∫₀ᵀ rates(t, y(t; p); p) dt)[metric],
+
+the smoothed solve of `jaxclunk.simulate` with the accumulators as extra states. The
+gradient ∂m/∂p is the exact derivative of the discrete solve (discretise-then-optimise)
+with the accepted step sizes held fixed (diffrax stops gradients through its step-size
+controller):
+
+- `mode="forward"` (default): `jax.jacfwd`, one tangent per parameter
+  (`diffrax.ForwardMode`); every metric comes out of the same solve;
+- `mode="reverse"`: backpropagation through the steps with diffrax's recursive
+  checkpointing (`SolverOptions.checkpoints`); one backward pass per metric, cost
+  independent of the number of parameters.
+
+Gradients run at `GRADIENT_OPTIONS` (tolerances 1000x tighter than the value
+defaults) unless given options: see there why.
+
+Forward mode is the default because on this model it is the cheaper one by far: the
+step is dominated by the implicit stages' Newton iterations and linear solves, which
+the tangents share (measured on the short crest, 8 parameters: forward mode 1.07× one
+solve and compiles in about the solve's time; reverse mode 2.7× with 8000 checkpoints,
+9× with diffrax's default log(max_steps), and takes minutes to compile — see
+benchmarks/README.md).
+
+Elasticities e_i = ∂ ln m / ∂ ln p_i = (p_i / m) ∂m/∂p_i make parameters of different
+units comparable: a 1 % change of p_i changes m by about e_i %.
+
+Both modes run under `jax.vmap` (`gradients`: many parameter points in one compiled
+batch), and every solve keeps its diffrax result code: a failed member is reported, its
+value and gradient set to NaN and flagged, never passed off as a number.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .batch import map_chunks
+from .scenario import Scenario, get_parameter, parameter_names, set_parameters
+from .simulate import SurrogateRates, _solve, mesh_names
+from .solver import SolverOptions, result_code, result_name
+from .surrogates import SURROGATE_NAMES, Surrogates
+
+MODES = ("reverse", "forward")
+
+#: Default solver options of every gradient: 1000x tighter than `SolverOptions()`. The
+#: gradient is the derivative of the discrete solve, and at the value defaults it is not
+#: converged: on the short crest halving the tolerances moved the final-drive impact
+#: energy by 1e-4 but its derivative w.r.t. the brake release time from +115 to −81 J/s.
+#: At 1e-3x the gradients match central finite differences to ~1e-3 (tests/test_gradients.py)
+#: for about 2.2x the steps.
+GRADIENT_OPTIONS = SolverOptions().scaled(1e-3)
+
+#: Scenario attributes a user may ask about that have no derivative: structure, not value.
+NON_DIFFERENTIABLE = {
+    "t0": "the start of the horizon fixes the initial state rule, not a model value",
+    "t1": "the horizon decides which events are inside the metric window",
+    "engine_node": "a node name (structure)",
+    "brake_nodes": "node names (structure)",
+    "wheel_node": "a node name (structure)",
+    "solver": "a solver choice, not a value",
+}
+
+
+def metric_names(scenario: Scenario) -> tuple[str, ...]:
+    """The differentiable surrogate metrics of `scenario`: per lash element
+    `<mesh>.time_in_clearance` [s], `.onsets` [-], `.impact_energy` [J],
+    `.peak_impact_velocity` [m/s], and the vehicle's `vehicle.jerk_lp` [m/s³]."""
+    return tuple(f"{m}.{n}" for m in mesh_names(scenario) for n in SURROGATE_NAMES) + ("vehicle.jerk_lp",)
+
+
+def _leaf_positions(scenario: Scenario, names) -> list[int]:
+    """Position of each parameter's leaf in the scenario pytree: two names with the same
+    position (a named parameter and its dotted alias) are one parameter."""
+    from .scenario import accessor
+
+    leaves, treedef = jax.tree_util.tree_flatten(scenario)
+    indexed = jax.tree_util.tree_unflatten(treedef, list(range(len(leaves))))
+    return [accessor(scenario, n)(indexed) for n in names]
+
+
+def default_parameters(scenario: Scenario) -> tuple[str, ...]:
+    """Every scalar parameter the CLI's `--set` accepts for `scenario` (named and dotted),
+    each leaf once: a dotted alias of a named parameter (`element.transmission_mesh.lash`
+    for `lash_transmission`) is left out."""
+    out, seen = [], set()
+    for name in parameter_names(scenario):
+        try:
+            value = get_parameter(scenario, name)
+        except ValueError:
+            continue
+        (leaf,) = _leaf_positions(scenario, [name])
+        if np.ndim(value) == 0 and leaf not in seen:
+            seen.add(leaf)
+            out.append(name)
+    return tuple(out)
+
+
+def check_request(scenario: Scenario, metric, parameters) -> tuple[tuple[str, ...], np.ndarray]:
+    """Validate a gradient request before anything is traced: the metric (a name or a
+    sequence of names) is a surrogate, every parameter is a known, scalar,
+    differentiable parameter, listed once. Returns (names, values at the scenario's point)."""
+    known = metric_names(scenario)
+    for m in _metrics_arg(scenario, metric)[0]:
+        if m not in known:
+            raise ValueError(f"sensitivity: unknown metric {m!r}; differentiable metrics: {', '.join(known)}")
+    names = (parameters,) if isinstance(parameters, str) else tuple(parameters)
+    if not names:
+        raise ValueError("sensitivity: no parameters given")
+    if len(set(names)) != len(names):
+        raise ValueError(f"sensitivity: a parameter is listed twice in {names}")
+    values = []
+    for name in names:
+        if name in NON_DIFFERENTIABLE:
+            raise ValueError(f"sensitivity: parameter {name!r} is not differentiable: {NON_DIFFERENTIABLE[name]}")
+        value = get_parameter(scenario, name)  # unknown names raise with the valid list
+        if np.ndim(value) != 0:
+            raise ValueError(f"sensitivity: parameter {name!r} is not a scalar (shape {np.shape(value)})")
+        values.append(float(value))
+    leaves = {}
+    for name, leaf in zip(names, _leaf_positions(scenario, names)):
+        if leaf in leaves:
+            raise ValueError(f"sensitivity: {name!r} and {leaves[leaf]!r} are the same parameter")
+        leaves[leaf] = name
+    return names, np.asarray(values)
+
+
+def _options(options: SolverOptions | None, mode: str) -> SolverOptions:
+    if mode not in MODES:
+        raise ValueError(f"sensitivity: mode must be one of {MODES}, got {mode!r}")
+    options = GRADIENT_OPTIONS if options is None else options
+    return dataclasses.replace(options, adjoint=mode)
+
+
+def _jacobian(scenario, names, metrics, surrogates, options, p):
+    """(m [n_metrics], ∂m/∂p [n_metrics, n_params], result code, steps) at parameter
+    values p (1-D, one per name): jacfwd in forward mode, jacrev in reverse mode."""
+
+    def f(p):
+        sc = set_parameters(scenario, dict(zip(names, p)))
+        ys, result, n_steps, _ = _solve(sc, SurrogateRates(sc, surrogates), options, None)
+        n_base = 2 * sc.model.n_dofs + 2
+        out = surrogates.finalise(ys[-1][n_base:], mesh_names(sc), sc.t1 - sc.t0)
+        value = jnp.stack([out[m] for m in metrics])
+        return value, (value, result, n_steps)
+
+    jac = jax.jacrev if options.adjoint == "reverse" else jax.jacfwd
+    grad, (value, result, n_steps) = jac(f, has_aux=True)(p)
+    return value, grad, result, n_steps
+
+
+@eqx.filter_jit
+def _single(scenario, names, metrics, surrogates, options, p):
+    return _jacobian(scenario, names, metrics, surrogates, options, p)
+
+
+@eqx.filter_jit
+def _batched(scenario, names, metrics, surrogates, options, ps):
+    return jax.vmap(lambda p: _jacobian(scenario, names, metrics, surrogates, options, p))(ps)
+
+
+def _computed_metrics(scenario, metrics, mode) -> tuple[str, ...]:
+    """Forward mode costs the same for any number of outputs: it computes every metric
+    (one compiled program serves them all); reverse mode only those asked for."""
+    return metric_names(scenario) if mode == "forward" else tuple(metrics)
+
+
+def _metrics_arg(scenario, metric) -> tuple[tuple[str, ...], bool]:
+    single = isinstance(metric, str)
+    metrics = (metric,) if single else tuple(metric)
+    if not metrics:
+        raise ValueError("sensitivity: no metric given")
+    return metrics, single
+
+
+@dataclasses.dataclass(frozen=True)
+class Sensitivity:
+    """Value and gradient of one metric at one or many parameter points.
+
+    `values` [n_points, n_params] are the parameter values (SI units of each parameter),
+    `metric_value` [n_points] the metric, `gradient` [n_points, n_params] ∂m/∂p,
+    `result` the diffrax result codes and `n_steps` the step counts. Failed points
+    (result ≠ successful) carry NaN in `metric_value` and `gradient`.
+    """
+
+    metric: str
+    names: tuple[str, ...]
+    values: np.ndarray
+    metric_value: np.ndarray
+    gradient: np.ndarray
+    result: np.ndarray
+    n_steps: np.ndarray
+    mode: str
+
+    @property
+    def ok(self) -> np.ndarray:
+        return self.result == result_code("successful")
+
+    @property
+    def elasticity(self) -> np.ndarray:
+        """∂ ln m / ∂ ln p = (p / m) ∂m/∂p [-]; NaN where m = 0."""
+        m = self.metric_value[:, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(m != 0, self.gradient * self.values / m, np.nan)
+
+    def failures(self) -> list[dict]:
+        return [
+            {"index": int(i), "result": result_name(self.result[i]), **dict(zip(self.names, self.values[i]))}
+            for i in np.flatnonzero(~self.ok)
+        ]
+
+    def ranked(self, point: int = 0) -> list[dict]:
+        """Rows {parameter, value, gradient, elasticity} of one point, most influential
+        first (by |elasticity|, parameters with undefined elasticity last)."""
+        e = self.elasticity[point]
+        rows = [
+            {"parameter": n, "value": float(self.values[point, i]), "gradient": float(self.gradient[point, i]),
+             "elasticity": float(e[i])}
+            for i, n in enumerate(self.names)
+        ]
+        return sorted(rows, key=lambda r: -abs(r["elasticity"]) if np.isfinite(r["elasticity"]) else np.inf)
+
+    def table(self, point: int = 0, top: int | None = None) -> str:
+        """The ranked table of one point as text."""
+        rows = self.ranked(point)[:top]
+        lines = [
+            f"{self.metric} = {self.metric_value[point]:.6g}  ({self.mode} mode, "
+            f"{result_name(self.result[point])}, {int(self.n_steps[point])} steps)",
+            f"{'rank':>4}  {'parameter':<34} {'value':>12} {'dm/dp':>13} {'elasticity':>11}",
+        ]
+        for k, r in enumerate(rows, 1):
+            lines.append(
+                f"{k:>4}  {r['parameter']:<34} {r['value']:>12.5g} {r['gradient']:>13.5g} {r['elasticity']:>11.4g}"
+            )
+        return "\n".join(lines)
+
+    def to_json(self, point: int = 0) -> dict:
+        """{"metric", "value", "gradients": {p: dm/dp}, "elasticities": {p: e}} (None
+        where a number is undefined), plus the solver status."""
+        num = lambda x: float(x) if np.isfinite(x) else None  # noqa: E731
+        e = self.elasticity[point]
+        return {
+            "metric": self.metric,
+            "value": num(self.metric_value[point]),
+            "gradients": {n: num(self.gradient[point, i]) for i, n in enumerate(self.names)},
+            "elasticities": {n: num(e[i]) for i, n in enumerate(self.names)},
+            "mode": self.mode,
+            "solver": {"result": result_name(self.result[point]), "n_steps": int(self.n_steps[point])},
+        }
+
+
+def _finish(metrics, computed, single, names, values, value, grad, result, n_steps, mode):
+    """Sensitivity (or {metric: Sensitivity}) from the batched outputs: value
+    [n_points, n_computed], grad [n_points, n_computed, n_params]."""
+    result = np.atleast_1d(np.asarray(result)).astype(int)
+    ok = result == result_code("successful")
+    value = np.where(ok[:, None], np.asarray(value, dtype=float).reshape(len(result), -1), np.nan)
+    grad = np.where(ok[:, None, None], np.asarray(grad, dtype=float).reshape(len(result), len(computed), -1), np.nan)
+    n_steps = np.atleast_1d(np.asarray(n_steps))
+    out = {
+        m: Sensitivity(m, names, np.atleast_2d(values), value[:, computed.index(m)],
+                       grad[:, computed.index(m), :], result, n_steps, mode)
+        for m in metrics
+    }
+    return out[metrics[0]] if single else out
+
+
+def gradient(
+    scenario: Scenario,
+    metric,
+    parameters=None,
+    *,
+    mode: str = "forward",
+    options: SolverOptions | None = None,
+    surrogates: Surrogates | None = None,
+):
+    """Value and gradient of surrogate `metric` (a name, or a sequence of names: then a
+    dict {name: Sensitivity}) with respect to `parameters` (default:
+    `default_parameters(scenario)`) at the scenario's own parameter values."""
+    parameters = default_parameters(scenario) if parameters is None else parameters
+    names, p0 = check_request(scenario, metric, parameters)
+    metrics, single = _metrics_arg(scenario, metric)
+    options = _options(options, mode)
+    computed = _computed_metrics(scenario, metrics, mode)
+    surrogates = Surrogates() if surrogates is None else surrogates
+    out = _single(scenario, names, computed, surrogates, options, jnp.asarray(p0))
+    return _finish(metrics, computed, single, names, p0[None], *(np.asarray(a)[None] for a in out), mode)
+
+
+def gradients(
+    base: Scenario,
+    metric,
+    parameters,
+    values,
+    *,
+    mode: str = "forward",
+    chunk: int = 64,
+    options: SolverOptions | None = None,
+    surrogates: Surrogates | None = None,
+    progress: bool = False,
+):
+    """Value and gradient at many points: `values` [n_points, n_params] of `parameters`,
+    the other parameters as in `base`; `chunk` points per compiled vmap batch. Every
+    point is validated (e.g. knot order) before anything is solved."""
+    names, _ = check_request(base, metric, parameters)
+    metrics, single = _metrics_arg(base, metric)
+    values = np.asarray(values, dtype=float)
+    if values.ndim != 2 or values.shape[1] != len(names) or values.shape[0] < 1:
+        raise ValueError(f"sensitivity: values must have shape (n_points, {len(names)}), got {values.shape}")
+    if not isinstance(chunk, (int, np.integer)) or chunk < 1:
+        raise ValueError(f"sensitivity: chunk size must be a positive integer, got {chunk!r}")
+    for row in values:
+        set_parameters(base, dict(zip(names, row)))
+    options = _options(options, mode)
+    computed = _computed_metrics(base, metrics, mode)
+    surrogates = Surrogates() if surrogates is None else surrogates
+    out, _, _ = map_chunks(
+        lambda ps: _batched(base, names, computed, surrogates, options, ps),
+        jnp.asarray,
+        values,
+        int(min(chunk, values.shape[0])),
+        progress=progress,
+    )
+    return _finish(metrics, computed, single, names, values, *out, mode)
+
+
+@dataclasses.dataclass(frozen=True)
+class SensitivityMap:
+    """The metric and its gradient over a 2-D grid of two parameters: `axes`
+    {name: values} (first axis = rows), `value` [n₀, n₁], `gradient` [n₀, n₁, 2]
+    (∂m/∂p₀, ∂m/∂p₁), `result` [n₀, n₁]; NaN at failed points."""
+
+    metric: str
+    axes: dict
+    value: np.ndarray
+    gradient: np.ndarray
+    result: np.ndarray
+    sensitivity: Sensitivity
+
+    @property
+    def names(self) -> tuple[str, str]:
+        return tuple(self.axes)
+
+    @property
+    def elasticity(self) -> np.ndarray:
+        """[n₀, n₁, 2] ∂ ln m / ∂ ln p at each grid point."""
+        return self.sensitivity.elasticity.reshape(self.value.shape + (2,))
+
+
+def sensitivity_map(
+    base: Scenario,
+    metric: str,
+    axes: dict,
+    *,
+    mode: str = "forward",
+    chunk: int = 64,
+    options: SolverOptions | None = None,
+    surrogates: Surrogates | None = None,
+    progress: bool = False,
+) -> SensitivityMap:
+    """Metric and gradient over the grid `axes` = {name₀: values, name₁: values} (two
+    parameters, each with at least two increasing values), in one batched call."""
+    from .batch import Variants
+
+    if len(axes) != 2:
+        raise ValueError(f"sensitivity map: exactly two axes are needed, got {len(axes)} ({list(axes)})")
+    for name, vals in axes.items():
+        v = np.asarray(vals, dtype=float)
+        if v.ndim != 1 or v.size < 2:
+            raise ValueError(f"sensitivity map: axis {name!r} needs at least two points, got {v.size}")
+        if not np.all(np.isfinite(v)) or np.any(np.diff(v) <= 0):
+            raise ValueError(f"sensitivity map: axis {name!r} must be finite and increasing, got {v}")
+    grid = Variants.grid(axes)
+    sens = gradients(base, metric, grid.names, grid.values, mode=mode, chunk=chunk, options=options,
+                     surrogates=surrogates, progress=progress)
+    shape = grid.grid_shape
+    return SensitivityMap(
+        metric=metric,
+        axes=dict(grid.axes),
+        value=sens.metric_value.reshape(shape),
+        gradient=sens.gradient.reshape(shape + (2,)),
+        result=sens.result.reshape(shape),
+        sensitivity=sens,
+    )

@@ -1,0 +1,306 @@
+"""Gradients of the clunk surrogates: against central finite differences of the same
+smoothed metric, reverse = forward mode, stable when the tolerances are halved, batched
+= one by one, against finite differences of the exact reference, and bad requests.
+
+All on the short crest (`short_hill_crest`: tip-out and tap at 0.3 s, release at 0.78 s),
+cut at 0.85 s: the full run's sequence of release, separations and first clunk bursts.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+import jaxclunk
+from jaxclunk import cli
+from jaxclunk.batch import Variants, sweep
+from jaxclunk.design import optimise
+from jaxclunk.excitations import EngineMap, FiringHarmonics, Hill, PiecewiseLinear, TurbineDrag
+from jaxclunk.global_sensitivity import indices_from_evaluations, saltelli_rows, sobol_indices
+from jaxclunk.metrics import measure
+from jaxclunk.scenario import Scenario, get_parameter, set_parameter, set_parameters, short_hill_crest
+from jaxclunk.sensitivity import GRADIENT_OPTIONS, gradient, gradients, metric_names, sensitivity_map
+from jaxclunk.solver import SolverOptions
+
+#: Finite-difference checks. The gradient is that of the discrete solve with its step
+#: sequence held fixed; a finite difference re-adapts the steps, which adds noise of the
+#: order of the tolerances to the metric. At the gradient defaults (`GRADIENT_OPTIONS`,
+#: 1e-3 x the value defaults) that noise is about 1e-3 of the metric's change, so the
+#: checks run there, to 1e-3 (at 1e-2 x it is about 1 %). Where the noise is larger, the spread of the difference quotient between
+#: two step sizes shows it (measured, final-drive impact energy vs lash: ratio 1.0055 at
+#: h = 1 %, 1.064 at h = 0.1 %).
+#: (parameter, two relative FD steps): the four kinds the acceptance names.
+PARAMS = (
+    ("lash_transmission", (1e-2, 1e-3)),
+    ("turbine_drag", (1e-3, 1e-4)),
+    ("brake_release_time", (1e-6, 1e-5)),
+    ("element.left_driveshaft.stiffness", (1e-3, 1e-4)),
+)
+METRICS = ("transmission.impact_energy", "transmission.time_in_clearance", "final_drive.time_in_clearance",
+           "final_drive.impact_energy", "transmission.peak_impact_velocity", "vehicle.jerk_lp")
+#: Pairs left out of the finite-difference check, with the reason. The L^8 jerk is
+#: dominated by the sharpest jerk peaks (at impacts and at the brake knots, where the
+#: brake torque's rate jumps): its difference quotients in lash and brake timing do not
+#: converge (vs lash: -3.27 at h = 1 %, -1.57 at h = 0.1 %; the gradient gives -3.40).
+FLAT_OR_ILL_CONDITIONED = {("vehicle.jerk_lp", "lash_transmission"), ("vehicle.jerk_lp", "brake_release_time")}
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    """The short crest cut at 0.85 s: the release (0.78–0.80 s), the first separations and
+    the first clunk bursts; t1 is an array leaf, so this is the short crest's program."""
+    return short_hill_crest(t1=0.85)
+
+
+NAMES = tuple(p for p, _ in PARAMS)
+
+
+@pytest.fixture(scope="module")
+def level():
+    return GRADIENT_OPTIONS, 1e-3  # solver options, relative criterion
+
+
+@pytest.fixture(scope="module")
+def tight(scenario):
+    """Forward-mode gradients of every metric at the gradient defaults."""
+    return gradient(scenario, metric_names(scenario), NAMES)
+
+
+@pytest.fixture(scope="module")
+def central_differences(scenario, level):
+    """(m(p + h) − m(p − h)) / 2h for every parameter, both step sizes and every metric:
+    the 16 perturbed scenarios solved as one batch at the level's tolerances."""
+    p0 = np.array([float(get_parameter(scenario, n)) for n in NAMES])
+    rows, keys = [], []
+    for i, (name, steps) in enumerate(PARAMS):
+        for rel in steps:
+            for sign in (1.0, -1.0):
+                row = p0.copy()
+                row[i] += sign * rel * p0[i]
+                rows.append(row)
+            keys.append((name, rel * p0[i]))
+    res = sweep(scenario, Variants(NAMES, np.array(rows)), options=level[0])
+    assert res.ok.all(), res.failures()
+    out = {}
+    for k, (name, h) in enumerate(keys):
+        fd = {m: (res.metrics[m][2 * k] - res.metrics[m][2 * k + 1]) / (2 * h) for m in res.metrics}
+        out.setdefault(name, []).append(fd)
+    return out
+
+
+@pytest.mark.parametrize("metric", METRICS)
+def test_gradient_matches_central_differences(tight, central_differences, level, metric):
+    """|∂m/∂p − FD| ≤ r |FD| + 2 |FD(h₁) − FD(h₂)|: r relative (1e-3 strict, 1e-2 at the
+    default level), widened only by the finite difference's own uncertainty, estimated by
+    changing its step. A wrong gradient fails this: the first time-in-clearance surrogate
+    (an ε-wide indicator the steps did not resolve) was off by 20–50 % with difference
+    quotients steady to 1 % in h."""
+    sens = tight[metric]
+    assert sens.ok.all() and np.isfinite(sens.metric_value[0]) and sens.metric_value[0] > 0
+    checked = 0
+    for i, name in enumerate(NAMES):
+        if (metric, name) in FLAT_OR_ILL_CONDITIONED:
+            continue
+        fd1, fd2 = (fd[metric] for fd in central_differences[name])
+        g = sens.gradient[0, i]
+        assert abs(g - fd1) <= level[1] * abs(fd1) + 2 * abs(fd1 - fd2), (metric, name, g, fd1, fd2)
+        checked += 1
+    assert checked >= 2
+
+
+def test_impact_energy_gradient_without_widening(tight, central_differences, level):
+    """The headline metric against the relative criterion alone (×1.5): the transmission's
+    impact energy vs lash, drag, brake release time and driveshaft stiffness (measured at
+    the strict level: 3e-5, 2e-4, 1.2e-3, 4e-5)."""
+    sens = tight["transmission.impact_energy"]
+    for i, name in enumerate(NAMES):
+        fd = central_differences[name][0]["transmission.impact_energy"]
+        assert abs(sens.gradient[0, i] - fd) <= 1.5 * level[1] * abs(fd), (name, sens.gradient[0, i], fd)
+
+
+def test_gradients_are_stable_when_the_tolerances_are_halved(scenario, tight):
+    """The issue's warning: a max-type metric's gradient flipped sign at rtol 1e-6, and so
+    do these surrogates' at the value defaults (see `GRADIENT_OPTIONS`). At the gradient
+    defaults the sensitivities p ∂m/∂p move by < 5 % of the largest when every tolerance
+    is halved, and none of the significant ones (> 10 % of the largest) changes sign."""
+    p = np.array([float(get_parameter(scenario, n)) for n in NAMES])
+    halved = gradient(scenario, metric_names(scenario), NAMES, options=GRADIENT_OPTIONS.scaled(0.5))
+    for metric in METRICS:
+        ga, gb = tight[metric].gradient[0] * p, halved[metric].gradient[0] * p
+        keep = [i for i, n in enumerate(NAMES) if (metric, n) not in FLAT_OR_ILL_CONDITIONED]
+        ga, gb = ga[keep], gb[keep]
+        big = np.abs(ga) > 0.1 * np.abs(ga).max()
+        assert np.all(np.sign(ga[big]) == np.sign(gb[big])), (metric, ga, gb)
+        assert np.max(np.abs(ga - gb)) <= 0.05 * np.abs(ga).max(), (metric, ga, gb)
+
+
+def test_batched_gradients_equal_one_by_one(scenario):
+    k = float(get_parameter(scenario, NAMES[3]))
+    values = np.array([[2.4e-3, 2.0, 0.78, k], [1.6e-3, 1.0, 0.80, 1.2 * k]])
+    batch = gradients(scenario, metric_names(scenario), NAMES, values)
+    for k, row in enumerate(values):
+        one = gradient(set_parameters(scenario, dict(zip(NAMES, row))), metric_names(scenario), NAMES)
+        for m in METRICS:
+            assert batch[m].ok[k]
+            np.testing.assert_allclose(batch[m].metric_value[k], one[m].metric_value[0], rtol=1e-6)
+            np.testing.assert_allclose(batch[m].gradient[k], one[m].gradient[0], rtol=1e-4,
+                                       atol=1e-6 * np.abs(one[m].gradient[0]).max())
+
+
+def test_smoothed_gradient_agrees_with_exact_reference_differences(scenario):
+    """Final-drive time in clearance vs the brake release time: smooth in the exact
+    model too (no impact appears or vanishes for a ±1 ms shift of the release)."""
+    name, metric, h = "brake_release_time", "final_drive.time_in_clearance", 1e-3
+    p = float(get_parameter(scenario, name))
+    exact = []
+    for v in (p - h, p + h):
+        _, m = measure(set_parameter(scenario, name, v), "exact", sample_dt=1e-3)
+        assert m["solver"]["result"] == "successful"
+        exact.append(m["meshes"]["final_drive"]["time_in_clearance"])
+    fd_exact = (exact[1] - exact[0]) / (2 * h)
+    g = gradient(scenario, metric_names(scenario), NAMES)[metric].gradient[0, NAMES.index(name)]
+    assert np.sign(g) == np.sign(fd_exact) and abs(g - fd_exact) <= 0.2 * abs(fd_exact), (g, fd_exact)
+
+
+def test_reverse_mode_equals_forward_mode():
+    """Backpropagation (diffrax's checkpointed adjoint) and forward mode give the same
+    derivative of the same discrete solve. On a 3-inertia pair (engine shaft and one
+    lash mesh: tip-out and brake make the gears cross the lash), which compiles in a
+    fraction of the preset's time."""
+    s = small_driveline()
+    names = ["element.transmission_mesh.lash", "element.input_shaft.stiffness", "road_load"]
+    metrics = ["transmission.impact_energy", "transmission.time_in_clearance"]
+    opts = SolverOptions(solver="kvaerno3")
+    fwd = gradient(s, metrics, names, options=opts)
+    rev = gradient(s, metrics, names, mode="reverse", options=opts)
+    for m in metrics:
+        assert fwd[m].ok.all() and rev[m].ok.all() and fwd[m].metric_value[0] > 0
+        np.testing.assert_allclose(rev[m].metric_value, fwd[m].metric_value, rtol=1e-12)
+        np.testing.assert_allclose(rev[m].gradient, fwd[m].gradient, rtol=1e-7,
+                                   atol=1e-9 * np.abs(fwd[m].gradient).max())
+    assert np.abs(fwd["transmission.impact_energy"].gradient).max() > 0
+
+
+def small_driveline():
+    model = jaxclunk.Model(
+        [jaxclunk.Inertia("engine", 0.2), jaxclunk.Inertia("driving", 2.36e-3), jaxclunk.Inertia("driven", 0.5)],
+        [jaxclunk.Shaft("input_shaft", "engine", "driving", 5000.0, 1.0),
+         jaxclunk.GearMesh("transmission_mesh", "driving", "driven", base_radius=25.08e-3, ratio=1.47,
+                           stiffness=5e8, damping=1000.0, lash=1e-4)],
+    )
+    return Scenario(
+        model=model,
+        engine=EngineMap([0.0, 100.0], [0.0, 10000.0], np.array([[0.0, 0.0], [100.0, 100.0]])),
+        harmonics=FiringHarmonics(fraction=0.0, offset=0.0),
+        throttle=PiecewiseLinear([0.0, 0.02, 0.03], [30.0, 30.0, 0.0], name="throttle"),
+        brake=PiecewiseLinear([0.0, 0.02, 0.03], [0.0, 0.0, 100.0], name="brake"),
+        hill=Hill(height=0.0),
+        turbine_drag=TurbineDrag(drag=0.0),
+        rolling_radius=0.3, road_load=5.0, initial_speed=10.0, initial_position=0.0,
+        t0=0.0, t1=0.12, epsilon=1e-8,
+        engine_node="engine", brake_nodes=("driven",), wheel_node="driven",
+    )
+
+
+# --- CLI -----------------------------------------------------------------------------------
+SHORT = ["--t1", "0.85", "--set", "throttle_tip_out_time=0.3", "--set", "brake_tap_time=0.3",
+         "--set", "brake_release_time=0.78"]
+
+
+def test_cli_sensitivity_json_matches_the_api(capsys, scenario):
+    """`jaxclunk sensitivity --json` at the short crest: the keys the issue names, and
+    every gradient and elasticity equal to the API's (whose agreement with finite
+    differences the tests above check)."""
+    argv = ["sensitivity", "--metric", "final_drive.time_in_clearance", *SHORT, "--json"]
+    for name in NAMES:
+        argv += ["--param", name]
+    code = cli.main(argv)
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0
+    assert set(out) >= {"metric", "value", "gradients", "elasticities"}
+    assert list(out["gradients"]) == list(NAMES) and list(out["elasticities"]) == list(NAMES)
+    ref = gradient(scenario, metric_names(scenario), NAMES)["final_drive.time_in_clearance"]
+    assert abs(out["value"] - ref.metric_value[0]) < 1e-9 * ref.metric_value[0]
+    for i, name in enumerate(NAMES):
+        assert abs(out["gradients"][name] - ref.gradient[0, i]) < 1e-9 * np.abs(ref.gradient[0]).max(), name
+        e = out["gradients"][name] * ref.values[0, i] / out["value"]
+        assert abs(out["elasticities"][name] - e) < 1e-9 * max(1.0, abs(e))
+
+
+def test_cli_sensitivity_rejects_bad_requests(capsys):
+    cases = [
+        ["sensitivity", "--metric", "nonsense.metric"],
+        ["sensitivity", "--param", "no_such_parameter"],
+        ["sensitivity", "--param", "t1"],
+        ["sensitivity", "--map", "lash_transmission=1e-4:2e-4:1", "--map", "turbine_drag=0.5:2:3"],
+        ["sensitivity", "--map", "lash_transmission=1e-4:2e-4:3"],
+        ["sensitivity", "--set", "lash_transmission=-1e-4"],
+    ]
+    for argv in cases:
+        assert cli.main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "Traceback" not in err, (argv, err)
+
+
+# --- API bad input -------------------------------------------------------------------------
+def test_bad_gradient_requests_are_named(scenario):
+    with pytest.raises(ValueError, match="unknown scenario parameter 'lash'"):
+        gradient(scenario, "transmission.impact_energy", ["lash"])
+    with pytest.raises(ValueError, match="'t1' is not differentiable"):
+        gradient(scenario, "transmission.impact_energy", ["t1"])
+    with pytest.raises(ValueError, match="unknown metric"):
+        gradient(scenario, "transmission.peak_jerk", ["turbine_drag"])
+    with pytest.raises(ValueError, match="mode"):
+        gradient(scenario, "transmission.impact_energy", ["turbine_drag"], mode="sideways")
+    with pytest.raises(ValueError, match="at least two points"):
+        sensitivity_map(scenario, "transmission.impact_energy", {"lash_transmission": [1e-4], "turbine_drag": [1, 2]})
+    with pytest.raises(ValueError, match="lash"):
+        gradients(scenario, "transmission.impact_energy", ["lash_transmission"], [[-1e-4]])
+    assert set(metric_names(scenario)) >= {"transmission.peak_impact_velocity", "final_drive.impact_energy",
+                                           "transmission.time_in_clearance", "vehicle.jerk_lp"}
+
+
+# --- global sensitivity ------------------------------------------------------------------
+def test_sobol_estimator_on_the_ishigami_function():
+    """Ishigami f = sin x₁ + 7 sin² x₂ + 0.1 x₃⁴ sin x₁ on [−π, π]³: S = (0.3139, 0.4424, 0),
+    S_T = (0.5576, 0.4424, 0.2437) in closed form."""
+    lo, hi = -np.pi * np.ones(3), np.pi * np.ones(3)
+    n = 4096
+    x = saltelli_rows(lo, hi, n, seed=1)
+    f = np.sin(x[:, 0]) + 7 * np.sin(x[:, 1]) ** 2 + 0.1 * x[:, 2] ** 4 * np.sin(x[:, 0])
+    first, total = indices_from_evaluations(f, n, 3)
+    np.testing.assert_allclose(first[0], [0.3139, 0.4424, 0.0], atol=0.02)
+    np.testing.assert_allclose(total[0], [0.5576, 0.4424, 0.2437], atol=0.02)
+
+
+def test_sobol_indices_of_the_crest_run_as_one_batch(scenario):
+    bounds = {"lash_transmission": (1.5e-3, 2.5e-3), "turbine_drag": (0.5, 2.0)}
+    res = sobol_indices(scenario, bounds, ["final_drive.time_in_clearance"], n=8)
+    assert res.n_variants == 8 * 4 and res.n_failed == 0
+    assert np.all(np.isfinite(res.first_order)) and np.all(np.isfinite(res.total))
+    assert np.all(res.total >= -0.05) and np.all(res.total <= 1.5)
+    with pytest.raises(ValueError, match="power of 2"):
+        sobol_indices(scenario, bounds, ["final_drive.time_in_clearance"], n=12)
+    with pytest.raises(ValueError, match="not a valid value"):
+        sobol_indices(scenario, {"lash_transmission": (-1e-4, 1e-4)}, ["final_drive.time_in_clearance"], n=8)
+
+
+# --- design study ------------------------------------------------------------------------
+def test_design_study_lowers_clunk_and_the_exact_reference_confirms_it(scenario):
+    """Minimise the transmission's impact energy over the brake release duration and the
+    turbine drag (L-BFGS-B, forward-mode gradients). The optimum must lower the smoothed
+    metric, and the exact reference re-simulated at the optimum must show less impact
+    energy than at the start; the trade-off is a slower release."""
+    metric = "transmission.impact_energy"
+    bounds = {"brake_release_duration": (0.01, 0.15), "turbine_drag": (0.5, 3.0)}
+    design = optimise(scenario, metric, bounds, max_iterations=4)
+    assert design.optimum_value < 0.5 * design.start_value, design
+    assert all(lo <= v <= hi for v, (lo, hi) in zip(design.optimum, design.bounds))
+    exact = [measure(sc, "exact", sample_dt=1e-3)[1]["meshes"]["transmission"]["impact_energy"]
+             for sc in (scenario, design.scenario(scenario))]
+    assert exact[0] > 0 and exact[1] < 0.5 * exact[0], exact
+    assert design.optimum[0] > design.start[0]  # the cost: the brake torque falls more slowly
+    with pytest.raises(ValueError, match="not a valid value"):
+        optimise(scenario, metric, {"brake_release_duration": (-0.01, 0.1)})
+    with pytest.raises(ValueError, match="LOW"):
+        optimise(scenario, metric, {"turbine_drag": (2.0, 1.0)})
