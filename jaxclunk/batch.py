@@ -5,8 +5,9 @@ A `Variants` names scalar scenario parameters and holds one row of values per va
 arrays on the scenario (validated per variant, e.g. knot order), then solves chunks of
 variants with `jax.vmap` of the smoothed simulation inside one jit-compiled function,
 metrics only (online surrogates, no dense trajectories). Chunks are padded to one
-shape, so the function compiles once. With several XLA host devices (see
-`jaxclunk.devices`) each chunk is split across them.
+shape, so the function compiles once. With several XLA host devices
+(`XLA_FLAGS=--xla_force_host_platform_device_count=2`) each chunk is split across them
+(measured: helps Tsit5 1.47x; with Kvaerno5 the nested Newton loops stalled).
 
 A variant whose solve fails keeps its diffrax result code and is flagged; its metrics
 are NaN and `SweepResult.ok` is False there, so statistics can exclude it.
@@ -26,7 +27,7 @@ import numpy as np
 
 from ._validation import check_bounds
 from .scenario import Scenario, accessor, get_parameter, set_parameters
-from .simulate import SurrogateRates, _solve, mesh_names
+from .simulate import SurrogateRates, _solve
 from .solver import SolverOptions, result_code, result_name
 from .surrogates import Surrogates
 
@@ -216,9 +217,7 @@ def sweep(
         keep=lambda out: (out[0][:, -1], *out[1:]),
     )
     result = result.astype(int)
-    n_base = 2 * base.model.n_dofs + 2
-    acc = jnp.asarray(y1[:, n_base:])
-    per = jax.vmap(lambda a: surrogates.finalise(a, mesh_names(base), base.t1 - base.t0))(acc)
+    per = jax.vmap(lambda y: SurrogateRates(base, surrogates).metrics(base, y))(jnp.asarray(y1))
     ok = result == result_code("successful")
     metrics = {k: np.where(ok, np.asarray(v), np.nan) for k, v in per.items()}
     return SweepResult(
@@ -242,6 +241,11 @@ def map_chunks(solve, build, values, chunk: int, *, progress=False, keep=None):
     time less the second's, 0 with a single chunk).
     """
     keep = (lambda out: out) if keep is None else keep
+    values = np.asarray(values)
+    if values.ndim != 2 or values.shape[0] < 1:
+        raise ValueError(f"map_chunks: values must be (n_variants, n_params), got shape {values.shape}")
+    if not isinstance(chunk, (int, np.integer)) or chunk < 1:
+        raise ValueError(f"map_chunks: chunk size must be a positive integer, got {chunk!r}")
     n = values.shape[0]
     n_chunks = int(math.ceil(n / chunk))
     parts, times = [], []

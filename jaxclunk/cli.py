@@ -38,6 +38,16 @@ def _nonneg_float(text: str) -> float:
     return value
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1: {text!r}")
+    return value
+
+
 def _positive_float(text: str) -> float:
     value = _finite_float(text)
     if value <= 0:
@@ -142,7 +152,9 @@ def _cmd_simulate(args) -> int:
     law = "exact" if args.exact else "smoothed"
     sol, metrics = measure(scenario, law, sample_dt=args.sample_dt)
     if not args.exact and not args.no_surrogates:
-        sim = simulate(scenario)
+        from .solver import SolverOptions
+
+        sim = simulate(scenario, options=SolverOptions().scaled(args.tolerance_scale))
         metrics["surrogates"] = {k: float(v) for k, v in sim.surrogates.items()}
         metrics["solver"]["surrogate_result"] = int(sim.result)
         metrics["solver"]["surrogate_steps"] = int(sim.n_steps)
@@ -163,16 +175,16 @@ def _cmd_simulate(args) -> int:
 
 
 # --- sweep --------------------------------------------------------------------------------
-def _split_spec(flag: str, item: str, n_parts: int) -> tuple[str, list[float]]:
+def _split_spec(flag: str, item: str, n_parts: int, command: str = "sweep") -> tuple[str, list[float]]:
     name, sep, text = item.partition("=")
     parts = text.split(":")
     if not sep or not name or len(parts) != n_parts:
         form = "START:STOP:N" if n_parts == 3 else "LOW:HIGH"
-        raise _UsageError(f"jaxclunk sweep: error: {flag} expects NAME={form}, got {item!r}")
+        raise _UsageError(f"jaxclunk {command}: error: {flag} expects NAME={form}, got {item!r}")
     try:
         values = [_finite_float(p) for p in parts]
     except argparse.ArgumentTypeError as exc:
-        raise _UsageError(f"jaxclunk sweep: error: {flag} {name}: {exc}") from None
+        raise _UsageError(f"jaxclunk {command}: error: {flag} {name}: {exc}") from None
     return name.strip(), values
 
 
@@ -242,11 +254,14 @@ def _cmd_sensitivity(args) -> int:
 
     scenario = _scenario_from_args(args)
     if args.map:
+        if args.param or args.json:
+            raise _UsageError("jaxclunk sensitivity: error: --map differentiates by its two axes; "
+                              "--param and --json apply to the point table only")
         if len(args.map) != 2:
             raise _UsageError("jaxclunk sensitivity: error: --map needs exactly two axes NAME=START:STOP:N")
         axes = {}
         for item in args.map:
-            name, (start, stop, n) = _split_spec("--map", item, 3)
+            name, (start, stop, n) = _split_spec("--map", item, 3, "sensitivity")
             if n != int(n) or n < 2:
                 raise _UsageError(f"jaxclunk sensitivity: error: --map {name}: N must be a whole number >= 2")
             if stop <= start:
@@ -289,6 +304,8 @@ def _build_parser() -> _Parser:
     p.add_argument("--json", action="store_true", help="print JSON metrics")
     p.add_argument("--sample-dt", type=_positive_float, default=1e-4, help="dense sample interval [s]")
     p.add_argument("--no-surrogates", action="store_true", help="skip the online surrogate solve")
+    p.add_argument("--tolerance-scale", type=_positive_float, default=1.0,
+                   help="scale every tolerance of the surrogate solve (1e-3: the gradients' tolerances)")
     p.add_argument("--t1", type=_positive_float, default=5.0, help="end of the horizon [s] (default 5)")
     p.set_defaults(func=_cmd_simulate)
 
@@ -314,13 +331,14 @@ def _build_parser() -> _Parser:
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="evaluation point")
     p.add_argument("--param", action="append", default=[], metavar="NAME",
                    help="parameter to differentiate by (repeatable; default: every scalar parameter)")
-    p.add_argument("--mode", choices=["reverse", "forward"], default="reverse", help="autodiff mode")
+    p.add_argument("--mode", choices=["forward", "reverse"], default="forward",
+                   help="autodiff mode (forward: the cheaper here; reverse compiles for minutes)")
     p.add_argument("--map", action="append", default=[], metavar="NAME=START:STOP:N",
                    help="sensitivity map axis (give two)")
     p.add_argument("--figure", default=None, help="PNG for the map (default sensitivity_map.png)")
     p.add_argument("--drag", type=_nonneg_float, default=2.0, help="turbine drag D [N m s/rad] (default 2)")
     p.add_argument("--t1", type=_positive_float, default=5.0, help="end of the horizon [s] (default 5)")
-    p.add_argument("--top", type=int, default=None, help="print only the N most influential parameters")
+    p.add_argument("--top", type=_positive_int, default=None, help="print only the N most influential parameters")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_sensitivity)

@@ -17,7 +17,7 @@ from scipy.optimize import minimize
 
 from ._validation import check_bounds as _check_pairs
 from .scenario import Scenario, get_parameter, set_parameters
-from .sensitivity import check_request, gradient
+from .sensitivity import _one_metric, check_request, gradient
 from .solver import SolverOptions
 from .surrogates import Surrogates
 
@@ -42,7 +42,9 @@ class Design:
 
     @property
     def reduction(self) -> float:
-        """Relative reduction 1 − m(optimum)/m(start) [-]."""
+        """Relative reduction 1 − m(optimum)/m(start) [-] (NaN when m(start) is 0 or failed)."""
+        if not np.isfinite(self.start_value) or self.start_value == 0:
+            return float("nan")
         return 1.0 - self.optimum_value / self.start_value
 
     def scenario(self, base: Scenario) -> Scenario:
@@ -59,7 +61,7 @@ def check_bounds(scenario: Scenario, bounds: dict) -> tuple[tuple[str, ...], np.
             try:
                 set_parameters(scenario, {name: v})
             except ValueError as err:
-                raise ValueError(f"design: bound {v} of {name!r} is not a valid value: {err}") from None
+                raise ValueError(f"bounds: {v} of {name!r} is not a valid value: {err}") from None
     return names, lo, hi
 
 
@@ -69,16 +71,26 @@ def optimise(
     bounds: dict,
     *,
     start: dict | None = None,
-    mode: str = "forward",
+    mode: str | None = None,
     options: SolverOptions | None = None,
     surrogates: Surrogates | None = None,
     max_iterations: int = 15,
     tolerance: float = 1e-4,
 ) -> Design:
     """Minimise surrogate `metric` of `base` over `bounds` {name: (lo, hi)} from `start`
-    (default: the values in `base`, clipped into the bounds)."""
+    (default: the values in `base`, clipped into the bounds; given values must lie inside)."""
     names, lo, hi = check_bounds(base, bounds)
-    check_request(base, metric, names)
+    check_request(base, _one_metric(metric), names)
+    if not isinstance(max_iterations, (int, np.integer)) or max_iterations < 1:
+        raise ValueError(f"design: max_iterations must be a positive integer, got {max_iterations!r}")
+    if start is not None:
+        unknown = set(start) - set(names)
+        if unknown:
+            raise ValueError(f"design: start values for parameters without bounds: {sorted(unknown)}")
+        for n, v in start.items():
+            lo_n, hi_n = bounds[n]
+            if not (np.isfinite(v) and float(lo_n) <= v <= float(hi_n)):
+                raise ValueError(f"design: start value {v} of {n!r} is outside its bounds {bounds[n]}")
     p_start = np.array([float(get_parameter(base, n)) if start is None or n not in start else float(start[n])
                         for n in names])
     p_start = np.clip(p_start, lo, hi)
@@ -87,8 +99,12 @@ def optimise(
 
     def objective(u):
         p = lo + span * np.asarray(u)
-        sens = gradient(set_parameters(base, dict(zip(names, p))), metric, names, mode=mode, options=options,
-                        surrogates=surrogates)
+        try:  # a trial point may break a combination (e.g. knot order): report it as inf
+            trial = set_parameters(base, dict(zip(names, p)))
+        except ValueError:
+            history.append((p.copy(), np.inf))
+            return np.inf, np.zeros(len(names))
+        sens = gradient(trial, metric, names, mode=mode, options=options, surrogates=surrogates)
         value, grad = float(sens.metric_value[0]), sens.gradient[0] * span
         ok = bool(sens.ok[0]) and np.isfinite(value) and np.all(np.isfinite(grad))
         history.append((p.copy(), value if ok else np.inf))

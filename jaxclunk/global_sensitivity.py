@@ -72,17 +72,19 @@ def sobol_indices(
 ) -> SobolIndices:
     """Sobol' indices of the surrogate `metrics` over uniform `bounds` {name: (lo, hi)}
     with `n` base samples (a power of 2): n (d + 2) smoothed solves in one sweep."""
+    from .sensitivity import metric_names
+
     names, lo, hi = check_bounds(base, bounds)
+    metrics = (metrics,) if isinstance(metrics, str) else tuple(metrics)
+    known = metric_names(base)
+    if not metrics or any(m not in known for m in metrics):
+        raise ValueError(f"sobol: metrics must be a non-empty list of {', '.join(known)}; got {list(metrics)}")
     if not isinstance(n, (int, np.integer)) or n < 2 or n & (n - 1):
         raise ValueError(f"sobol: n must be a power of 2 (≥ 2), got {n!r}")
-    metrics = (metrics,) if isinstance(metrics, str) else tuple(metrics)
     d = len(names)
     rows = saltelli_rows(lo, hi, n, seed)
     res = sweep(base, Variants(names, rows), chunk=chunk, options=options, surrogates=surrogates,
                 progress=progress)
-    unknown = [m for m in metrics if m not in res.metrics]
-    if unknown:
-        raise ValueError(f"sobol: unknown metrics {unknown}; available: {sorted(res.metrics)}")
     if res.n_failed:
         raise RuntimeError(
             f"sobol: {res.n_failed} of {len(rows)} solves failed (first: {res.failures()[:3]}); "

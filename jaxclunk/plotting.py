@@ -599,16 +599,18 @@ def plot_sensitivity_map(smap, path, units: dict | None = None) -> str:
     span = np.array([np.ptp(y), np.ptp(x)])
     g0 = smap.gradient[..., 0] * span[0]
     g1 = smap.gradient[..., 1] * span[1]
-    norm = np.nanmax(np.hypot(g0, g1)) or 1.0
+    norm = np.nanmax(np.hypot(g0, g1)) if np.any(np.isfinite(g0 * g1)) else 1.0
+    norm = norm if np.isfinite(norm) and norm > 0 else 1.0
     c = 0.8 / (max(len(x), len(y)) - 1)  # longest arrow: 0.8 of a cell in normalised axes
     ax.quiver(X, Y, g1 / norm * span[1] * c, g0 / norm * span[0] * c, angles="xy", scale_units="xy",
               scale=1.0, color="white", width=0.006)
     ax.set_xlabel(label(n1))
     ax.set_ylabel(label(n0))
-    ax.set_title(f"{smap.metric} and its gradient (arrows: ascent)")
+    ax.set_title(f"{smap.metric}\nand its gradient (arrows: uphill)")
     e = smap.elasticity
-    lim = np.nanmax(np.abs(e)) if np.any(np.isfinite(e)) else 1.0
     for k, (ax, name) in enumerate(zip(axes[1:], (n0, n1))):
+        lim = np.nanmax(np.abs(e[..., k])) if np.any(np.isfinite(e[..., k])) else 1.0
+        lim = lim if lim > 0 else 1.0  # each parameter on its own symmetric scale
         mesh = ax.pcolormesh(x, y, e[..., k], shading="nearest", cmap="RdBu_r", vmin=-lim, vmax=lim)
         fig.colorbar(mesh, ax=ax, label=f"∂ ln m / ∂ ln {name} [-]")
         ax.set_xlabel(label(n1))

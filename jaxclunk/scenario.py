@@ -14,6 +14,7 @@ from typing import Callable
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import ArrayLike
 
 from ._validation import check_positive, check_nonnegative, is_concrete
@@ -116,14 +117,22 @@ def hill_crest(
 
 
 def _float_leaves_as_arrays(tree):
-    return jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype=float) if isinstance(x, float) else x, tree)
+    def leaf(x):
+        if isinstance(x, (int, float, np.floating, np.integer)) and not isinstance(x, bool):
+            return jnp.asarray(x, dtype=float)
+        return x
+
+    return jax.tree_util.tree_map(leaf, tree)
 
 
 def short_hill_crest(model: Model | None = None, *, turbine_drag: float = 2.0, epsilon: float = 1e-8,
                      t1: float = 1.0) -> Scenario:
-    """The hill crest compressed into the first second (tip-out and brake tap at 0.3 s,
-    release at 0.78 s) for tests, quick studies and notebooks: the same sequence of
-    tip-out, tap, release and hold on the hill, about a third of the full run's steps."""
+    """The driver inputs of the hill crest moved into the first second (tip-out and brake
+    tap at 0.3 s, release at 0.78 s) for tests, quick studies and notebooks: the same
+    sequence of tip-out, tap, release and hold, about a third of the full run's steps.
+    The road is not moved: the car is still ~40 m before the crest, on a slope, where the
+    full run's release is near the crest; and the driveline is still settling from the
+    quasi-static start. A smoke-test manoeuvre, not the published one."""
     return set_parameters(
         hill_crest(model, turbine_drag=turbine_drag, epsilon=epsilon, t1=t1),
         {"throttle_tip_out_time": 0.3, "brake_tap_time": 0.3, "brake_release_time": 0.78},

@@ -19,12 +19,12 @@ controller):
 Gradients run at `GRADIENT_OPTIONS` (tolerances 1000x tighter than the value
 defaults) unless given options: see there why.
 
-Forward mode is the default because on this model it is the cheaper one by far: the
-step is dominated by the implicit stages' Newton iterations and linear solves, which
-the tangents share (measured on the short crest, 8 parameters: forward mode 1.07× one
-solve and compiles in about the solve's time; reverse mode 2.7× with 8000 checkpoints,
-9× with diffrax's default log(max_steps), and takes minutes to compile — see
-benchmarks/README.md).
+Forward mode is the default because on this model it is the practical one: the
+tangents share the implicit stages' Newton iterations and linear solves, and it compiles
+in about a solve's time. Measured on the short crest, 8 parameters (benchmarks/README.md):
+forward mode 3.9× one solve at the same tolerances (3.7× batched); reverse mode 2.7×
+with 8000 checkpoints, 9× with diffrax's default log(max_steps), but 8–10 minutes to
+compile.
 
 Elasticities e_i = ∂ ln m / ∂ ln p_i = (p_i / m) ∂m/∂p_i make parameters of different
 units comparable: a 1 % change of p_i changes m by about e_i %.
@@ -43,7 +43,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .batch import map_chunks
+from .batch import batched_scenario, map_chunks
 from .scenario import Scenario, get_parameter, parameter_names, set_parameters
 from .simulate import SurrogateRates, _solve, mesh_names
 from .solver import SolverOptions, result_code, result_name
@@ -133,11 +133,20 @@ def check_request(scenario: Scenario, metric, parameters) -> tuple[tuple[str, ..
     return names, np.asarray(values)
 
 
-def _options(options: SolverOptions | None, mode: str) -> SolverOptions:
-    if mode not in MODES:
+def _options(options: SolverOptions | None, mode: str | None) -> SolverOptions:
+    """The options of a gradient solve: `mode` if given, else the adjoint of `options`
+    if given, else forward mode; tolerances `GRADIENT_OPTIONS` unless `options` are given."""
+    if mode is not None and mode not in MODES:
         raise ValueError(f"sensitivity: mode must be one of {MODES}, got {mode!r}")
-    options = GRADIENT_OPTIONS if options is None else options
-    return dataclasses.replace(options, adjoint=mode)
+    if options is None:
+        return dataclasses.replace(GRADIENT_OPTIONS, adjoint=mode or "forward")
+    return options if mode is None else dataclasses.replace(options, adjoint=mode)
+
+
+def _one_metric(metric) -> str:
+    if not isinstance(metric, str):
+        raise ValueError(f"sensitivity: one metric name is expected here, got {metric!r}")
+    return metric
 
 
 def _jacobian(scenario, names, metrics, surrogates, options, p):
@@ -146,9 +155,9 @@ def _jacobian(scenario, names, metrics, surrogates, options, p):
 
     def f(p):
         sc = set_parameters(scenario, dict(zip(names, p)))
-        ys, result, n_steps, _ = _solve(sc, SurrogateRates(sc, surrogates), options, None)
-        n_base = 2 * sc.model.n_dofs + 2
-        out = surrogates.finalise(ys[-1][n_base:], mesh_names(sc), sc.t1 - sc.t0)
+        extra = SurrogateRates(sc, surrogates)
+        ys, result, n_steps, _ = _solve(sc, extra, options, None)
+        out = extra.metrics(sc, ys[-1])
         value = jnp.stack([out[m] for m in metrics])
         return value, (value, result, n_steps)
 
@@ -278,7 +287,7 @@ def gradient(
     metric,
     parameters=None,
     *,
-    mode: str = "forward",
+    mode: str | None = None,
     options: SolverOptions | None = None,
     surrogates: Surrogates | None = None,
 ):
@@ -289,10 +298,10 @@ def gradient(
     names, p0 = check_request(scenario, metric, parameters)
     metrics, single = _metrics_arg(scenario, metric)
     options = _options(options, mode)
-    computed = _computed_metrics(scenario, metrics, mode)
+    computed = _computed_metrics(scenario, metrics, options.adjoint)
     surrogates = Surrogates() if surrogates is None else surrogates
     out = _single(scenario, names, computed, surrogates, options, jnp.asarray(p0))
-    return _finish(metrics, computed, single, names, p0[None], *(np.asarray(a)[None] for a in out), mode)
+    return _finish(metrics, computed, single, names, p0[None], *(np.asarray(a)[None] for a in out), options.adjoint)
 
 
 def gradients(
@@ -301,7 +310,7 @@ def gradients(
     parameters,
     values,
     *,
-    mode: str = "forward",
+    mode: str | None = None,
     chunk: int = 64,
     options: SolverOptions | None = None,
     surrogates: Surrogates | None = None,
@@ -317,10 +326,9 @@ def gradients(
         raise ValueError(f"sensitivity: values must have shape (n_points, {len(names)}), got {values.shape}")
     if not isinstance(chunk, (int, np.integer)) or chunk < 1:
         raise ValueError(f"sensitivity: chunk size must be a positive integer, got {chunk!r}")
-    for row in values:
-        set_parameters(base, dict(zip(names, row)))
+    batched_scenario(base, names, values)  # every point validated at once (knot order, signs)
     options = _options(options, mode)
-    computed = _computed_metrics(base, metrics, mode)
+    computed = _computed_metrics(base, metrics, options.adjoint)
     surrogates = Surrogates() if surrogates is None else surrogates
     out, _, _ = map_chunks(
         lambda ps: _batched(base, names, computed, surrogates, options, ps),
@@ -329,7 +337,7 @@ def gradients(
         int(min(chunk, values.shape[0])),
         progress=progress,
     )
-    return _finish(metrics, computed, single, names, values, *out, mode)
+    return _finish(metrics, computed, single, names, values, *out, options.adjoint)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -360,7 +368,7 @@ def sensitivity_map(
     metric: str,
     axes: dict,
     *,
-    mode: str = "forward",
+    mode: str | None = None,
     chunk: int = 64,
     options: SolverOptions | None = None,
     surrogates: Surrogates | None = None,
@@ -370,6 +378,7 @@ def sensitivity_map(
     parameters, each with at least two increasing values), in one batched call."""
     from .batch import Variants
 
+    _one_metric(metric)
     if len(axes) != 2:
         raise ValueError(f"sensitivity map: exactly two axes are needed, got {len(axes)} ({list(axes)})")
     for name, vals in axes.items():

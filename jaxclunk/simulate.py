@@ -115,6 +115,11 @@ class SurrogateRates(eqx.Module):
         self.surrogates = surrogates
         self.atol = surrogates.atol(len(scenario.model.lash_elements))
 
+    def metrics(self, scenario: Scenario, y1) -> dict:
+        """The surrogate metrics {name: value} from a final state y1 (base + accumulators)."""
+        n_base = 2 * scenario.model.n_dofs + 2
+        return self.surrogates.finalise(y1[n_base:], mesh_names(scenario), scenario.t1 - scenario.t0)
+
     def rates(self, scenario, t, y, dy, aux):
         x, xd, _, acc = aux
         jerk = wheel_jerk(scenario, t, y, dy, acc, smoothed_lash_force(scenario))
@@ -164,7 +169,7 @@ def simulate(
 ) -> Simulation:
     """Solve the smoothed model of `scenario`; save at `ts` [s] (or only the end).
 
-    Jit-compiled once per scenario structure, options and `ts` shape. Works under
+    Jit-compiled once per scenario structure, static options and `ts` shape. Works under
     `jax.vmap` over any batched leaves of `scenario` (see `jaxclunk.batch`).
     """
     options = SolverOptions() if options is None else options
@@ -173,10 +178,10 @@ def simulate(
         ts = jnp.asarray(ts, dtype=float)
         if ts.ndim != 1 or ts.size < 1:
             raise ValueError(f"simulate: ts must be a non-empty 1-D array of times, got shape {ts.shape}")
-    ys, result, n_steps, n_rej = _solve(scenario, SurrogateRates(scenario, surrogates), options, ts)
-    n_base = 2 * scenario.model.n_dofs + 2
+    extra = SurrogateRates(scenario, surrogates)
+    ys, result, n_steps, n_rej = _solve(scenario, extra, options, ts)
     y1 = ys[-1]
-    metrics = surrogates.finalise(y1[n_base:], mesh_names(scenario), scenario.t1 - scenario.t0)
+    metrics = extra.metrics(scenario, y1)
     return Simulation(
         ts=ts,
         ys=None if ts is None else ys[:-1],

@@ -14,9 +14,10 @@ import dataclasses
 import diffrax
 import equinox as eqx
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array
 
-from ._validation import check_positive
+from ._validation import check_positive, is_concrete
 
 SOLVERS = {
     "kvaerno3": diffrax.Kvaerno3,
@@ -65,8 +66,12 @@ def result_name(code) -> str:
 
 def _tolerance(value):
     """Tolerances are float64 arrays, so they are traced, not compiled in: a convergence
-    check at halved tolerances reuses the compiled solve."""
-    return jnp.asarray(value, dtype=float)
+    check at halved tolerances reuses the compiled solve. (What cannot be converted is
+    passed on for `__check_init__` to reject by name.)"""
+    try:
+        return jnp.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return value
 
 
 class SolverOptions(eqx.Module):
@@ -80,7 +85,7 @@ class SolverOptions(eqx.Module):
     1.0k rejected, and its metrics change less when the tolerances are halved.
 
     The tolerances are traced array leaves (every other option is static): programs
-    compiled for one set of tolerances run any other."""
+    compiled for one set of tolerances run any other. (So options are not hashable.)"""
 
     solver: str = eqx.field(static=True, default="kvaerno5")
     rtol: Array = eqx.field(converter=_tolerance, default=1e-6)
@@ -100,6 +105,8 @@ class SolverOptions(eqx.Module):
             raise ValueError(f"solver: unknown solver {self.solver!r}; choose from {sorted(SOLVERS)}")
         for name in ("rtol", "atol_angle", "atol_speed", "atol_position", "dt0"):
             check_positive(f"solver: {name}", getattr(self, name))
+            if is_concrete(getattr(self, name)) and np.ndim(getattr(self, name)) != 0:
+                raise ValueError(f"solver: {name} must be a scalar, got shape {np.shape(getattr(self, name))}")
         if not isinstance(self.max_steps, int) or self.max_steps < 1:
             raise ValueError(f"solver: max_steps must be a positive integer, got {self.max_steps!r}")
         if self.dtmax is not None:

@@ -36,7 +36,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import ArrayLike
 
-from ._validation import check_positive
+from ._validation import check_nonnegative, check_positive
 from .contact import contact_indicator
 
 PER_MESH = ("time_in_clearance", "onsets", "impact_energy", "velocity_moment")
@@ -59,6 +59,7 @@ class Surrogates(eqx.Module):
     def __check_init__(self):
         for name in ("width", "clearance_width", "exponent", "velocity_scale", "jerk_scale"):
             check_positive(f"surrogates: {name}", getattr(self, name))
+        check_nonnegative("surrogates: clearance_offset", self.clearance_offset)
 
     def n_states(self, n_lash: int) -> int:
         return len(PER_MESH) * n_lash + len(VEHICLE)
@@ -71,7 +72,8 @@ class Surrogates(eqx.Module):
 
     def rates(self, lash, m_eff, x, xd, jerk, eps):
         """d/dt of the accumulators, for lash deformations x, ẋ (arrays over the lash
-        elements) with clearances `lash`, effective masses `m_eff` and law width ε."""
+        elements) with clearances `lash` and effective masses `m_eff`. `eps` (the law's
+        width) is not used: the indicators have widths of their own, see the module."""
         w = self.width
         half = 0.5 * lash
         wc = self.clearance_width

@@ -6,17 +6,14 @@ import pytest
 
 import jaxclunk  # noqa: F401  (float64)
 from jaxclunk.batch import Variants, sweep
-from jaxclunk.scenario import hill_crest, set_parameters
+from jaxclunk.scenario import short_hill_crest
 from jaxclunk.solver import SolverOptions, result_code
 
 
 @pytest.fixture(scope="module")
 def short_crest():
     """The crest manoeuvre moved to the first second (tip-out 0.3 s, release 0.78 s)."""
-    return set_parameters(
-        hill_crest(t1=1.0),
-        {"throttle_tip_out_time": 0.3, "brake_tap_time": 0.3, "brake_release_time": 0.78},
-    )
+    return short_hill_crest()
 
 
 @pytest.fixture(scope="module")
@@ -49,11 +46,16 @@ def test_batched_equals_one_by_one(short_crest, grid, batched):
 
 
 def test_metric_grid_shape_and_physics(batched):
-    """Larger lash means more time in clearance for the transmission mesh at either drag."""
+    """Grid axes (lash, drag): higher turbine drag damps the rattle after the release, so
+    the transmission spends less time in clearance and has fewer onsets at either lash
+    (measured: 0.0296 → 0.0143 s, 6.1 → 2.1 onsets, D = 1.5 → 2.5). The lash itself moves
+    the time in clearance by < 1 % here: not monotone enough to assert."""
     tic = batched.metric_grid("transmission.time_in_clearance")
+    onsets = batched.metric_grid("transmission.onsets")
     assert tic.shape == (2, 2)
     assert np.all(np.isfinite(tic))
-    assert np.all(tic[1] > tic[0])
+    assert np.all(tic[:, 1] < 0.7 * tic[:, 0])
+    assert np.all(onsets[:, 1] < onsets[:, 0])
 
 
 def test_failed_member_is_flagged_not_crashing(short_crest, grid, batched):

@@ -113,7 +113,7 @@ def test_plotted_forcing_matches_the_dynamics(crest_out, tmp_path):
 
 
 # --- convergence, brake release, drag vs axle damping (--quick: the manoeuvre moved to
-# 0.3–0.8 s on a 1 s horizon; with `_common.as_arrays` every study, crest included, shares
+# 0.3–0.8 s on a 1 s horizon; scenario leaves are arrays, so every study, crest included, shares
 # one compiled exact segment, so only the first test in the module pays for it) -------
 def _png(path):
     assert path.exists() and path.stat().st_size > 10_000, path.name
