@@ -91,14 +91,16 @@ def default_parameters(scenario: Scenario) -> tuple[str, ...]:
     """Every scalar parameter the CLI's `--set` accepts for `scenario` (named and dotted),
     each leaf once: a dotted alias of a named parameter (`element.transmission_mesh.lash`
     for `lash_transmission`) is left out."""
-    out, seen = [], set()
+    scalars = []
     for name in parameter_names(scenario):
         try:
-            value = get_parameter(scenario, name)
+            if np.ndim(get_parameter(scenario, name)) == 0:
+                scalars.append(name)
         except ValueError:
             continue
-        (leaf,) = _leaf_positions(scenario, [name])
-        if np.ndim(value) == 0 and leaf not in seen:
+    out, seen = [], set()
+    for name, leaf in zip(scalars, _leaf_positions(scenario, scalars)):  # one flatten for all
+        if leaf not in seen:
             seen.add(leaf)
             out.append(name)
     return tuple(out)
@@ -109,7 +111,7 @@ def check_request(scenario: Scenario, metric, parameters) -> tuple[tuple[str, ..
     sequence of names) is a surrogate, every parameter is a known, scalar,
     differentiable parameter, listed once. Returns (names, values at the scenario's point)."""
     known = metric_names(scenario)
-    for m in _metrics_arg(scenario, metric)[0]:
+    for m in _metrics_arg(metric)[0]:
         if m not in known:
             raise ValueError(f"sensitivity: unknown metric {m!r}; differentiable metrics: {', '.join(known)}")
     names = (parameters,) if isinstance(parameters, str) else tuple(parameters)
@@ -182,7 +184,7 @@ def _computed_metrics(scenario, metrics, mode) -> tuple[str, ...]:
     return metric_names(scenario) if mode == "forward" else tuple(metrics)
 
 
-def _metrics_arg(scenario, metric) -> tuple[tuple[str, ...], bool]:
+def _metrics_arg(metric) -> tuple[tuple[str, ...], bool]:
     single = isinstance(metric, str)
     metrics = (metric,) if single else tuple(metric)
     if not metrics:
@@ -296,7 +298,7 @@ def gradient(
     `default_parameters(scenario)`) at the scenario's own parameter values."""
     parameters = default_parameters(scenario) if parameters is None else parameters
     names, p0 = check_request(scenario, metric, parameters)
-    metrics, single = _metrics_arg(scenario, metric)
+    metrics, single = _metrics_arg(metric)
     options = _options(options, mode)
     computed = _computed_metrics(scenario, metrics, options.adjoint)
     surrogates = Surrogates() if surrogates is None else surrogates
@@ -320,7 +322,7 @@ def gradients(
     the other parameters as in `base`; `chunk` points per compiled vmap batch. Every
     point is validated (e.g. knot order) before anything is solved."""
     names, _ = check_request(base, metric, parameters)
-    metrics, single = _metrics_arg(base, metric)
+    metrics, single = _metrics_arg(metric)
     values = np.asarray(values, dtype=float)
     if values.ndim != 2 or values.shape[1] != len(names) or values.shape[0] < 1:
         raise ValueError(f"sensitivity: values must have shape (n_points, {len(names)}), got {values.shape}")
