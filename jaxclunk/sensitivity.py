@@ -47,7 +47,8 @@ from .batch import batched_scenario, map_chunks
 from .scenario import Scenario, get_parameter, parameter_names, set_parameters
 from .simulate import SurrogateRates, _solve, mesh_names
 from .solver import SolverOptions, result_code, result_name
-from .surrogates import SURROGATE_NAMES, Surrogates
+from .surrogates import Surrogates
+from .surrogates import metric_names as surrogate_metric_names
 
 MODES = ("reverse", "forward")
 
@@ -74,7 +75,7 @@ def metric_names(scenario: Scenario) -> tuple[str, ...]:
     """The differentiable surrogate metrics of `scenario`: per lash element
     `<mesh>.time_in_clearance` [s], `.onsets` [-], `.impact_energy` [J],
     `.peak_impact_velocity` [m/s], and the vehicle's `vehicle.jerk_lp` [m/s³]."""
-    return tuple(f"{m}.{n}" for m in mesh_names(scenario) for n in SURROGATE_NAMES) + ("vehicle.jerk_lp",)
+    return surrogate_metric_names(mesh_names(scenario))
 
 
 def _leaf_positions(scenario: Scenario, names) -> list[int]:

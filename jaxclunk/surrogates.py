@@ -41,6 +41,14 @@ from .contact import contact_indicator
 
 PER_MESH = ("time_in_clearance", "onsets", "impact_energy", "velocity_moment")
 VEHICLE = ("jerk_moment",)
+#: Metric names `finalise` reports per lash element (`<mesh>.<name>`) and for the vehicle.
+SURROGATE_NAMES = ("time_in_clearance", "onsets", "impact_energy", "peak_impact_velocity")
+VEHICLE_METRICS = ("vehicle.jerk_lp",)
+
+
+def metric_names(mesh_names) -> tuple[str, ...]:
+    """The keys of `Surrogates.finalise` for these lash elements, in its order."""
+    return tuple(f"{m}.{n}" for m in mesh_names for n in SURROGATE_NAMES) + VEHICLE_METRICS
 
 
 class Surrogates(eqx.Module):
@@ -92,15 +100,12 @@ class Surrogates(eqx.Module):
         """Metric values from the accumulated integrals."""
         n = len(mesh_names)
         per = acc[: len(PER_MESH) * n].reshape(n, len(PER_MESH))
-        out = {}
-        for i, mesh in enumerate(mesh_names):
-            out[f"{mesh}.time_in_clearance"] = per[i, 0]
-            out[f"{mesh}.onsets"] = per[i, 1]
-            out[f"{mesh}.impact_energy"] = per[i, 2]
-            out[f"{mesh}.peak_impact_velocity"] = self.velocity_scale * _root(per[i, 3], self.exponent)
+        values = []
+        for i in range(n):
+            values += [per[i, 0], per[i, 1], per[i, 2], self.velocity_scale * _root(per[i, 3], self.exponent)]
         q = acc[len(PER_MESH) * n]
-        out["vehicle.jerk_lp"] = self.jerk_scale * _root(q / duration, self.exponent)
-        return out
+        values.append(self.jerk_scale * _root(q / duration, self.exponent))
+        return dict(zip(metric_names(mesh_names), values))
 
 
 def _root(value, p):
@@ -109,9 +114,3 @@ def _root(value, p):
     return jnp.where(value > 0, safe ** (1.0 / p), 0.0)
 
 
-SURROGATE_NAMES = (
-    "time_in_clearance",
-    "onsets",
-    "impact_energy",
-    "peak_impact_velocity",
-)
