@@ -15,8 +15,7 @@ import dataclasses
 import numpy as np
 from scipy.optimize import minimize
 
-from ._validation import check_bounds as _check_pairs
-from .scenario import Scenario, get_parameter, set_parameters
+from .scenario import Scenario, check_parameter_bounds, get_parameter, set_parameters
 from .sensitivity import _one_metric, check_request, gradient
 from .solver import SolverOptions
 from .surrogates import Surrogates
@@ -52,19 +51,6 @@ class Design:
         return set_parameters(base, dict(zip(self.names, self.optimum)))
 
 
-def check_bounds(scenario: Scenario, bounds: dict) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
-    """Names, lower and upper bounds; each bound finite with lo < hi, and the scenario
-    valid at both (so a negative bound of a positive parameter is refused here)."""
-    names, lo, hi = _check_pairs("bounds", bounds)
-    for end in (lo, hi):  # each end alone is a valid scenario (positivity, knot order)
-        for name, v in zip(names, end):
-            try:
-                set_parameters(scenario, {name: v})
-            except ValueError as err:
-                raise ValueError(f"bounds: {v} of {name!r} is not a valid value: {err}") from None
-    return names, lo, hi
-
-
 def optimise(
     base: Scenario,
     metric: str,
@@ -79,7 +65,7 @@ def optimise(
 ) -> Design:
     """Minimise surrogate `metric` of `base` over `bounds` {name: (lo, hi)} from `start`
     (default: the values in `base`, clipped into the bounds; given values must lie inside)."""
-    names, lo, hi = check_bounds(base, bounds)
+    names, lo, hi = check_parameter_bounds(base, bounds)
     check_request(base, _one_metric(metric), names)
     if not isinstance(max_iterations, (int, np.integer)) or max_iterations < 1:
         raise ValueError(f"design: max_iterations must be a positive integer, got {max_iterations!r}")

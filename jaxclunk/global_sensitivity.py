@@ -17,8 +17,7 @@ import numpy as np
 from scipy.stats import qmc, sobol_indices as _scipy_sobol_indices
 
 from .batch import Variants, sweep
-from .design import check_bounds
-from .scenario import Scenario
+from .scenario import Scenario, check_parameter_bounds
 from .solver import SolverOptions
 from .surrogates import Surrogates
 
@@ -74,7 +73,7 @@ def sobol_indices(
     with `n` base samples (a power of 2): n (d + 2) smoothed solves in one sweep."""
     from .sensitivity import metric_names
 
-    names, lo, hi = check_bounds(base, bounds)
+    names, lo, hi = check_parameter_bounds(base, bounds)
     metrics = (metrics,) if isinstance(metrics, str) else tuple(metrics)
     known = metric_names(base)
     if not metrics or any(m not in known for m in metrics):

@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike
 
-from ._validation import check_positive, check_nonnegative, is_concrete
+from ._validation import check_bounds, check_positive, check_nonnegative, is_concrete
 from .excitations import (
     BrakeProfile,
     EngineMap,
@@ -244,6 +244,19 @@ def set_parameters(scenario: Scenario, values: dict) -> Scenario:
             raise ValueError(f"scenario parameter {name!r} is not set in this scenario (None)")
         scenario = eqx.tree_at(acc, scenario, jnp.asarray(value, dtype=float))
     return revalidate(scenario)
+
+
+def check_parameter_bounds(scenario: Scenario, bounds: dict) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
+    """Names, lower and upper bounds; each bound finite with lo < hi, and the scenario
+    valid at both (so a negative bound of a positive parameter is refused here)."""
+    names, lo, hi = check_bounds("bounds", bounds)
+    for end in (lo, hi):  # each end alone is a valid scenario (positivity, knot order)
+        for name, v in zip(names, end):
+            try:
+                set_parameters(scenario, {name: v})
+            except ValueError as err:
+                raise ValueError(f"bounds: {v} of {name!r} is not a valid value: {err}") from None
+    return names, lo, hi
 
 
 def revalidate(scenario: Scenario) -> Scenario:
