@@ -33,11 +33,11 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxclunk  # noqa: F401  (float64)
-from jaxclunk.dynamics import quasi_static_state, vector_field
+from jaxclunk.dynamics import quasi_static_state
 from jaxclunk.excitations import GRAVITY, RAD_S_TO_RPM, PiecewiseLinear
 from jaxclunk.presets import MESHES
 from jaxclunk.scenario import get_parameter, set_parameters
-from jaxclunk.simulate import lash_properties, mesh_names, smoothed_lash_force, wheel_jerk
+from jaxclunk.simulate import SurrogateRates, augmented_field, lash_properties, mesh_names, smoothed_lash_force
 from jaxclunk.solver import SolverOptions
 from jaxclunk.surrogates import Surrogates
 
@@ -382,12 +382,4 @@ class CasadiModel:
 
 @eqx.filter_jit
 def _jax_rhs(sc, surrogates, t, y):
-    n_base = 2 * sc.model.n_dofs + 2
-    yb = y[:n_base]
-    force = smoothed_lash_force(sc)
-    dy, (x, xd, _, acc) = vector_field(sc, t, yb, force)
-    jerk = wheel_jerk(sc, t, yb, dy, acc, force)
-    lash, meff = lash_properties(sc)
-    idx = jnp.array(sc.model.lash_elements)
-    rates = surrogates.rates(lash, meff, x[idx], xd[idx], jerk, sc.epsilon)
-    return jnp.concatenate([dy, rates])
+    return augmented_field(sc, SurrogateRates(sc, surrogates), t, y)

@@ -329,17 +329,9 @@ class ScipyRadauSmoothed:
 def smoothed_field(sc, surrogates, t, y):
     """d/dt of [base state, surrogate accumulators] for the smoothed law: the field
     `jaxclunk.simulate._solve` integrates."""
-    from jaxclunk.simulate import lash_properties, smoothed_lash_force, wheel_jerk
+    from jaxclunk.simulate import SurrogateRates, augmented_field
 
-    n_base = 2 * sc.model.n_dofs + 2
-    yb = y[:n_base]
-    force = smoothed_lash_force(sc)
-    dy, (x, xd, _, acc) = vector_field(sc, t, yb, force)
-    jerk = wheel_jerk(sc, t, yb, dy, acc, force)
-    lash, meff = lash_properties(sc)
-    idx = jnp.array(sc.model.lash_elements)
-    rates = surrogates.rates(lash, meff, x[idx], xd[idx], jerk, sc.epsilon)
-    return jnp.concatenate([dy, rates])
+    return augmented_field(sc, SurrogateRates(sc, surrogates), t, y)
 
 
 def summarise_transitions(transitions, names, strong: float = 0.05):

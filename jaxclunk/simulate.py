@@ -128,6 +128,15 @@ class SurrogateRates(eqx.Module):
         return self.surrogates.rates(lash, meff, x[idx], xd[idx], jerk, scenario.epsilon)
 
 
+def augmented_field(scenario: Scenario, extra, t, y):
+    """d/dt of [base state, accumulators] for the smoothed law: `vector_field` on the base
+    state and `extra.rates` (e.g. `SurrogateRates`) on what follows it. The field `_solve`
+    integrates, and the one the benchmarks' baselines integrate."""
+    n_base = 2 * scenario.model.n_dofs + 2
+    dy, aux = vector_field(scenario, t, y[:n_base], smoothed_lash_force(scenario))
+    return jnp.concatenate([dy, extra.rates(scenario, t, y[:n_base], dy, aux)])
+
+
 @eqx.filter_jit
 def _solve(scenario: Scenario, extra, options: SolverOptions, ts):
     """One smoothed solve of the base state plus the accumulators `extra` (an object
@@ -135,12 +144,10 @@ def _solve(scenario: Scenario, extra, options: SolverOptions, ts):
     control); saved at `ts` (if given) and at t1."""
     m = scenario.model
     y0, _ = quasi_static_state(scenario, smoothed_lash_force(scenario))
-    n_base = y0.shape[0]
     y0 = jnp.concatenate([y0, jnp.zeros_like(extra.atol)])
 
     def field(t, y, sc):
-        dy, aux = vector_field(sc, t, y[:n_base], smoothed_lash_force(sc))
-        return jnp.concatenate([dy, extra.rates(sc, t, y[:n_base], dy, aux)])
+        return augmented_field(sc, extra, t, y)
 
     saveat = diffrax.SaveAt(t1=True) if ts is None else diffrax.SaveAt(ts=ts, t1=True)
     sol = diffrax.diffeqsolve(
