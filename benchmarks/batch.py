@@ -3,7 +3,7 @@
     python benchmarks/batch.py [--sizes 1,64,256,1024] [--t1 5.0] [--baseline-samples 4]
                                [--solvers kvaerno5,tsit5] [--devices 2] [--chunk 256] [--out out.json]
 
-Variants: `jaxclunk.scenario.hill_crest()` (D = 2, ε = 10 nm) with lash_transmission ×
+Variants: `jaxclunk.scenario.hill_crest()` (D = 2, default ε) with lash_transmission ×
 turbine_drag × brake_release_time on an 8 × 8 × 16 grid (1.0–3.0 mm × 0.5–2.5 N m s/rad
 × 4.30–4.70 s) for 1024 variants; a smaller size takes a strided sub-grid (the longest
 axis halved until the size fits: 256 = 8 × 8 × 4, 64 = 4 × 4 × 4), 1 the grid point
@@ -11,8 +11,8 @@ nearest the default scenario. With --t1 below 5 s the manoeuvre (tip-out, brake 
 release axis) is moved earlier by 4.7 − t1 s, as the quick crest of tests/test_batch.py.
 
 1. jaxclunk: each (solver, size) runs in its own subprocess (its own peak RSS; XLA
-   host devices set by --devices) as `jaxclunk.batch.sweep` of the variants, `--chunk`
-   variants per vmapped jit program. Compile time: a first sweep of the same variants
+   host devices set by --devices, whole chunks round-robin on them) as
+   `jaxclunk.batch.sweep` of the variants, `--chunk` variants per vmapped jit program. Compile time: a first sweep of the same variants
    with the horizon set to t0 + 1 ms (t1 is an array leaf, so the program is the same;
    the 1 ms solve takes a few steps); run time: the second, warm sweep of the full
    horizon (its outputs are numpy arrays, so it has blocked until ready). Steps per
@@ -137,9 +137,7 @@ def worker(spec: dict) -> dict:
     res = sweep(base, variants, chunk=chunk, options=options, progress=bool(spec.get("progress")))
     run_wall, run_cpu = time.perf_counter() - t0, time.process_time() - c0
     n = len(variants)
-    eff_chunk = min(chunk, n)
-    if eff_chunk % n_dev:
-        eff_chunk = int(math.ceil(eff_chunk / n_dev) * n_dev)
+    eff_chunk = min(chunk, math.ceil(n / n_dev))  # as sweep: no larger than gives each device a chunk
     steps = np.asarray(res.n_steps, dtype=int)
     rej = np.asarray(res.n_rejected, dtype=int)
     per_chunk_max = [int(steps[i : i + eff_chunk].max()) for i in range(0, n, eff_chunk)]

@@ -16,7 +16,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from .scenario import Scenario, check_parameter_bounds, get_parameter, set_parameters
-from .sensitivity import _one_metric, check_request, gradient
+from .sensitivity import GRADIENT_EPSILON, _at_epsilon, _one_metric, check_request, gradient
 from .solver import SolverOptions
 from .surrogates import Surrogates
 
@@ -62,9 +62,12 @@ def optimise(
     surrogates: Surrogates | None = None,
     max_iterations: int = 15,
     tolerance: float = 1e-4,
+    epsilon: float | None = GRADIENT_EPSILON,
 ) -> Design:
     """Minimise surrogate `metric` of `base` over `bounds` {name: (lo, hi)} from `start`
-    (default: the values in `base`, clipped into the bounds; given values must lie inside)."""
+    (default: the values in `base`, clipped into the bounds; given values must lie inside),
+    at the smoothing width `epsilon` of the gradients (`sensitivity.GRADIENT_EPSILON`)."""
+    base = _at_epsilon(base, epsilon)
     names, lo, hi = check_parameter_bounds(base, bounds)
     check_request(base, _one_metric(metric), names)
     if not isinstance(max_iterations, (int, np.integer)) or max_iterations < 1:
@@ -90,7 +93,7 @@ def optimise(
         except ValueError:
             history.append((p.copy(), np.inf))
             return np.inf, np.zeros(len(names))
-        sens = gradient(trial, metric, names, mode=mode, options=options, surrogates=surrogates)
+        sens = gradient(trial, metric, names, mode=mode, options=options, surrogates=surrogates, epsilon=None)
         value, grad = float(sens.metric_value[0]), sens.gradient[0] * span
         ok = bool(sens.ok[0]) and np.isfinite(value) and np.all(np.isfinite(grad))
         history.append((p.copy(), value if ok else np.inf))

@@ -83,11 +83,21 @@ class Scenario(eqx.Module):
         return revalidate(self)
 
 
+#: Default backlash smoothing width ε [m], from the ε study on the D = 2 crest against the
+#: exact law (studies/convergence.py; tested in tests/test_transient.py):
+#: the transmission peak impact velocity is off by 32 %, 11 % and 0.0 % at ε = 1e-7, 1e-8
+#: and 1e-9 m. The light kHz taps inside a burst penetrate ~1 µm, so a 10 nm law already
+#: shifts their rebounds by ~1 %, which the rattle after the release amplifies; at 1 nm
+#: the bursts follow the exact law (first separation within 3 ns). The smoothed solves
+#: take no more steps at 1 nm (full crest, plain defaults: 14.7k vs 16.6k at 10 nm).
+DEFAULT_EPSILON = 1e-9
+
+
 def hill_crest(
     model: Model | None = None,
     *,
     turbine_drag: float = 2.0,
-    epsilon: float = 1e-8,
+    epsilon: float = DEFAULT_EPSILON,
     t1: float = 5.0,
 ) -> Scenario:
     """The hill-crest manoeuvre of spec §6 on the AT powertrain (high drag by default).
@@ -125,7 +135,7 @@ def _float_leaves_as_arrays(tree):
     return jax.tree_util.tree_map(leaf, tree)
 
 
-def short_hill_crest(model: Model | None = None, *, turbine_drag: float = 2.0, epsilon: float = 1e-8,
+def short_hill_crest(model: Model | None = None, *, turbine_drag: float = 2.0, epsilon: float = DEFAULT_EPSILON,
                      t1: float = 1.0) -> Scenario:
     """The driver inputs of the hill crest moved into the first second (tip-out and brake
     tap at 0.3 s, release at 0.78 s) for tests, quick studies and notebooks: the same

@@ -17,7 +17,8 @@ controller):
   independent of the number of parameters.
 
 Gradients run at `GRADIENT_OPTIONS` (tolerances 1000x tighter than the value
-defaults) unless given options: see there why.
+defaults) unless given options, and at the smoothing width `GRADIENT_EPSILON` (10 nm,
+not the scenario default 1 nm) unless given `epsilon`: see there why.
 
 Forward mode is the default because on this model it is the practical one: the
 tangents share the implicit stages' Newton iterations and linear solves, and it compiles
@@ -37,6 +38,7 @@ value and gradient set to NaN and flagged, never passed off as a number.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import equinox as eqx
 import jax
@@ -59,6 +61,15 @@ MODES = ("reverse", "forward")
 #: At 1e-3x the gradients match central finite differences to ~1e-3 (tests/test_gradients.py)
 #: for about 2.2x the steps.
 GRADIENT_OPTIONS = SolverOptions().scaled(1e-3)
+
+#: Backlash smoothing width ε [m] every gradient is taken at unless told otherwise
+#: (`epsilon=None` keeps the scenario's). The scenario default (1 nm,
+#: `scenario.DEFAULT_EPSILON`) follows the exact law best, but its 5 ns flank crossings
+#: fall inside the steps, and the derivative of the discrete solve through them is off:
+#: on the short crest ∂E_transmission/∂D came out −0.2026 against central differences
+#: of −0.2118 (4.4 %; steady to 5e-4 between two steps h). At 10 nm the gradients match
+#: the differences to ~1e-3 (tests/test_gradients.py).
+GRADIENT_EPSILON = 1e-8
 
 #: Scenario attributes a user may ask about that have no derivative: structure, not value.
 NON_DIFFERENTIABLE = {
@@ -146,6 +157,15 @@ def _options(options: SolverOptions | None, mode: str | None) -> SolverOptions:
     return options if mode is None else dataclasses.replace(options, adjoint=mode)
 
 
+def _at_epsilon(scenario: Scenario, epsilon) -> Scenario:
+    """`scenario` with the smoothing width `epsilon` [m] (None: unchanged)."""
+    if epsilon is None:
+        return scenario
+    if not (isinstance(epsilon, (int, float, np.floating)) and np.isfinite(epsilon) and epsilon > 0):
+        raise ValueError(f"sensitivity: epsilon must be a positive finite width [m] or None, got {epsilon!r}")
+    return set_parameters(scenario, {"epsilon": float(epsilon)})
+
+
 def _one_metric(metric) -> str:
     if not isinstance(metric, str):
         raise ValueError(f"sensitivity: one metric name is expected here, got {metric!r}")
@@ -199,8 +219,9 @@ class Sensitivity:
 
     `values` [n_points, n_params] are the parameter values (SI units of each parameter),
     `metric_value` [n_points] the metric, `gradient` [n_points, n_params] ∂m/∂p,
-    `result` the diffrax result codes and `n_steps` the step counts. Failed points
-    (result ≠ successful) carry NaN in `metric_value` and `gradient`.
+    `result` the diffrax result codes and `n_steps` the step counts, `epsilon` [m] the
+    backlash smoothing width they were computed at. Failed points (result ≠
+    successful) carry NaN in `metric_value` and `gradient`.
     """
 
     metric: str
@@ -211,6 +232,7 @@ class Sensitivity:
     result: np.ndarray
     n_steps: np.ndarray
     mode: str
+    epsilon: float
 
     @property
     def ok(self) -> np.ndarray:
@@ -244,7 +266,7 @@ class Sensitivity:
         """The ranked table of one point as text."""
         rows = self.ranked(point)[:top]
         lines = [
-            f"{self.metric} = {self.metric_value[point]:.6g}  ({self.mode} mode, "
+            f"{self.metric} = {self.metric_value[point]:.6g}  ({self.mode} mode, ε = {self.epsilon:g} m, "
             f"{result_name(self.result[point])}, {int(self.n_steps[point])} steps)",
             f"{'rank':>4}  {'parameter':<34} {'value':>12} {'dm/dp':>13} {'elasticity':>11}",
         ]
@@ -265,11 +287,12 @@ class Sensitivity:
             "gradients": {n: num(self.gradient[point, i]) for i, n in enumerate(self.names)},
             "elasticities": {n: num(e[i]) for i, n in enumerate(self.names)},
             "mode": self.mode,
+            "epsilon": self.epsilon,
             "solver": {"result": result_name(self.result[point]), "n_steps": int(self.n_steps[point])},
         }
 
 
-def _finish(metrics, computed, single, names, values, value, grad, result, n_steps, mode):
+def _finish(metrics, computed, single, names, values, value, grad, result, n_steps, mode, epsilon):
     """Sensitivity (or {metric: Sensitivity}) from the batched outputs: value
     [n_points, n_computed], grad [n_points, n_computed, n_params]."""
     result = np.atleast_1d(np.asarray(result)).astype(int)
@@ -279,7 +302,7 @@ def _finish(metrics, computed, single, names, values, value, grad, result, n_ste
     n_steps = np.atleast_1d(np.asarray(n_steps))
     out = {
         m: Sensitivity(m, names, np.atleast_2d(values), value[:, computed.index(m)],
-                       grad[:, computed.index(m), :], result, n_steps, mode)
+                       grad[:, computed.index(m), :], result, n_steps, mode, epsilon)
         for m in metrics
     }
     return out[metrics[0]] if single else out
@@ -293,10 +316,13 @@ def gradient(
     mode: str | None = None,
     options: SolverOptions | None = None,
     surrogates: Surrogates | None = None,
+    epsilon: float | None = GRADIENT_EPSILON,
 ):
     """Value and gradient of surrogate `metric` (a name, or a sequence of names: then a
     dict {name: Sensitivity}) with respect to `parameters` (default:
-    `default_parameters(scenario)`) at the scenario's own parameter values."""
+    `default_parameters(scenario)`) at the scenario's own parameter values, with the
+    smoothing width `epsilon` (default `GRADIENT_EPSILON`; None: the scenario's)."""
+    scenario = _at_epsilon(scenario, epsilon)
     parameters = default_parameters(scenario) if parameters is None else parameters
     names, p0 = check_request(scenario, metric, parameters)
     metrics, single = _metrics_arg(metric)
@@ -304,7 +330,8 @@ def gradient(
     computed = _computed_metrics(scenario, metrics, options.adjoint)
     surrogates = Surrogates() if surrogates is None else surrogates
     out = _single(scenario, names, computed, surrogates, options, jnp.asarray(p0))
-    return _finish(metrics, computed, single, names, p0[None], *(np.asarray(a)[None] for a in out), options.adjoint)
+    return _finish(metrics, computed, single, names, p0[None], *(np.asarray(a)[None] for a in out), options.adjoint,
+                   float(scenario.epsilon))
 
 
 def gradients(
@@ -318,10 +345,14 @@ def gradients(
     options: SolverOptions | None = None,
     surrogates: Surrogates | None = None,
     progress: bool = False,
+    devices: list | None = None,
+    epsilon: float | None = GRADIENT_EPSILON,
 ):
     """Value and gradient at many points: `values` [n_points, n_params] of `parameters`,
-    the other parameters as in `base`; `chunk` points per compiled vmap batch. Every
-    point is validated (e.g. knot order) before anything is solved."""
+    the other parameters as in `base` (smoothing width `epsilon` as in `gradient`);
+    `chunk` points per compiled vmap batch, the batches spread over `devices` as in
+    `batch.sweep`. Every point is validated (e.g. knot order) before anything is solved."""
+    base = _at_epsilon(base, epsilon)
     names, _ = check_request(base, metric, parameters)
     metrics, single = _metrics_arg(metric)
     values = np.asarray(values, dtype=float)
@@ -330,6 +361,7 @@ def gradients(
     if not isinstance(chunk, (int, np.integer)) or chunk < 1:
         raise ValueError(f"sensitivity: chunk size must be a positive integer, got {chunk!r}")
     batched_scenario(base, names, values)  # every point validated at once (knot order, signs)
+    devices = list(jax.devices()) if devices is None else list(devices)
     options = _options(options, mode)
     computed = _computed_metrics(base, metrics, options.adjoint)
     surrogates = Surrogates() if surrogates is None else surrogates
@@ -337,10 +369,11 @@ def gradients(
         lambda ps: _batched(base, names, computed, surrogates, options, ps),
         jnp.asarray,
         values,
-        int(min(chunk, values.shape[0])),
+        int(min(chunk, math.ceil(values.shape[0] / len(devices)))),
+        devices=devices,
         progress=progress,
     )
-    return _finish(metrics, computed, single, names, values, *out, options.adjoint)
+    return _finish(metrics, computed, single, names, values, *out, options.adjoint, float(base.epsilon))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -376,9 +409,12 @@ def sensitivity_map(
     options: SolverOptions | None = None,
     surrogates: Surrogates | None = None,
     progress: bool = False,
+    devices: list | None = None,
+    epsilon: float | None = GRADIENT_EPSILON,
 ) -> SensitivityMap:
     """Metric and gradient over the grid `axes` = {name₀: values, name₁: values} (two
-    parameters, each with at least two increasing values), in one batched call."""
+    parameters, each with at least two increasing values), in one batched call
+    (`gradients`, its chunks spread over `devices`)."""
     from .batch import Variants
 
     _one_metric(metric)
@@ -392,7 +428,7 @@ def sensitivity_map(
             raise ValueError(f"sensitivity map: axis {name!r} must be finite and increasing, got {v}")
     grid = Variants.grid(axes)
     sens = gradients(base, metric, grid.names, grid.values, mode=mode, chunk=chunk, options=options,
-                     surrogates=surrogates, progress=progress)
+                     surrogates=surrogates, progress=progress, devices=devices, epsilon=epsilon)
     shape = grid.grid_shape
     return SensitivityMap(
         metric=metric,

@@ -20,7 +20,7 @@ is the p-norm of the onset velocities: as w → 0 these tend to the exact count,
 and (p → ∞) peak; T_c tends to the exact time in clearance as w_c → 0.
 
 The widths trade fidelity against gradient quality. An indicator as sharp as the
-contact law (ε = 10 nm) is crossed in a fraction of a µs, far inside one step: the
+contact law (ε = 1–10 nm) is crossed in a fraction of a µs, far inside one step: the
 integral's value is fine but its derivative (through a step sequence held fixed) was
 20–50 % off finite differences. At w_c = 1 µm the steps resolve the crossing and the
 gradients match finite differences to ~1e-3, while T_c stays within 0.2 % (final drive)

@@ -23,7 +23,8 @@ def grid():
 
 @pytest.fixture(scope="module")
 def batched(short_crest, grid):
-    return sweep(short_crest, grid, chunk=4)
+    """Two chunks of two variants (the program `--cores 2` runs on each core)."""
+    return sweep(short_crest, grid, chunk=2)
 
 
 def test_grid_layout(grid):
@@ -38,7 +39,7 @@ def test_batched_equals_one_by_one(short_crest, grid, batched):
     a batch change nothing."""
     assert batched.ok.all(), batched.failures()
     for i in range(len(grid)):
-        alone = sweep(short_crest, Variants(grid.names, grid.values[i : i + 1]), chunk=4, pad=True)
+        alone = sweep(short_crest, Variants(grid.names, grid.values[i : i + 1]), chunk=2, pad=True)
         assert alone.ok.all()
         for name, values in batched.metrics.items():
             np.testing.assert_allclose(alone.metrics[name][0], values[i], rtol=1e-9, atol=1e-300, err_msg=name)
@@ -66,11 +67,11 @@ def test_failed_member_is_flagged_not_crashing(short_crest, grid, batched):
     lo, hi = sorted(steps, key=steps.get)[0], sorted(steps, key=steps.get)[-1]
     assert steps[hi] > steps[lo]
     limit = int((steps[lo] + steps[hi]) // 2)
-    v = Variants(grid.names, [lo, lo, lo, hi])
-    res = sweep(short_crest, v, chunk=4, options=SolverOptions(max_steps=limit))
-    assert res.ok[:3].all() and not res.ok[3]
-    assert res.result[3] == result_code("max_steps_reached")
-    assert np.isnan(res.metrics["transmission.impact_energy"][3])
+    v = Variants(grid.names, [lo, hi])
+    res = sweep(short_crest, v, chunk=2, options=SolverOptions(max_steps=limit))
+    assert res.ok[0] and not res.ok[1]
+    assert res.result[1] == result_code("max_steps_reached")
+    assert np.isnan(res.metrics["transmission.impact_energy"][1])
     np.testing.assert_allclose(
         res.metrics["transmission.impact_energy"][0],
         batched.metrics["transmission.impact_energy"][list(steps).index(lo)],
@@ -128,22 +129,34 @@ def test_netcdf_roundtrip_keeps_grid(batched, tmp_path):
         np.testing.assert_allclose(back.metrics[name], values, rtol=0, atol=0)
 
 
-def test_cli_sweep_summary_and_outputs(tmp_path, capsys):
-    from jaxclunk.cli import main
+def test_cli_sweep_on_two_cores_equals_the_batch(tmp_path, batched):
+    """`jaxclunk sweep --cores 2 --sort-by turbine_drag` (a fresh process: JAX's CPU split
+    into two host devices, one chunk of two variants on each, the chunks by drag instead of
+    by lash) gives the in-process single-device batch's metrics in grid order to 1e-9
+    relative, prints its summary and writes the NetCDF file and the heat map."""
+    import subprocess
+    import sys
+
+    from jaxclunk.sweep_io import load
 
     nc = tmp_path / "s.nc"
     png = tmp_path / "map.png"
-    rc = main([
-        "sweep", "--grid", "turbine_drag=1.5:2.5:2", "--grid", "lash_transmission=0.0015:0.0025:2",
+    argv = [
+        "sweep", "--grid", "lash_transmission=0.0015:0.0025:2", "--grid", "turbine_drag=1.5:2.5:2",
         "--t1", "1.0", "--set", "throttle_tip_out_time=0.3", "--set", "brake_tap_time=0.3",
-        "--set", "brake_release_time=0.78", "--chunk", "4", "--quiet",
+        "--set", "brake_release_time=0.78", "--chunk", "2", "--cores", "2", "--sort-by", "turbine_drag", "--quiet",
         "--metric", "transmission.time_in_clearance", "--out", str(nc), "--figure", str(png),
-    ])
-    out = capsys.readouterr().out
-    assert rc == 0
-    assert "variants: 4, failed: 0" in out
-    assert "variants/s" in out
-    assert nc.exists() and png.stat().st_size > 1000
+    ]
+    code = "import sys; from jaxclunk.cli import main; sys.exit(main(sys.argv[1:]))"
+    run = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, timeout=1200)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert "variants: 4, failed: 0" in run.stdout and "on 2 cores" in run.stdout, run.stdout
+    assert png.stat().st_size > 1000
+    back = load(nc)
+    np.testing.assert_allclose(back.variants.values, batched.variants.values, rtol=1e-12)
+    np.testing.assert_array_equal(back.n_steps, batched.n_steps)
+    for name, values in batched.metrics.items():
+        np.testing.assert_allclose(back.metrics[name], values, rtol=1e-9, atol=1e-300, err_msg=name)
 
 
 @pytest.mark.parametrize(

@@ -188,14 +188,13 @@ def test_short_hill_crest_balance(short_balances, law):
 
 
 def test_short_hill_crest_laws_agree(short_balances):
-    """At ε = 10 nm the smoothed law's energy terms match the exact law's."""
+    """At the default ε the smoothed law's energy terms match the exact law's."""
     exact, smoothed = short_balances["exact"], short_balances["smoothed"]
     for key in ("delta_kinetic", "external_total"):
         assert smoothed[key] == pytest.approx(exact[key], rel=1e-6)
     assert smoothed["dissipated_total"] == pytest.approx(exact["dissipated_total"], rel=1e-3)
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("law,events", [("exact", None), ("smoothed", None), ("smoothed", True)])
 def test_full_hill_crest_balance(law, events):
     r = energy.energy_balance(hill_crest(), law, events=events)

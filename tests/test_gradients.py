@@ -19,7 +19,7 @@ from jaxclunk.excitations import EngineMap, FiringHarmonics, Hill, PiecewiseLine
 from jaxclunk.global_sensitivity import indices_from_evaluations, saltelli_rows, sobol_indices
 from jaxclunk.metrics import measure
 from jaxclunk.scenario import Scenario, get_parameter, set_parameter, set_parameters, short_hill_crest
-from jaxclunk.sensitivity import GRADIENT_OPTIONS, gradient, gradients, metric_names, sensitivity_map
+from jaxclunk.sensitivity import GRADIENT_EPSILON, GRADIENT_OPTIONS, gradient, gradients, metric_names, sensitivity_map
 from jaxclunk.solver import SolverOptions
 
 #: Finite-difference checks. The gradient is that of the discrete solve with its step
@@ -48,8 +48,10 @@ FLAT_OR_ILL_CONDITIONED = {("vehicle.jerk_lp", "lash_transmission"), ("vehicle.j
 @pytest.fixture(scope="module")
 def scenario():
     """The short crest cut at 0.85 s: the release (0.78–0.80 s), the first separations and
-    the first clunk bursts; t1 is an array leaf, so this is the short crest's program."""
-    return short_hill_crest(t1=0.85)
+    the first clunk bursts; t1 is an array leaf, so this is the short crest's program. At
+    the gradients' smoothing width, so the finite differences (sweeps of this scenario as
+    it is) solve the model the gradients differentiate."""
+    return short_hill_crest(t1=0.85, epsilon=GRADIENT_EPSILON)
 
 
 NAMES = tuple(p for p, _ in PARAMS)
@@ -117,6 +119,7 @@ def test_impact_energy_gradient_without_widening(tight, central_differences, lev
         assert abs(sens.gradient[0, i] - fd) <= 1.5 * level[1] * abs(fd), (name, sens.gradient[0, i], fd)
 
 
+@pytest.mark.slow  # 4–5 min: a second tangent solve at half the gradient tolerances
 def test_gradients_are_stable_when_the_tolerances_are_halved(scenario, tight):
     """The issue's warning: a max-type metric's gradient flipped sign at rtol 1e-6, and so
     do these surrogates' at the value defaults (see `GRADIENT_OPTIONS`). At the gradient
@@ -133,6 +136,8 @@ def test_gradients_are_stable_when_the_tolerances_are_halved(scenario, tight):
         assert np.max(np.abs(ga - gb)) <= 0.05 * np.abs(ga).max(), (metric, ga, gb)
 
 
+@pytest.mark.slow  # 2 min: its own compiled batch program (the sweeps' lane independence is
+# checked in the default run by tests/test_batch.py)
 def test_batched_gradients_equal_one_by_one(scenario, tight):
     """Lanes of a vmapped gradient batch do not interact: the same two points in the other
     order give the same numbers to 1e-10 (the same compiled program), and the batched
@@ -230,6 +235,7 @@ def test_cli_sensitivity_json_matches_the_api(capsys, scenario):
     assert set(out) >= {"metric", "value", "gradients", "elasticities"}
     assert list(out["gradients"]) == list(NAMES) and list(out["elasticities"]) == list(NAMES)
     assert out["mode"] == "forward" and out["solver"]["result"] == "successful"
+    assert out["epsilon"] == GRADIENT_EPSILON  # not the scenario default: see GRADIENT_EPSILON
     ref = gradient(scenario, metric_names(scenario), NAMES)["final_drive.time_in_clearance"]
     assert abs(out["value"] - ref.metric_value[0]) < 1e-9 * ref.metric_value[0]
     for i, name in enumerate(NAMES):
@@ -265,6 +271,9 @@ def test_bad_gradient_requests_are_named(scenario):
         gradient(scenario, "transmission.peak_jerk", ["turbine_drag"])
     with pytest.raises(ValueError, match="mode"):
         gradient(scenario, "transmission.impact_energy", ["turbine_drag"], mode="sideways")
+    for bad in (0.0, -1e-9, float("nan"), "1e-8"):
+        with pytest.raises(ValueError, match="epsilon"):
+            gradient(scenario, "transmission.impact_energy", ["turbine_drag"], epsilon=bad)
     with pytest.raises(ValueError, match="at least two points"):
         sensitivity_map(scenario, "transmission.impact_energy", {"lash_transmission": [1e-4], "turbine_drag": [1, 2]})
     with pytest.raises(ValueError, match="lash"):

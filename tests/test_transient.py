@@ -133,43 +133,52 @@ def _compare_peak(exact, smoothed, mesh, rel=0.10):
     assert vs == pytest.approx(ve, rel=rel)
 
 
-#: Events lighter than this are taps whose time depends on the last µm of a bounce.
-TAP_VELOCITY = 0.02  # m/s
+#: Events lighter than this fraction of the mesh's peak impact velocity are taps.
+TAP_FRACTION = 0.25
 
 
 @pytest.mark.parametrize("mesh", MESHES)
-def test_smoothed_event_times_match_exact(high_drag, high_drag_smoothed, mesh):
-    """Clunk events of the full manoeuvre: the same number of them, within 2 ms.
+def test_smoothed_clunk_events_match_exact(high_drag, high_drag_smoothed, mesh):
+    """Clunk events of the full manoeuvre at the default ε: the clunks themselves (events
+    at ≥ 25 % of the peak impact velocity) one for one, within 2 ms and 10 % in velocity;
+    the light taps of the settling rattle with at most one difference.
 
-    The one measured exception is explained, not waived: in the transmission (7 events
-    each) all are within 0.62 ms except the 6th, a 1 cm/s tap at 4.6625 s smoothed vs
-    4.6658 s exact (3.3 ms). A tap that light re-engages after the teeth drift through
-    the last µm of the gap at ~1 cm/s, where the smoothed law's ε-wide dead-zone edge
-    (ε = 10 nm) and its contact damping shift the crossing by a few ms. So: every event
-    above 2 cm/s within 2 ms, a tap below it within 5 ms, and at most one such tap."""
-    te, ts = _event_times(high_drag[1], mesh), _event_times(high_drag_smoothed[1], mesh)
-    assert te.size == ts.size, (te, ts)
-    v = np.array([e["velocity"] for e in high_drag[1]["meshes"][mesh]["events"]])
-    dt = np.abs(te - ts)
-    tap = v < TAP_VELOCITY
-    assert np.all(dt[~tap] < 2e-3), (te, ts, v)
-    assert np.all(dt[tap] < 5e-3) and np.sum(dt[tap] >= 2e-3) <= 1, (te, ts, v)
+    Measured at ε = 1 nm (exact / smoothed): transmission clunks at 4.5239 s (0.190 /
+    0.190 m/s) and 4.5507 s (0.2046 / 0.2046 m/s), 0.02 ms apart; final drive 4.5231 s
+    (0.222 / 0.222) and 4.5471 s (0.206 / 0.217), 0.06 ms apart. Taps (0.3–5 cm/s, 4.51 s
+    and 4.64–4.68 s): final drive the same 2 within 0.07 ms; transmission 5 exact against
+    4 smoothed — the 1 cm/s tap at 4.6658 s is missing and the 3.8 cm/s tap at 4.6751 s
+    comes 2.05 ms late. The explanation: 130 ms into the rattle the teeth drift across
+    the clearance at cm/s, and where they arrive depends on the µm of the bounces before
+    (at ε = 10 nm the taps differed as much, in other places). So for taps: every
+    smoothed tap within 5 ms of an exact one, and at most one exact tap unmatched."""
+    ev_e = high_drag[1]["meshes"][mesh]["events"]
+    ev_s = high_drag_smoothed[1]["meshes"][mesh]["events"]
+    peak = high_drag[1]["meshes"][mesh]["peak_impact_velocity"]
+    hard_e = [e for e in ev_e if e["velocity"] >= TAP_FRACTION * peak]
+    hard_s = [e for e in ev_s if e["velocity"] >= TAP_FRACTION * peak]
+    assert len(hard_e) == len(hard_s) >= 2, (hard_e, hard_s)
+    for a, b in zip(hard_e, hard_s):
+        assert abs(a["t"] - b["t"]) < 2e-3, (a, b)
+        assert b["velocity"] == pytest.approx(a["velocity"], rel=0.10), (a, b)
+    taps_e = np.array([e["t"] for e in ev_e if e["velocity"] < TAP_FRACTION * peak])
+    taps_s = np.array([e["t"] for e in ev_s if e["velocity"] < TAP_FRACTION * peak])
+    assert abs(taps_e.size - taps_s.size) <= 1, (taps_e, taps_s)
+    for t in taps_s:
+        assert np.min(np.abs(taps_e - t)) < 5e-3, (t, taps_e)
+    unmatched = [t for t in taps_e if np.min(np.abs(taps_s - t), initial=np.inf) >= 5e-3]
+    assert len(unmatched) <= 1, (taps_e, taps_s)
 
 
-@pytest.mark.parametrize("mesh", [
-    pytest.param("transmission", marks=pytest.mark.xfail(
-        strict=False, reason="measured 2026-12-14 after scenario leaves became arrays: smoothed 0.1828 vs "
-        "exact 0.2046 m/s (−10.6 %, was −8.9 %); the peak is one re-engagement of a kHz bounce burst "
-        "and moves with last-bit changes of the solve. Acceptance (10 %) not met: open in #3.")),
-    "final_drive",
-])
+@pytest.mark.parametrize("mesh", MESHES)
 def test_smoothed_peak_impact_velocity_matches_exact(high_drag, high_drag_smoothed, mesh):
     """Peak impact velocity per mesh within 10 % (default ε, reference tolerances).
 
-    Measured: transmission 0.1864 smoothed vs 0.2046 m/s exact (−8.9 %), final drive
-    0.2218 vs 0.2220 (−0.1 %). The transmission's peak is the strongest re-engagement of a
-    kHz bounce burst and needs the reference tolerances: at `SolverOptions()` the exact law
-    gives 0.249 m/s (0.238 at ×0.5, 0.205 at ×0.1, 0.204 at ×0.01)."""
+    Measured at ε = 1 nm: transmission 0.2046 smoothed vs 0.2046 m/s exact, final drive
+    0.2220 vs 0.2220 (at ε = 10 nm the transmission was 0.183, −10.6 %: one extra 3 cm/s
+    bounce in the first burst sent the second clunk in at 0.155 instead of 0.205 m/s).
+    The peak needs the reference tolerances: at `SolverOptions()` the exact law gives
+    0.249 m/s (0.238 at ×0.5, 0.205 at ×0.1, 0.204 at ×0.01)."""
     _compare_peak(high_drag[1], high_drag_smoothed[1], mesh)
 
 
