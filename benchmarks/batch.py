@@ -1,7 +1,7 @@
 """Batch benchmark: the default hill crest over a lash × drag × brake-release sweep.
 
     python benchmarks/batch.py [--sizes 1,64,256,1024] [--t1 5.0] [--baseline-samples 4]
-                               [--solvers kvaerno5,tsit5] [--devices 2] [--chunk 256] [--out out.json]
+                               [--solvers kvaerno5,tsit5] [--devices 1] [--chunk 256] [--out out.json]
 
 Variants: `jaxclunk.scenario.hill_crest()` (D = 2, default ε) with lash_transmission ×
 turbine_drag × brake_release_time on an 8 × 8 × 16 grid (1.0–3.0 mm × 0.5–2.5 N m s/rad
@@ -11,8 +11,8 @@ nearest the default scenario. With --t1 below 5 s the manoeuvre (tip-out, brake 
 release axis) is moved earlier by 4.7 − t1 s, as the quick crest of tests/test_batch.py.
 
 1. jaxclunk: each (solver, size) runs in its own subprocess (its own peak RSS; XLA
-   host devices set by --devices, whole chunks round-robin on them) as
-   `jaxclunk.batch.sweep` of the variants, `--chunk` variants per vmapped jit program. Compile time: a first sweep of the same variants
+   host devices set by --devices) as `jaxclunk.batch.sweep` of the variants, `--chunk`
+   variants per vmapped jit program. Compile time: a first sweep of the same variants
    with the horizon set to t0 + 1 ms (t1 is an array leaf, so the program is the same;
    the 1 ms solve takes a few steps); run time: the second, warm sweep of the full
    horizon (its outputs are numpy arrays, so it has blocked until ready). Steps per
@@ -137,7 +137,9 @@ def worker(spec: dict) -> dict:
     res = sweep(base, variants, chunk=chunk, options=options, progress=bool(spec.get("progress")))
     run_wall, run_cpu = time.perf_counter() - t0, time.process_time() - c0
     n = len(variants)
-    eff_chunk = min(chunk, math.ceil(n / n_dev))  # as sweep: no larger than gives each device a chunk
+    eff_chunk = min(chunk, n)
+    if eff_chunk % n_dev:
+        eff_chunk = int(math.ceil(eff_chunk / n_dev) * n_dev)
     steps = np.asarray(res.n_steps, dtype=int)
     rej = np.asarray(res.n_rejected, dtype=int)
     per_chunk_max = [int(steps[i : i + eff_chunk].max()) for i in range(0, n, eff_chunk)]
@@ -353,7 +355,8 @@ def main(argv=None):
     ap.add_argument("--scipy-samples", type=int, default=None, help="variants for scipy (default: --baseline-samples)")
     ap.add_argument("--solvers", default="kvaerno5,tsit5")
     ap.add_argument("--tsit5-sizes", default=None, help="sizes for tsit5 (default: --sizes)")
-    ap.add_argument("--devices", type=int, default=2, help="XLA host devices of the jaxclunk subprocesses")
+    ap.add_argument("--devices", type=int, default=1,
+                    help="XLA host devices of the jaxclunk subprocesses (2 helps Tsit5 1.47x; Kvaerno5 stalls on 2)")
     ap.add_argument("--chunk", type=int, default=256)
     ap.add_argument("--baselines", default="cvodes,scipy", help="comma list of cvodes, cvodes-jit, scipy, or none")
     ap.add_argument("--sort-by", default=None, choices=PARAMS,

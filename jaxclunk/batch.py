@@ -5,11 +5,13 @@ A `Variants` names scalar scenario parameters and holds one row of values per va
 arrays on the scenario (validated per variant, e.g. knot order), then solves chunks of
 variants with `jax.vmap` of the smoothed simulation inside one jit-compiled function,
 metrics only (online surrogates, no dense trajectories). Chunks are padded to one
-shape, so the function compiles once per device. With several XLA host devices
-(`use_cpu_cores()`, or `XLA_FLAGS=--xla_force_host_platform_device_count=N`) whole chunks go
-round-robin to the devices, one in flight on each: every core runs its own chunk, and no
-device waits for another (splitting one chunk across devices made every step of the
-vmapped while loops, and of Kvaerno5's Newton loops inside them, synchronise the devices).
+shape, so the function compiles once. With several XLA host devices
+(`XLA_FLAGS=--xla_force_host_platform_device_count=2`) each chunk is split across them
+(measured: helps Tsit5 1.47x; with Kvaerno5 the nested Newton loops stalled). Whole
+chunks per device do not help as things stand: `eqx.filter_jit` blocks until each call
+has finished, so chunks dispatched to two devices ran one after the other (64 variants:
+176.6 s against 150.4 s on one device), and one thread per device, which did run them
+side by side, hung in a 64-variant run (both threads idle inside the jit wrapper).
 
 A variant whose solve fails keeps its diffrax result code and is flagged; its metrics
 are NaN and `SweepResult.ok` is False there, so statistics can exclude it.
@@ -18,9 +20,7 @@ are NaN and `SweepResult.ok` is False there, so statistics can exclude it.
 from __future__ import annotations
 
 import dataclasses
-import collections
 import math
-import os
 import sys
 import time
 
@@ -187,8 +187,7 @@ def sweep(
     pad: bool = False,
     sort_by: str | None = None,
 ) -> SweepResult:
-    """Solve every variant of `base` (smoothed model, metrics only), `chunk` at a time,
-    the chunks spread over `devices` (default: every JAX device, see `use_cpu_cores`).
+    """Solve every variant of `base` (smoothed model, metrics only), `chunk` at a time.
 
     `sort_by`: a varied parameter that predicts the cost (the step count) of a variant;
     the variants are then solved in its order, so each chunk holds variants of similar
@@ -209,9 +208,11 @@ def sweep(
     surrogates = Surrogates() if surrogates is None else surrogates
     names = variants.names
     n = len(variants)
-    devices = list(jax.devices()) if devices is None else list(devices)
-    # without padding, no larger than needed to give every device a chunk
-    chunk = int(chunk if pad else min(chunk, math.ceil(n / max(len(devices), 1))))
+    chunk = int(chunk if pad else min(chunk, n))
+    devices = list(jax.devices()) if devices is None else devices
+    n_dev = len(devices)
+    if chunk % n_dev:
+        chunk = int(math.ceil(chunk / n_dev) * n_dev)
     if sort_by is not None and sort_by not in names:
         raise ValueError(f"sweep: sort_by must be one of the varied parameters {list(names)}, got {sort_by!r}")
     # validate every variant before solving anything
@@ -219,12 +220,15 @@ def sweep(
     order = (np.argsort(variants.values[:, names.index(sort_by)], kind="stable") if sort_by is not None
              else np.arange(n))
 
+    def build(rows):
+        scen = batched_scenario(base, names, rows)
+        return _shard(scen, names, devices) if n_dev > 1 else scen
+
     outputs, wall, compile_time = map_chunks(
         lambda scen: _solve_chunk(scen, names, surrogates, options),
-        lambda rows: batched_scenario(base, names, rows),
+        build,
         variants.values[order],
         chunk,
-        devices=devices,
         progress=progress,
         keep=lambda out: (out[0][:, -1], *out[1:]),
     )
@@ -246,20 +250,14 @@ def sweep(
     )
 
 
-def map_chunks(solve, build, values, chunk: int, *, devices=None, progress=False, keep=None):
+def map_chunks(solve, build, values, chunk: int, *, progress=False, keep=None):
     """Run `solve(build(rows))` over `values` (variants × parameters), `chunk` rows at a
     time, the last chunk padded (repeating its last row) so that every call has the
-    same shape and compiles once per device. `keep(outputs)` selects what to keep of each
-    call (default: all outputs), and the kept arrays are concatenated over chunks with
-    the padding dropped.
+    same shape and compiles once. `keep(outputs)` selects what to keep of each call (default: all
+    outputs), and the kept arrays are concatenated over chunks with the padding dropped.
 
-    Chunks go round-robin to `devices` (default: `jax.devices()`), the arrays of chunk c
-    committed to device c mod n, so its program runs there; dispatch is asynchronous and
-    one chunk per device is in flight, so n host devices solve n chunks at once.
-
-    Returns (outputs as numpy arrays, wall time [s], compile time [s]). The compile time
-    is the time spent in the dispatching calls (tracing and compiling: the solve itself
-    runs asynchronously), less the typical dispatch time of a compiled call.
+    Returns (outputs as numpy arrays, wall time [s], compile time [s]: the first chunk's
+    time less the second's, 0 with a single chunk).
     """
     keep = (lambda out: out) if keep is None else keep
     values = np.asarray(values)
@@ -267,69 +265,40 @@ def map_chunks(solve, build, values, chunk: int, *, devices=None, progress=False
         raise ValueError(f"map_chunks: values must be (n_variants, n_params), got shape {values.shape}")
     if not isinstance(chunk, (int, np.integer)) or chunk < 1:
         raise ValueError(f"map_chunks: chunk size must be a positive integer, got {chunk!r}")
-    devices = list(jax.devices()) if devices is None else list(devices)
-    if not devices:
-        raise ValueError("map_chunks: devices must name at least one device")
     n = values.shape[0]
     n_chunks = int(math.ceil(n / chunk))
-    parts = [None] * n_chunks
-    dispatch = []  # seconds spent in each dispatching call
-    in_flight = collections.deque()
+    parts, times = [], []
     t_start = time.perf_counter()
-
-    def finish():
-        c, n_real, out = in_flight.popleft()
-        parts[c] = [np.asarray(a)[:n_real] for a in keep(jax.block_until_ready(out))]
+    for c in range(n_chunks):
+        rows = values[c * chunk : (c + 1) * chunk]
+        n_pad = chunk - rows.shape[0]
+        if n_pad:
+            rows = np.concatenate([rows, np.repeat(rows[-1:], n_pad, axis=0)])
+        batch = build(rows)
+        t0 = time.perf_counter()
+        out = jax.block_until_ready(solve(batch))
+        times.append(time.perf_counter() - t0)
+        parts.append([np.asarray(a)[: chunk - n_pad] for a in keep(out)])
         if progress:
-            done = sum(p is not None for p in parts)
             elapsed = time.perf_counter() - t_start
-            left = elapsed / done * (n_chunks - done)
+            left = elapsed / (c + 1) * (n_chunks - c - 1)
             print(
-                f"\rchunk {done}/{n_chunks}  {elapsed:7.1f} s elapsed, ~{left:7.1f} s left",
-                end="" if done < n_chunks else "\n",
+                f"\rchunk {c + 1}/{n_chunks}  {elapsed:7.1f} s elapsed, ~{left:7.1f} s left",
+                end="" if c + 1 < n_chunks else "\n",
                 file=sys.stderr,
                 flush=True,
             )
-
-    for c in range(n_chunks):
-        rows = values[c * chunk : (c + 1) * chunk]
-        n_real = rows.shape[0]
-        if n_real < chunk:
-            rows = np.concatenate([rows, np.repeat(rows[-1:], chunk - n_real, axis=0)])
-        if len(in_flight) == len(devices):
-            finish()
-        device = devices[c % len(devices)]
-        batch = jax.tree_util.tree_map(
-            lambda x: jax.device_put(x, device) if eqx.is_array(x) else x, build(rows)
-        )
-        t0 = time.perf_counter()
-        in_flight.append((c, n_real, solve(batch)))
-        dispatch.append(time.perf_counter() - t0)
-    while in_flight:
-        finish()
     wall = time.perf_counter() - t_start
-    first = dispatch[: len(devices)]
-    later = dispatch[len(devices) :]
-    compile_time = max(sum(first) - len(first) * (float(np.median(later)) if later else 0.0), 0.0)
+    compile_time = max(times[0] - times[1], 0.0) if len(times) > 1 else 0.0
     return tuple(np.concatenate(a) for a in zip(*parts)), wall, compile_time
 
 
-def use_cpu_cores(n: int | None = None) -> list:
-    """Split the CPU into `n` XLA host devices and return them, so that `sweep` and
-    `sensitivity.gradients` solve one chunk per core. `n` = None: one device per core.
+def _shard(scenario: Scenario, names, devices):
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-    The CPU backend is configured once, before JAX's first computation. Called later,
-    it returns the devices JAX already has, and raises if `n` was given and differs."""
-    want = (os.cpu_count() or 1) if n is None else n
-    if not isinstance(want, (int, np.integer)) or want < 1:
-        raise ValueError(f"use_cpu_cores: n must be a positive integer, got {n!r}")
-    try:
-        jax.config.update("jax_num_cpu_devices", int(want))
-    except RuntimeError:
-        have = len(jax.devices("cpu"))
-        if n is not None and have != n:
-            raise RuntimeError(
-                f"use_cpu_cores: JAX's CPU backend already runs with {have} device(s); "
-                f"call use_cpu_cores({n}) before the first JAX computation"
-            ) from None
-    return jax.devices("cpu")
+    mesh = Mesh(np.array(devices), ("variants",))
+    batched = NamedSharding(mesh, PartitionSpec("variants"))
+    accs = [accessor(scenario, n) for n in names]
+    return eqx.tree_at(
+        lambda s: [a(s) for a in accs], scenario, [jax.device_put(a(scenario), batched) for a in accs]
+    )

@@ -193,10 +193,9 @@ def _cmd_sweep(args) -> int:
 
     import numpy as np
 
-    from .batch import Variants, sweep, use_cpu_cores
+    from .batch import Variants, sweep
     from .scenario import accessor, hill_crest, set_parameters
 
-    devices = use_cpu_cores(args.cores)  # before the first JAX computation
     scenario = hill_crest(turbine_drag=args.drag, t1=args.t1)
     fixed = _parse_set(args.set)
     if fixed:
@@ -221,12 +220,11 @@ def _cmd_sweep(args) -> int:
     if args.chunk < 1:
         raise _UsageError("jaxclunk sweep: error: --chunk must be at least 1")
     start = time.perf_counter()
-    result = sweep(scenario, variants, chunk=args.chunk, progress=not args.quiet, devices=devices,
-                   sort_by=args.sort_by)
+    result = sweep(scenario, variants, chunk=args.chunk, progress=not args.quiet, sort_by=args.sort_by)
     wall = time.perf_counter() - start
     n = len(variants)
-    print(f"variants: {n}, failed: {result.n_failed}, wall time: {wall:.1f} s on {len(devices)} "
-          f"core{'s' if len(devices) > 1 else ''}, {n / wall:.3g} variants/s (compile {result.compile_time:.1f} s)")
+    print(f"variants: {n}, failed: {result.n_failed}, wall time: {wall:.1f} s, "
+          f"{n / wall:.3g} variants/s (first chunk incl. compile {result.compile_time:.1f} s)")
     print(f"steps per variant: median {np.median(result.n_steps):.0f}, max {np.max(result.n_steps)}; "
           f"rejected: median {np.median(result.n_rejected):.0f}")
     for f in result.failures():
@@ -252,10 +250,8 @@ def _cmd_sweep(args) -> int:
 def _cmd_sensitivity(args) -> int:
     import numpy as np
 
-    from .batch import use_cpu_cores
     from .sensitivity import GRADIENT_EPSILON, default_parameters, gradient, sensitivity_map
 
-    devices = use_cpu_cores(args.cores)  # before the first JAX computation
     scenario = _scenario_from_args(args)
     # the gradients' smoothing width, unless the user sets one
     epsilon = None if "epsilon" in _parse_set(args.set) else GRADIENT_EPSILON
@@ -275,7 +271,7 @@ def _cmd_sensitivity(args) -> int:
             axes[name] = np.linspace(start, stop, int(n))
         figure = args.figure or "sensitivity_map.png"
         smap = sensitivity_map(scenario, args.metric, axes, mode=args.mode, progress=not args.quiet,
-                               devices=devices, epsilon=epsilon)
+                               epsilon=epsilon)
         from .plotting import plot_sensitivity_map
 
         path = plot_sensitivity_map(smap, figure)
@@ -323,8 +319,6 @@ def _build_parser() -> _Parser:
     p.add_argument("--method", choices=["sobol", "lhs", "random"], default="sobol")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--chunk", type=int, default=256, help="variants per compiled batch")
-    p.add_argument("--cores", type=_positive_int, default=None,
-                   help="CPU cores (XLA host devices) solving chunks side by side (default: all)")
     p.add_argument("--sort-by", default=None, metavar="NAME",
                    help="solve the variants in the order of this varied parameter, so chunks hold variants "
                         "of similar cost (turbine_drag on the crest); results keep the grid order")
@@ -349,8 +343,6 @@ def _build_parser() -> _Parser:
     p.add_argument("--map", action="append", default=[], metavar="NAME=START:STOP:N",
                    help="sensitivity map axis (give two)")
     p.add_argument("--figure", default=None, help="PNG for the map (default sensitivity_map.png)")
-    p.add_argument("--cores", type=_positive_int, default=None,
-                   help="CPU cores (XLA host devices) computing map points side by side (default: all)")
     p.add_argument("--drag", type=_nonneg_float, default=2.0, help="turbine drag D [N m s/rad] (default 2)")
     p.add_argument("--t1", type=_positive_float, default=5.0, help="end of the horizon [s] (default 5)")
     p.add_argument("--top", type=_positive_int, default=None, help="print only the N most influential parameters")

@@ -38,7 +38,6 @@ value and gradient set to NaN and flagged, never passed off as a number.
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import equinox as eqx
 import jax
@@ -345,13 +344,12 @@ def gradients(
     options: SolverOptions | None = None,
     surrogates: Surrogates | None = None,
     progress: bool = False,
-    devices: list | None = None,
     epsilon: float | None = GRADIENT_EPSILON,
 ):
     """Value and gradient at many points: `values` [n_points, n_params] of `parameters`,
     the other parameters as in `base` (smoothing width `epsilon` as in `gradient`);
-    `chunk` points per compiled vmap batch, the batches spread over `devices` as in
-    `batch.sweep`. Every point is validated (e.g. knot order) before anything is solved."""
+    `chunk` points per compiled vmap batch. Every point is validated (e.g. knot order)
+    before anything is solved."""
     base = _at_epsilon(base, epsilon)
     names, _ = check_request(base, metric, parameters)
     metrics, single = _metrics_arg(metric)
@@ -361,7 +359,6 @@ def gradients(
     if not isinstance(chunk, (int, np.integer)) or chunk < 1:
         raise ValueError(f"sensitivity: chunk size must be a positive integer, got {chunk!r}")
     batched_scenario(base, names, values)  # every point validated at once (knot order, signs)
-    devices = list(jax.devices()) if devices is None else list(devices)
     options = _options(options, mode)
     computed = _computed_metrics(base, metrics, options.adjoint)
     surrogates = Surrogates() if surrogates is None else surrogates
@@ -369,8 +366,7 @@ def gradients(
         lambda ps: _batched(base, names, computed, surrogates, options, ps),
         jnp.asarray,
         values,
-        int(min(chunk, math.ceil(values.shape[0] / len(devices)))),
-        devices=devices,
+        int(min(chunk, values.shape[0])),
         progress=progress,
     )
     return _finish(metrics, computed, single, names, values, *out, options.adjoint, float(base.epsilon))
@@ -409,12 +405,11 @@ def sensitivity_map(
     options: SolverOptions | None = None,
     surrogates: Surrogates | None = None,
     progress: bool = False,
-    devices: list | None = None,
     epsilon: float | None = GRADIENT_EPSILON,
 ) -> SensitivityMap:
     """Metric and gradient over the grid `axes` = {name₀: values, name₁: values} (two
     parameters, each with at least two increasing values), in one batched call
-    (`gradients`, its chunks spread over `devices`)."""
+    (`gradients`)."""
     from .batch import Variants
 
     _one_metric(metric)
@@ -428,7 +423,7 @@ def sensitivity_map(
             raise ValueError(f"sensitivity map: axis {name!r} must be finite and increasing, got {v}")
     grid = Variants.grid(axes)
     sens = gradients(base, metric, grid.names, grid.values, mode=mode, chunk=chunk, options=options,
-                     surrogates=surrogates, progress=progress, devices=devices, epsilon=epsilon)
+                     surrogates=surrogates, progress=progress, epsilon=epsilon)
     shape = grid.grid_shape
     return SensitivityMap(
         metric=metric,

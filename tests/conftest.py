@@ -25,3 +25,4 @@ def preset_modes_high_drag(preset):
 def np_(x):
     """A JAX array as a float64 numpy array."""
     return np.asarray(x, dtype=float)
+

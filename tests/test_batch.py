@@ -23,7 +23,7 @@ def grid():
 
 @pytest.fixture(scope="module")
 def batched(short_crest, grid):
-    """Two chunks of two variants (the program `--cores 2` runs on each core)."""
+    """Two chunks of two variants."""
     return sweep(short_crest, grid, chunk=2)
 
 
@@ -129,28 +129,24 @@ def test_netcdf_roundtrip_keeps_grid(batched, tmp_path):
         np.testing.assert_allclose(back.metrics[name], values, rtol=0, atol=0)
 
 
-def test_cli_sweep_on_two_cores_equals_the_batch(tmp_path, batched):
-    """`jaxclunk sweep --cores 2 --sort-by turbine_drag` (a fresh process: JAX's CPU split
-    into two host devices, one chunk of two variants on each, the chunks by drag instead of
-    by lash) gives the in-process single-device batch's metrics in grid order to 1e-9
-    relative, prints its summary and writes the NetCDF file and the heat map."""
-    import subprocess
-    import sys
-
+def test_cli_sweep_sorted_by_cost_equals_the_batch(tmp_path, capsys, batched):
+    """`jaxclunk sweep --sort-by turbine_drag` (chunks by drag instead of by lash) gives
+    the batch's metrics in grid order to 1e-9 relative, prints its summary and writes the
+    NetCDF file and the heat map."""
+    from jaxclunk.cli import main
     from jaxclunk.sweep_io import load
 
     nc = tmp_path / "s.nc"
     png = tmp_path / "map.png"
-    argv = [
+    rc = main([
         "sweep", "--grid", "lash_transmission=0.0015:0.0025:2", "--grid", "turbine_drag=1.5:2.5:2",
         "--t1", "1.0", "--set", "throttle_tip_out_time=0.3", "--set", "brake_tap_time=0.3",
-        "--set", "brake_release_time=0.78", "--chunk", "2", "--cores", "2", "--sort-by", "turbine_drag", "--quiet",
+        "--set", "brake_release_time=0.78", "--chunk", "2", "--sort-by", "turbine_drag", "--quiet",
         "--metric", "transmission.time_in_clearance", "--out", str(nc), "--figure", str(png),
-    ]
-    code = "import sys; from jaxclunk.cli import main; sys.exit(main(sys.argv[1:]))"
-    run = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, timeout=1200)
-    assert run.returncode == 0, run.stderr[-2000:]
-    assert "variants: 4, failed: 0" in run.stdout and "on 2 cores" in run.stdout, run.stdout
+    ])
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "variants: 4, failed: 0" in out and "variants/s" in out
     assert png.stat().st_size > 1000
     back = load(nc)
     np.testing.assert_allclose(back.variants.values, batched.variants.values, rtol=1e-12)
@@ -169,6 +165,7 @@ def test_cli_sweep_on_two_cores_equals_the_batch(tmp_path, batched):
         ["sweep", "--sample", "turbine_drag=1:2"],
         ["sweep", "--grid", "no_such=1:2:2"],
         ["sweep", "--grid", "turbine_drag=1:2:2", "--chunk", "0"],
+        ["sweep", "--grid", "turbine_drag=1:2:2", "--sort-by", "lash_transmission"],
         ["sweep"],
     ],
 )
