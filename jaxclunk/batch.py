@@ -224,7 +224,7 @@ def sweep(
         scen = batched_scenario(base, names, rows)
         return _shard(scen, names, devices) if n_dev > 1 else scen
 
-    outputs, wall, compile_time = map_chunks(
+    (y1, result, n_steps, n_rejected), wall, compile_time = map_chunks(
         lambda scen: _solve_chunk(scen, names, surrogates, options),
         build,
         variants.values[order],
@@ -232,9 +232,8 @@ def sweep(
         progress=progress,
         keep=lambda out: (out[0][:, -1], *out[1:]),
     )
-    y1, result, n_steps, n_rejected = (np.empty_like(a) for a in outputs)
-    for unsorted, a in zip((y1, result, n_steps, n_rejected), outputs):
-        unsorted[order] = a
+    back = np.argsort(order)  # solving order -> the variants' own order
+    y1, result, n_steps, n_rejected = y1[back], result[back], n_steps[back], n_rejected[back]
     result = result.astype(int)
     per = jax.vmap(lambda y: SurrogateRates(base, surrogates).metrics(base, y))(jnp.asarray(y1))
     ok = result == result_code("successful")
