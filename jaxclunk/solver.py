@@ -18,11 +18,14 @@ import numpy as np
 from jaxtyping import Array
 
 from ._validation import check_positive, is_concrete
+from .rosenbrock import AbstractRosenbrock, Rodas4, Rodas5P
 
 SOLVERS = {
     "kvaerno3": diffrax.Kvaerno3,
     "kvaerno4": diffrax.Kvaerno4,
     "kvaerno5": diffrax.Kvaerno5,
+    "rodas5p": Rodas5P,  # jaxclunk.rosenbrock: no Newton iterations, fixed work per step
+    "rodas4": Rodas4,
     "kencarp3": diffrax.KenCarp3,  # used as a plain implicit method (ODETerm)
     "implicit_euler": diffrax.ImplicitEuler,
     "tsit5": diffrax.Tsit5,
@@ -30,7 +33,8 @@ SOLVERS = {
     "dopri8": diffrax.Dopri8,
 }
 ADJOINTS = ("reverse", "forward")
-IMPLICIT = {"kvaerno3", "kvaerno4", "kvaerno5", "implicit_euler"}
+IMPLICIT = {"kvaerno3", "kvaerno4", "kvaerno5", "implicit_euler", "rodas5p", "rodas4"}
+ROSENBROCK = {name for name, cls in SOLVERS.items() if issubclass(cls, AbstractRosenbrock)}
 
 RESULT_NAMES = (
     "successful",
@@ -116,8 +120,13 @@ class SolverOptions(eqx.Module):
         if self.checkpoints is not None and (not isinstance(self.checkpoints, int) or self.checkpoints < 1):
             raise ValueError(f"solver: checkpoints must be a positive integer or None, got {self.checkpoints!r}")
 
-    def make_solver(self):
-        return SOLVERS[self.solver]()
+    def make_solver(self, stage_matrix=None):
+        """The diffrax solver. `stage_matrix` (see `jaxclunk.stage_matrix`) tells a
+        Rosenbrock solver the structure of the Jacobian; the other solvers ignore it."""
+        cls = SOLVERS[self.solver]
+        if self.solver in ROSENBROCK and stage_matrix is not None:
+            return cls(stage_matrix=stage_matrix)
+        return cls()
 
     def make_adjoint(self):
         """diffrax adjoint: "reverse" is discretise-then-optimise backpropagation with

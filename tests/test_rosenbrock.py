@@ -1,0 +1,215 @@
+"""Rosenbrock solvers (jaxclunk.rosenbrock) and their stage matrices (jaxclunk.stage_matrix):
+orders on closed-form problems, the stiff standard problems, the second-order reduction
+against the dense solve, and a failing member of a batch reported, not crashing it."""
+
+import diffrax
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxclunk  # noqa: F401  (float64)
+from jaxclunk.rosenbrock import RODAS4, RODAS5P, Rodas4, Rodas5P
+from jaxclunk.solver import SolverOptions, result_code
+from jaxclunk.stage_matrix import DenseStageMatrix, SecondOrderStageMatrix
+
+SOLVERS = [(Rodas5P, 5), (Rodas4, 4)]
+#: fixed step counts in the asymptotic range of each method on the oscillator below
+STEPS = {Rodas5P: (10, 20, 40, 80), Rodas4: (40, 80, 160, 320)}
+
+
+def _fixed(solver, f, y0, t1, n, args=None, ts=None):
+    saveat = diffrax.SaveAt(t1=True) if ts is None else diffrax.SaveAt(ts=ts)
+    sol = diffrax.diffeqsolve(diffrax.ODETerm(f), solver, 0.0, t1, t1 / n, jnp.asarray(y0), args=args,
+                              saveat=saveat, stepsize_controller=diffrax.ConstantStepSize(), max_steps=None)
+    return sol.ys
+
+
+def _observed_orders(errors):
+    e = np.asarray(errors)
+    return np.log2(e[:-1] / e[1:])
+
+
+@pytest.mark.parametrize("cls, order", SOLVERS)
+def test_tableau_consistency(cls, order):
+    tab = cls.tableau
+    assert tab.order == order and tab.error_order == order - 1
+    # stiffly accurate: y1 is the last stage point plus its increment
+    np.testing.assert_allclose(tab.b, np.r_[tab.a[-1, :-1], 1.0])
+    # transformed form a = α Γ⁻¹: the second stage point is at α₂₁ = a₂₁ γ = c₂
+    assert abs(tab.a[1, 0] * tab.gamma - tab.c[1]) < 1e-15
+    # stages from the first with c_i = 1 on have no ∂f/∂t term (d_i = 0)
+    assert np.all(tab.d[tab.c == 1] == 0)
+
+
+@pytest.mark.parametrize("cls, order", SOLVERS)
+def test_order_damped_oscillator_closed_form(cls, order):
+    """x'' + 2ζω x' + ω² x = 0, x(0) = 1, x'(0) = 0 against
+    x(t) = e^{−ζωt} (cos ω_d t + ζω/ω_d sin ω_d t); dense output checked at interior times."""
+    w, z = 3.0, 0.1
+    wd = w * np.sqrt(1 - z**2)
+
+    def f(t, y, args):
+        return jnp.array([y[1], -(w**2) * y[0] - 2 * z * w * y[1]])
+
+    def exact(t):
+        return np.exp(-z * w * t) * (np.cos(wd * t) + z * w / wd * np.sin(wd * t))
+
+    ts = jnp.array([0.73, 2.0])
+    errors, dense_errors = [], []
+    for n in STEPS[cls]:
+        ys = _fixed(cls(), f, [1.0, 0.0], 2.0, n, ts=ts)
+        errors.append(abs(float(ys[-1, 0]) - exact(2.0)))
+        dense_errors.append(abs(float(ys[0, 0]) - exact(0.73)))
+    orders = _observed_orders(errors)
+    assert np.all(orders > order - 0.3), (errors, orders)
+    # the dense output converges too (4th/3rd-order interpolants); its error depends on
+    # where the point falls in its step, so the order is taken over the whole range
+    resolved = [e for e in dense_errors if e > 1e-11]  # above round-off
+    mean_order = np.log2(resolved[0] / resolved[-1]) / (len(resolved) - 1)
+    assert len(resolved) >= 3 and mean_order > 3.0, dense_errors
+
+
+@pytest.mark.parametrize("cls, order", SOLVERS)
+def test_prothero_robinson_stiff_nonautonomous(cls, order):
+    """y' = −λ (y − cos t) − sin t, y = cos t for y(0) = 1: stiff (λ = 1e6) and
+    non-autonomous, so ∂f/∂t enters every stage. An L-stable, stiffly accurate method
+    stays at the smooth solution with steps 1e5 times 1/λ."""
+
+    def f(t, y, args):
+        return -1e6 * (y - jnp.cos(t)) - jnp.sin(t)
+
+    errors = [abs(float(_fixed(cls(), f, jnp.array([1.0]), 1.0, n)[-1, 0]) - np.cos(1.0)) for n in (5, 10, 20)]
+    assert max(errors) < 1e-6, errors
+
+
+@pytest.mark.parametrize("cls, order", SOLVERS)
+def test_robertson(cls, order):
+    """Robertson's chemical kinetics (Hairer & Wanner II, IV.1), the classic stiff test:
+    reference values at t = 40 from Hairer & Wanner."""
+
+    def f(t, y, args):
+        y1, y2, y3 = y
+        return jnp.array([-0.04 * y1 + 1e4 * y2 * y3, 0.04 * y1 - 1e4 * y2 * y3 - 3e7 * y2**2, 3e7 * y2**2])
+
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(f), cls(), 0.0, 40.0, 1e-6, jnp.array([1.0, 0.0, 0.0]),
+        stepsize_controller=diffrax.PIDController(rtol=1e-8, atol=1e-12), max_steps=10_000,
+    )
+    assert int(sol.result._value) == result_code("successful")
+    ref = np.array([0.7158270687193, 0.9185534764529e-05, 0.2841637457458])
+    np.testing.assert_allclose(np.asarray(sol.ys[-1]), ref, rtol=1e-6)
+    assert int(sol.stats["num_steps"]) < 400  # a stiff solver: an explicit one needs ~1e6
+
+
+def test_van_der_pol_mu_1000():
+    """Van der Pol at μ = 1000 (stiff relaxation oscillation), y(0) = (2, 0), over one
+    relaxation period's first half: Rodas5P converges to a tight Kvaerno5 reference as
+    the tolerance falls, in a few hundred steps."""
+    mu = 1000.0
+
+    def f(t, y, args):
+        return jnp.array([y[1], mu * ((1 - y[0] ** 2) * y[1]) - y[0]])
+
+    def solve(solver, rtol):
+        sol = diffrax.diffeqsolve(
+            diffrax.ODETerm(f), solver, 0.0, 800.0, 1e-6, jnp.array([2.0, 0.0]),
+            stepsize_controller=diffrax.PIDController(rtol=rtol, atol=rtol), max_steps=100_000,
+        )
+        assert int(sol.result._value) == result_code("successful")
+        return np.asarray(sol.ys[-1]), int(sol.stats["num_steps"])
+
+    ref, _ = solve(diffrax.Kvaerno5(), 1e-11)
+    errors, steps = [], []
+    for rtol in (1e-5, 1e-7, 1e-9):
+        y, n = solve(Rodas5P(), rtol)
+        errors.append(abs(y[0] - ref[0]))
+        steps.append(n)
+    assert errors[0] < 1e-3 and errors[2] < 1e-6, errors
+    assert errors[2] < errors[0] / 100, errors
+    assert steps[0] < 1000, steps
+
+
+# --- stage matrices ----------------------------------------------------------------------
+def _chain(t, y, args):
+    """A 3-DOF spring chain with a nonlinear spring, a first-order state e driven by v₀
+    and quadrature states a = (∫ v₂² dt, ∫ e dt): y = [q (3), v (3), e, a (2)]."""
+    q, v, e = y[:3], y[3:6], y[6]
+    k = jnp.array([4.0e4, 2.5e4])
+    x = q[1:] - q[:-1]
+    F = k * x + 1e5 * x**3 + 3.0 * (v[1:] - v[:-1])
+    tau = jnp.zeros(3).at[0].set(20.0 * jnp.sin(40 * t) - 0.5 * e)
+    acc = (tau + jnp.concatenate([F, jnp.zeros(1)]) - jnp.concatenate([jnp.zeros(1), F])) / jnp.array([0.2, 0.05, 1.0])
+    e_dot = (v[0] - e) / 0.3
+    return jnp.concatenate([v, acc, jnp.array([e_dot, v[2] ** 2, e])])
+
+
+def test_second_order_solve_matches_full_matrix():
+    """The reduced solve gives the k of W k = r for the full W = αI − J, J = jax.jacfwd
+    with the quadrature rows zeroed (the structure the reduction assumes)."""
+    sm = SecondOrderStageMatrix(3, 1, 2)
+    y = jnp.asarray(np.random.default_rng(1).standard_normal(9) * 1e-3)
+    t, alpha = 0.1, 3.0e3
+    f = lambda t_, y_: _chain(t_, y_, None)
+    factor, f_t = sm.factor(f, t, y, alpha)
+    J = jax.jacfwd(lambda y_: f(t, y_))(y).at[7:].set(0.0)
+    r = jnp.asarray(np.random.default_rng(2).standard_normal(9))
+    k = sm.solve(factor, r)
+    np.testing.assert_allclose(np.asarray((alpha * jnp.eye(9) - J) @ k), np.asarray(r), rtol=1e-10, atol=1e-10)
+    f_t_full = np.asarray(jax.jacfwd(lambda t_: f(t_, y))(t))
+    # ∂f/∂t: the v and e rows (q̇ = v has none; quadrature rows are left out)
+    np.testing.assert_allclose(np.asarray(f_t), np.r_[np.zeros(3), f_t_full[3:7], np.zeros(2)], atol=1e-12)
+
+
+def test_second_order_rodas5p_dynamics_equal_dense_and_quadrature_converges():
+    """With the reduction the dynamic states follow the dense-LU solve step for step (the
+    same W on their rows); the quadrature states (approximated rows) still converge to
+    the dense solve's as h → 0."""
+    y0 = jnp.array([0.0, 1e-3, 2e-3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    dense, reduced = [], []
+    for n in (200, 400, 800):
+        dense.append(np.asarray(_fixed(Rodas5P(stage_matrix=DenseStageMatrix()), _chain, y0, 0.5, n)[-1]))
+        reduced.append(np.asarray(_fixed(Rodas5P(stage_matrix=SecondOrderStageMatrix(3, 1, 2)), _chain, y0, 0.5, n)[-1]))
+    for d, r in zip(dense, reduced):
+        np.testing.assert_allclose(r[:7], d[:7], rtol=1e-9, atol=1e-12)
+    diffs = [np.max(np.abs(r[7:] - d[7:]) / np.abs(d[7:])) for d, r in zip(dense, reduced)]
+    assert diffs[-1] < 1e-6 and diffs[-1] < diffs[0] / 8, diffs
+
+
+def test_stage_matrix_validates():
+    with pytest.raises(ValueError, match="n_dofs"):
+        SecondOrderStageMatrix(0, 1, 1)
+    with pytest.raises(ValueError, match="n_quadrature"):
+        SecondOrderStageMatrix(2, 1, -1)
+    with pytest.raises(ValueError, match="does not match"):
+        SecondOrderStageMatrix(3, 1, 2).factor(lambda t, y: y, 0.0, jnp.zeros(5), 1.0)
+
+
+def test_unknown_solver_lists_valid_ones():
+    with pytest.raises(ValueError, match="rodas5p"):
+        SolverOptions(solver="rodas6")
+
+
+def test_failing_member_reported_rest_complete():
+    """A lane whose field turns NaN (sqrt of a negative number after t = a) cannot take a
+    step: diffrax rejects the non-finite step, the step size collapses and that lane
+    stops with a failure code, while the other lanes of the vmapped batch complete."""
+
+    def f(t, y, a):
+        return -y + jnp.sqrt(a - t)
+
+    def solve(a):
+        sol = diffrax.diffeqsolve(
+            diffrax.ODETerm(f), Rodas5P(), 0.0, 1.0, 1e-3, jnp.array([1.0]), args=a,
+            stepsize_controller=diffrax.PIDController(rtol=1e-6, atol=1e-8), max_steps=500, throw=False,
+        )
+        return sol.ys[-1, 0], sol.result._value
+
+    y1, result = jax.jit(jax.vmap(solve))(jnp.array([2.0, 0.5, 3.0]))
+    ok = result == result_code("successful")
+    assert list(np.asarray(ok)) == [True, False, True]
+    assert np.all(np.isfinite(np.asarray(y1)[[0, 2]]))
+    # the survivors are right: y' = −y + sqrt(a − t), checked against Kvaerno5
+    ref = diffrax.diffeqsolve(diffrax.ODETerm(f), diffrax.Kvaerno5(), 0.0, 1.0, 1e-3, jnp.array([1.0]), args=2.0,
+                              stepsize_controller=diffrax.PIDController(rtol=1e-10, atol=1e-12)).ys[-1, 0]
+    assert abs(float(y1[0]) - float(ref)) < 1e-5
