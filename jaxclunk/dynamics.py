@@ -71,27 +71,41 @@ def element_forces(model, x, xd, lash_force: Callable):
     return F
 
 
+def engine_torque(scenario: Scenario, t, angle, speed, mean_speed, *, harmonics=True):
+    """Torque on the engine node [N m]: map at the throttle and speed θ̇_e, firing
+    harmonics in θ_e (unless `harmonics` is False) and turbine dynamic drag."""
+    mean = scenario.engine(scenario.throttle(t), speed)
+    torque = mean
+    if harmonics:
+        torque = torque + scenario.harmonics(mean, angle)
+    return torque + scenario.turbine_drag.torque(speed, mean_speed)
+
+
+def brake_torque(scenario: Scenario, t):
+    """Torque on each brake node [N m]: −T_brake(t) shared equally."""
+    return -scenario.brake(t) / len(scenario.brake_nodes)
+
+
+def road_torque(scenario: Scenario, position):
+    """Torque on the wheel node [N m]: gradient −m g sin φ(s) r_w and road load."""
+    phi = scenario.hill.angle(position)
+    return -scenario.vehicle_mass * GRAVITY * jnp.sin(phi) * scenario.rolling_radius - scenario.road_load
+
+
 def external_torques(scenario: Scenario, t, theta, omega, position, mean_speed, *, harmonics=True):
-    """τ_ext [N m] on every DOF, plus (ṡ, dω̄/dt)."""
+    """τ_ext [N m] on every DOF (engine, brake and road torques on their nodes), plus
+    (ṡ, dω̄/dt) with ṡ = r_w θ̇_wheel cos φ(s)."""
     m = scenario.model
     e = m.dof_index(scenario.engine_node)
     w = m.dof_index(scenario.wheel_node)
     tau = jnp.zeros(m.n_dofs)
     speed = omega[e]
-    mean = scenario.engine(scenario.throttle(t), speed)
-    engine = mean
-    if harmonics:
-        engine = engine + scenario.harmonics(mean, theta[e])
-    engine = engine + scenario.turbine_drag.torque(speed, mean_speed)
-    tau = tau.at[e].add(engine)
-    brake = scenario.brake(t)
+    tau = tau.at[e].add(engine_torque(scenario, t, theta[e], speed, mean_speed, harmonics=harmonics))
+    brake = brake_torque(scenario, t)
     for node in scenario.brake_nodes:
-        tau = tau.at[m.dof_index(node)].add(-brake / len(scenario.brake_nodes))
-    phi = scenario.hill.angle(position)
-    r_w = scenario.rolling_radius
-    gradient = -scenario.vehicle_mass * GRAVITY * jnp.sin(phi) * r_w
-    tau = tau.at[w].add(gradient - scenario.road_load)
-    s_dot = r_w * omega[w] * jnp.cos(phi)
+        tau = tau.at[m.dof_index(node)].add(brake)
+    tau = tau.at[w].add(road_torque(scenario, position))
+    s_dot = scenario.rolling_radius * omega[w] * jnp.cos(scenario.hill.angle(position))
     wbar_dot = scenario.turbine_drag.mean_speed_rate(speed, mean_speed)
     return tau, s_dot, wbar_dot
 

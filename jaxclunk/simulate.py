@@ -17,10 +17,11 @@ from jaxtyping import Array
 
 from . import contact
 from .dynamics import (
+    N_EXTRA,
     absolute,
-    deformations,
-    element_forces,
-    external_torques,
+    brake_torque,
+    engine_torque,
+    road_torque,
     quasi_static_state,
     split_state,
     vector_field,
@@ -28,6 +29,7 @@ from .dynamics import (
 from .presets import MESHES
 from .scenario import Scenario
 from .solver import SolverOptions, result_code
+from .stage_matrix import SecondOrderStageMatrix
 from .surrogates import Surrogates
 
 
@@ -81,26 +83,46 @@ def lash_properties(scenario: Scenario):
 
 
 def wheel_jerk(scenario: Scenario, t, y, dy, acc, lash_force):
-    """Vehicle fore-aft jerk r_w d(θ̈_wheel)/dt [m/s³], by forward differentiation of the
-    wheel's torque balance along the motion (element forces and external torques)."""
+    """Vehicle fore-aft jerk [m/s³], the time derivative of the wheel's torque balance
+    along the motion, written out (no nested differentiation of the whole field):
+
+        j = r_w (τ̇_w − Σ_e B_ew Ḟ_e) / J_w,
+
+    summed over the elements e at the wheel node, with Ḟ_e = k_e ẋ_e + c_e ẍ_e
+    (ẍ = B θ̈) for a linear element and the directional derivative of the contact law
+    for a lash element; τ̇_w from the torques on the wheel node: the road torque along
+    ṡ, and engine or brake torque should the wheel node carry them."""
     m = scenario.model
     w = m.dof_index(scenario.wheel_node)
-    q, qd, pos, wbar = split_state(m, y)
-    theta, omega = absolute(m, q, qd)
-    B = m.deformation_matrix()
-    x, xd = deformations(m, q, qd)
-    xdd = B @ acc
-    _, Fdot = jax.jvp(lambda a, b: element_forces(m, a, b, lash_force), (x, xd), (xd, xdd))
     n = m.n_dofs
+    q, qd, pos, wbar = split_state(m, y)
     s_dot, wbar_dot = dy[2 * n], dy[2 * n + 1]
-
-    def tau_w(t_, th, om, p, wb):
-        return external_torques(scenario, t_, th, om, p, wb)[0][w]
-
-    _, tau_dot = jax.jvp(
-        tau_w, (t, theta, omega, pos, wbar), (jnp.ones_like(t), omega, acc, s_dot, wbar_dot)
-    )
-    return scenario.rolling_radius * (tau_dot - B[:, w] @ Fdot) / m.inertia_vector()[w]
+    B = m.deformation_matrix()
+    q0, qd0 = q.at[m.reference].set(0.0), qd.at[m.reference].set(0.0)
+    k, c = m.stiffness_vector(), m.damping_vector()
+    lash = {i: j for j, i in enumerate(m.lash_elements)}
+    force_rate = 0.0
+    for e, nodes in enumerate(m.node_index):
+        if w not in nodes:
+            continue
+        x, xd, xdd = B[e] @ q0, B[e] @ qd0, B[e] @ acc
+        if e in lash:
+            _, f_dot = jax.jvp(lambda a, v: lash_force(lash[e], m.elements[e], a, v), (x, xd), (xd, xdd))
+        else:
+            f_dot = k[e] * xd + c[e] * xdd
+        force_rate = force_rate + B[e, w] * f_dot
+    _, tau_rate = jax.jvp(lambda p: road_torque(scenario, p), (pos,), (s_dot,))
+    if w == m.dof_index(scenario.engine_node):
+        theta, omega = absolute(m, q, qd)
+        _, engine_rate = jax.jvp(
+            lambda t_, a, v, wb: engine_torque(scenario, t_, a, v, wb),
+            (t, theta[w], omega[w], wbar), (jnp.ones_like(t), omega[w], acc[w], wbar_dot),
+        )
+        tau_rate = tau_rate + engine_rate
+    if scenario.wheel_node in scenario.brake_nodes:
+        _, brake_rate = jax.jvp(lambda t_: brake_torque(scenario, t_), (t,), (jnp.ones_like(t),))
+        tau_rate = tau_rate + brake_rate
+    return scenario.rolling_radius * (tau_rate - force_rate) / m.inertia_vector()[w]
 
 
 class SurrogateRates(eqx.Module):
@@ -137,6 +159,12 @@ def augmented_field(scenario: Scenario, extra, t, y):
     return jnp.concatenate([dy, extra.rates(scenario, t, y[:n_base], dy, aux)])
 
 
+def stage_matrix(scenario: Scenario, extra) -> SecondOrderStageMatrix:
+    """The Jacobian structure of the augmented state for a Rosenbrock solver: [q, q̇]
+    of the DOFs, (s, ω̄), then the accumulators of `extra`, which never feed back."""
+    return SecondOrderStageMatrix(scenario.model.n_dofs, N_EXTRA, int(extra.atol.shape[0]))
+
+
 @eqx.filter_jit
 def _solve(scenario: Scenario, extra, options: SolverOptions, ts):
     """One smoothed solve of the base state plus the accumulators `extra` (an object
@@ -152,7 +180,7 @@ def _solve(scenario: Scenario, extra, options: SolverOptions, ts):
     saveat = diffrax.SaveAt(t1=True) if ts is None else diffrax.SaveAt(ts=ts, t1=True)
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(field),
-        options.make_solver(),
+        options.make_solver(stage_matrix(scenario, extra)),
         t0=scenario.t0,
         t1=scenario.t1,
         dt0=options.dt0,

@@ -1,0 +1,42 @@
+"""The vehicle jerk of the surrogates (jaxclunk.simulate.wheel_jerk, written out term by
+term) against the forward derivative of the wheel's acceleration along the motion."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxclunk  # noqa: F401
+from jaxclunk.dynamics import quasi_static_state, vector_field
+from jaxclunk.scenario import hill_crest
+from jaxclunk.simulate import smoothed_lash_force, wheel_jerk
+
+
+@pytest.mark.parametrize("wheel_node", ["vehicle", "right_hub", "ring_gear", "turbine"])
+def test_wheel_jerk_is_the_derivative_of_the_wheel_acceleration(wheel_node):
+    """d/dt θ̈_w(t, y(t)) = ∂θ̈_w/∂t + ∂θ̈_w/∂y · ẏ by `jax.jvp` of the whole field, at
+    perturbed states with both meshes in contact, in the gap and at the flank; also with
+    the wheel node moved onto a brake node, a lash element's node and the engine node, so
+    that every term of the written-out rate is checked."""
+    s = hill_crest()
+    if wheel_node != "vehicle":
+        import dataclasses
+
+        s = dataclasses.replace(s, wheel_node=wheel_node)
+    force = smoothed_lash_force(s)
+    m = s.model
+    w = m.dof_index(s.wheel_node)
+    y0, _ = quasi_static_state(hill_crest(), force)
+    rng = np.random.default_rng(3)
+    for t, scale in [(4.05, 1e-6), (4.5, 1e-3), (4.6, 2e-3)]:
+        y = y0 + jnp.asarray(rng.standard_normal(y0.shape)) * jnp.r_[jnp.full(10, scale), jnp.full(10, 0.5),
+                                                                        jnp.zeros(2)]
+        t = jnp.asarray(t)
+        dy, (_, _, _, acc) = vector_field(s, t, y, force)
+
+        def wheel_acc(t_, y_):
+            return vector_field(s, t_, y_, force)[1][3][w]
+
+        _, expected = jax.jvp(wheel_acc, (t, y), (jnp.ones_like(t), dy))
+        got = wheel_jerk(s, t, y, dy, acc, force)
+        np.testing.assert_allclose(float(got), float(s.rolling_radius * expected), rtol=1e-9, atol=1e-9)
