@@ -154,7 +154,7 @@ def _cmd_simulate(args) -> int:
     if not args.exact and not args.no_surrogates:
         from .solver import SolverOptions
 
-        sim = simulate(scenario, options=SolverOptions().scaled(args.tolerance_scale))
+        sim = simulate(scenario, options=SolverOptions(solver=args.solver).scaled(args.tolerance_scale))
         metrics["surrogates"] = {k: float(v) for k, v in sim.surrogates.items()}
         metrics["solver"]["surrogate_result"] = int(sim.result)
         metrics["solver"]["surrogate_steps"] = int(sim.n_steps)
@@ -172,6 +172,15 @@ def _cmd_simulate(args) -> int:
     if args.out:
         print(f"figures written to {args.out}")
     return 0 if metrics["solver"]["result"] == "successful" else 1
+
+
+def _add_solver_argument(p) -> None:
+    from .solver import SOLVERS, SolverOptions
+
+    default = SolverOptions().solver
+    p.add_argument("--solver", choices=sorted(SOLVERS), default=default,
+                   help=f"integrator of the smoothed model (default {default}; rodas5p: Rosenbrock, "
+                        "fixed work per step, fastest for sweeps)")
 
 
 # --- sweep --------------------------------------------------------------------------------
@@ -220,7 +229,10 @@ def _cmd_sweep(args) -> int:
     if args.chunk < 1:
         raise _UsageError("jaxclunk sweep: error: --chunk must be at least 1")
     start = time.perf_counter()
-    result = sweep(scenario, variants, chunk=args.chunk, progress=not args.quiet, sort_by=args.sort_by)
+    from .solver import SolverOptions
+
+    result = sweep(scenario, variants, chunk=args.chunk, progress=not args.quiet, sort_by=args.sort_by,
+                   options=SolverOptions(solver=args.solver))
     wall = time.perf_counter() - start
     n = len(variants)
     print(f"variants: {n}, failed: {result.n_failed}, wall time: {wall:.1f} s, "
@@ -310,6 +322,7 @@ def _build_parser() -> _Parser:
     p.add_argument("--tolerance-scale", type=_positive_float, default=1.0,
                    help="scale every tolerance of the surrogate solve (1e-3: the gradients' tolerances)")
     p.add_argument("--t1", type=_positive_float, default=5.0, help="end of the horizon [s] (default 5)")
+    _add_solver_argument(p)
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("sweep", help="batched parameter study of the hill crest (smoothed, online metrics)")
@@ -325,6 +338,7 @@ def _build_parser() -> _Parser:
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="fixed parameter")
     p.add_argument("--drag", type=_nonneg_float, default=2.0, help="turbine drag D [N m s/rad] (default 2)")
     p.add_argument("--t1", type=_positive_float, default=5.0, help="end of the horizon [s] (default 5)")
+    _add_solver_argument(p)
     p.add_argument("--metric", default="transmission.impact_energy", help="metric for the summary and heat map")
     p.add_argument("--out", default=None, help="NetCDF file for the results")
     p.add_argument("--figure", default=None, help="PNG heat map over the first two grid axes")

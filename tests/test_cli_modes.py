@@ -91,6 +91,8 @@ def test_drag_changes_shuffle_damping(capsys):
         (["--bogus"], "unrecognized arguments"),
         (["frobnicate"], "invalid choice"),
         ([], "a command is required"),
+        (["sweep", "--grid", "turbine_drag=1:2:2", "--solver", "rodas6"], "rodas5p"),
+        (["simulate", "--solver", "rk4"], "kvaerno5"),
     ],
 )
 def test_bad_arguments(capsys, argv, needle):
