@@ -20,6 +20,12 @@ control is per component, so CVODES integrates the scaled state z = y / atol wit
 abstol = 1 and the same rtol: CVODES' weight 1/(rtol |z_i| + 1) on z is jaxclunk's
 1/(rtol |y_i| + atol_i) on y, the same error norm.
 
+With `accumulators=False` the translator writes the 22 dynamic states only (no
+surrogates, no jerk): the right-hand side that benchmarks/cvodes_user.py integrates with
+CVODES' own root finding on the flank crossings, as a CVODES user would. The lash
+deformations x, ẋ of the lash elements (`lash_x`, `lash_xd`, SX of y) and their
+clearances δ (`lash_widths`, floats or SX of p) are kept for its guard functions.
+
 `check_rhs` compares the SX right-hand side with jaxclunk's at random states.
 """
 
@@ -33,7 +39,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxclunk  # noqa: F401  (float64)
-from jaxclunk.dynamics import quasi_static_state
+from jaxclunk.dynamics import quasi_static_state, vector_field
 from jaxclunk.excitations import GRAVITY, RAD_S_TO_RPM, PiecewiseLinear
 from jaxclunk.presets import MESHES
 from jaxclunk.scenario import get_parameter, set_parameters
@@ -106,20 +112,23 @@ def hats(x, grid):
 
 
 class CasadiModel:
-    """The smoothed model of `scenario` with its surrogates, as CasADi SX functions of
-    (t, y, p), `p` the values of the parameters `params` (names of scenario parameters)."""
+    """The smoothed model of `scenario` as CasADi SX functions of (t, y, p), `p` the
+    values of the parameters `params` (names of scenario parameters): the 2n + 2 base
+    states (`vector_field`), followed by the surrogate accumulators unless
+    `accumulators=False`."""
 
     def __init__(self, scenario, params=(), *, surrogates: Surrogates | None = None,
-                 options: SolverOptions | None = None):
+                 options: SolverOptions | None = None, accumulators: bool = True):
         self.s = s = scenario
         self.params = tuple(params)
+        self.accumulators = bool(accumulators)
         self.surrogates = sg = Surrogates() if surrogates is None else surrogates
         self.options = SolverOptions() if options is None else options
         m = s.model
         n = self.n = m.n_dofs
         self.n_lash = len(m.lash_elements)
         self.n_base = 2 * n + 2
-        self.n_state = self.n_base + sg.n_states(self.n_lash)
+        self.n_state = self.n_base + (sg.n_states(self.n_lash) if self.accumulators else 0)
         self.names = mesh_names(s)
         p = ca.SX.sym("p", len(self.params))
         t = ca.SX.sym("t")
@@ -230,6 +239,15 @@ class CasadiModel:
         acc = (tau - ca.mtimes(ca.DM(B.T), F)) / ca.DM(J)
         qdd = acc - ca.DM(rho_t) * acc[r]
         dy = ca.vertcat(qd, qdd, s_dot, wbar_dot)
+        self.lash_x = ca.vertcat(*[x[i] for i in lash_el])
+        self.lash_xd = ca.vertcat(*[xd[i] for i in lash_el])
+        self.lash_widths = [lash_of(i) for i in lash_el]
+        self.m_eff = np.asarray(lash_properties(s)[1], dtype=float)
+        if not self.accumulators:
+            self.rhs_expr = dy
+            self.rhs = ca.Function("rhs", [t, y, p], [self.rhs_expr])
+            self.atol = np.asarray(self.options.atol_vector(n), dtype=float)
+            return
 
         # vehicle jerk (jaxclunk.simulate.wheel_jerk): d/dt of the wheel's torque balance
         xs, xds, dxs, dxds = (ca.SX.sym(nm, B.shape[0]) for nm in ("xs", "xds", "dxs", "dxds"))
@@ -319,12 +337,18 @@ class CasadiModel:
         return y1, dict(integrator.stats()), wall, cpu
 
     def metrics(self, y1):
+        """The surrogate metrics from the accumulators of a final state (accumulators only)."""
+        if not self.accumulators:
+            raise ValueError("casadi translator: built without accumulators, no surrogate metrics")
         fin = self.surrogates.finalise(jnp.asarray(y1[self.n_base :]), self.names, float(self.s.t1) - float(self.s.t0))
         return {k: float(v) for k, v in fin.items()}
 
     def jax_rhs(self, t, y, values):
-        """jaxclunk's own right-hand side (base state and surrogates) at (t, y)."""
-        return np.asarray(_jax_rhs(self.scenario_for(values), self.surrogates, jnp.asarray(t), jnp.asarray(y)))
+        """jaxclunk's own right-hand side (base state, and surrogates if translated) at (t, y)."""
+        sc = self.scenario_for(values)
+        if not self.accumulators:
+            return np.asarray(_jax_base_rhs(sc, jnp.asarray(t), jnp.asarray(y)))
+        return np.asarray(_jax_rhs(sc, self.surrogates, jnp.asarray(t), jnp.asarray(y)))
 
     def blocks(self):
         """Index blocks of the state for the normwise comparison: q̇, q̈, (ṡ, dω̄/dt),
@@ -383,3 +407,8 @@ class CasadiModel:
 @eqx.filter_jit
 def _jax_rhs(sc, surrogates, t, y):
     return augmented_field(sc, SurrogateRates(sc, surrogates), t, y)
+
+
+@eqx.filter_jit
+def _jax_base_rhs(sc, t, y):
+    return vector_field(sc, t, y, smoothed_lash_force(sc))[0]

@@ -20,12 +20,20 @@ release axis) is moved earlier by 4.7 − t1 s, as the quick crest of tests/test
    the slowest member's steps: the vmapped while loop runs until every member is done),
    time per iteration and per member step, peak RSS (ru_maxrss of the subprocess).
 2. Baselines in this process, one by one, on a sample of the largest size's variants
-   (evenly spaced in variant order): scipy `solve_ivp(method="Radau")` on jaxclunk's own
-   smoothed field (benchmarks/_scipy_reference.py, jitted JAX rhs and Jacobian, compile
-   excluded) and CasADi's CVODES (BDF, max_order 2) on the same model written as a
-   CasADi SX expression (benchmarks/_casadi_model.py, checked against jaxclunk's rhs at
-   random states), both at jaxclunk's rtol and per-component atol (first step dt0).
-   Their metrics are compared with jaxclunk's for the same variants.
+   (evenly spaced in variant order), all at jaxclunk's rtol and per-component atol (first
+   step dt0), on the same smoothed model:
+   - `cvodes`: what a CVODES user runs (benchmarks/cvodes_user.py): SUNDIALS' CVODES
+     (BDF, max_order 2) on the 22 dynamic states only, the right-hand side and its
+     Jacobian written by the CasADi SX translator (benchmarks/_casadi_model.py, checked
+     against jaxclunk's vector_field at random states) and compiled to C with the driver,
+     clunk metrics from CVODES' root finding on the flank crossings |x| = δ/2 (onsets,
+     impact velocities and energy, time in clearance, first separation; no vehicle jerk);
+   - `cvodes-surrogates` (`-jit`: DAE function compiled to C): CasADi's CVODES on the
+     22 states plus jaxclunk's 9 surrogate accumulators under error control, metrics
+     from the accumulators (the earlier baseline);
+   - `scipy`: `solve_ivp(method="Radau")` on jaxclunk's own smoothed field
+     (benchmarks/_scipy_reference.py, jitted JAX rhs and Jacobian, compile excluded).
+   Their metrics are compared with jaxclunk's for the same variants (the names both report).
 3. Table, ratios baseline-per-variant / jaxclunk-amortised, JSON (--out).
 
 The machine is shared: the CPU seconds are printed next to the wall seconds.
@@ -218,7 +226,35 @@ def sample_indices(n: int, k: int) -> list[int]:
     return sorted(set(np.round(np.linspace(0, n - 1, k)).astype(int).tolist()))
 
 
-def run_cvodes(base, values_list, t1, jit=False) -> dict:
+def run_cvodes(base, values_list, t1) -> dict:
+    """The CVODES user's baseline (benchmarks/cvodes_user.py): 22 states, metrics from root
+    finding. Build (translate, generate, compile) and one warm-up run are not timed; per
+    variant the wall and CPU seconds of the C call."""
+    from cvodes_user import CvodesUser
+
+    t0 = time.perf_counter()
+    cu = CvodesUser(base, PARAMS)
+    rhs_diff = cu.cm.check_rhs(values_list[:3])
+    build = time.perf_counter() - t0
+    cu.solve(values_list[0])  # warm-up, not recorded
+    runs = []
+    for vals in values_list:
+        run = cu.solve(vals)
+        rec = cu.record(run)
+        rec["njac"] = rec["njevals"]
+        runs.append(rec)
+        st = run.stats
+        print(f"  CVODES (root finding) {vals}: {run.wall:.3f} s (CPU {run.cpu:.3f}), {st['nsteps']} steps, "
+              f"{st['netfails']} error-test failures, {st['n_roots']} roots{'' if run.success else ', FAILED'}",
+              flush=True)
+    return {"build": build, "compile_library": cu.lib_path, "rhs_max_rel_diff": rhs_diff, "runs": runs,
+            "per_variant": float(np.mean([r["wall"] for r in runs])),
+            "per_variant_cpu": float(np.mean([r["cpu"] for r in runs]))}
+
+
+def run_cvodes_surrogates(base, values_list, t1, jit=False) -> dict:
+    """The earlier CVODES baseline: CasADi's CVODES on the 22 states plus the 9 surrogate
+    accumulators (`CasadiModel`), metrics from the accumulators."""
     from _casadi_model import CasadiModel
 
     t0 = time.perf_counter()
@@ -274,9 +310,11 @@ def compare_metrics(baseline: dict, jax_res: dict) -> list[dict]:
             continue  # not in this jaxclunk run
         diffs = {}
         for k, v in run["metrics"].items():
+            if k not in jax_res["metrics"] or v is None:
+                continue  # a metric only one of them reports (root-finding extras, the jerk)
             ref = jax_res["metrics"][k][i]
             diffs[k] = abs(v - ref) / max(abs(ref), 1e-300)
-        ok = all(diffs[k] <= tol for k, tol in CHECK_METRICS.items())
+        ok = all(diffs[k] <= tol for k, tol in CHECK_METRICS.items() if k in diffs)
         out.append({"values": run["values"], "rel_diff": diffs, "ok": ok})
     return out
 
@@ -358,7 +396,9 @@ def main(argv=None):
     ap.add_argument("--devices", type=int, default=1,
                     help="XLA host devices of the jaxclunk subprocesses (2 helps Tsit5 1.47x; Kvaerno5 stalls on 2)")
     ap.add_argument("--chunk", type=int, default=256)
-    ap.add_argument("--baselines", default="cvodes,scipy", help="comma list of cvodes, cvodes-jit, scipy, or none")
+    ap.add_argument("--baselines", default="cvodes,scipy",
+                    help="comma list of cvodes (22 states, root finding), cvodes-surrogates, cvodes-surrogates-jit "
+                         "(31 states, CasADi), scipy, or none")
     ap.add_argument("--sort-by", default=None, choices=PARAMS,
                     help="solve the variants in the order of this parameter (chunks of similar cost: turbine_drag "
                          "drives Kvaerno5's step count); results are reported in grid order")
@@ -406,9 +446,14 @@ def main(argv=None):
         if name == "scipy":
             if scipy_sample:
                 report["baselines"]["scipy Radau"] = run_scipy(base, scipy_sample)
-        elif name in ("cvodes", "cvodes-jit"):
-            key = "CVODES BDF2" + (" (C-compiled rhs)" if name == "cvodes-jit" else "")
-            report["baselines"][key] = run_cvodes(base, sample, args.t1, jit=name == "cvodes-jit")
+        elif name == "cvodes":
+            key = "CVODES BDF2, root finding"
+            report["baselines"][key] = run_cvodes(base, sample, args.t1)
+            print(f"  rhs vs jaxclunk vector field: max rel diff {report['baselines'][key]['rhs_max_rel_diff']:.1e}")
+        elif name in ("cvodes-surrogates", "cvodes-surrogates-jit", "cvodes-jit"):
+            jit = name != "cvodes-surrogates"  # cvodes-jit: the earlier name of cvodes-surrogates-jit
+            key = "CVODES BDF2 + surrogates" + (" (C-compiled rhs)" if jit else "")
+            report["baselines"][key] = run_cvodes_surrogates(base, sample, args.t1, jit=jit)
             print(f"  rhs vs jaxclunk vector field: max rel diff {report['baselines'][key]['rhs_max_rel_diff']:.1e}")
         else:
             raise SystemExit(f"batch.py: unknown baseline {name!r}")
