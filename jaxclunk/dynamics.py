@@ -180,3 +180,68 @@ def quasi_static_state(scenario: Scenario, lash_force: Callable | None = None, n
     e = m.dof_index(scenario.engine_node)
     y0 = jnp.concatenate([q, qd, jnp.stack([jnp.asarray(scenario.initial_position, float), omega[e]])])
     return y0, z[-1]
+
+
+def vector_field_jacobian(scenario: Scenario, t, y, lash_force: Callable):
+    """∂/∂y and ∂/∂t of the rows [q̈, ṡ, dω̄/dt] of `vector_field` (the q rows are q̇ = q̇),
+    assembled from the model's structure instead of differentiating the whole field:
+
+        ∂q̈/∂q = P J⁻¹ (∂τ/∂q − Bᵀ diag(F_x) B Z),   ∂q̈/∂q̇ = P J⁻¹ (∂τ/∂q̇ − Bᵀ diag(F_ẋ) B Z),
+
+    with Z zeroing the reference column (x = B q⁰), P = I − ρ̃ e_refᵀ (q̈ = θ̈ − ρ̃ θ̈_ref),
+    F_x, F_ẋ the element force partials (k, c for linear elements; the contact law's for
+    lash elements), and the external torques' partials from their few scalar sources:
+    engine torque in (t, θ_e, θ̇_e, ω̄), brake torque in t, road torque in s; ṡ and dω̄/dt
+    in (θ̇_wheel, s) and (θ̇_e, ω̄). Returns (jacobian (n + 2, 2n + 2), ∂f/∂t (n + 2,))."""
+    m = scenario.model
+    n, r = m.n_dofs, m.reference
+    e = m.dof_index(scenario.engine_node)
+    w = m.dof_index(scenario.wheel_node)
+    q, qd, pos, wbar = split_state(m, y)
+    theta, omega = absolute(m, q, qd)
+    x, xd = deformations(m, q, qd)
+    _, rho_t = rigid_twist_basis(m)
+    B = m.deformation_matrix()
+    Jinv = 1.0 / m.inertia_vector()
+    # element force partials
+    F_x, F_xd = m.stiffness_vector(), m.damping_vector()
+    for j, i in enumerate(m.lash_elements):
+        fx, fxd = jax.grad(lambda a, v: lash_force(j, m.elements[i], a, v), argnums=(0, 1))(x[i], xd[i])
+        F_x, F_xd = F_x.at[i].set(fx), F_xd.at[i].set(fxd)
+    BZ = B.at[:, r].set(0.0)
+    # scalar sources of the external torques
+    T_t, T_th, T_om, T_wb = jax.grad(
+        lambda t_, a, v, wb: engine_torque(scenario, t_, a, v, wb), argnums=(0, 1, 2, 3)
+    )(t, theta[e], omega[e], wbar)
+    brake_t = jax.grad(lambda t_: brake_torque(scenario, t_))(t)
+    road_s = jax.grad(lambda p: road_torque(scenario, p))(pos)
+    # θ = A q, θ̇ = A q̇ with A = I + ρ̃ e_refᵀ: the rows of A at e and w
+    A_e = jnp.zeros(n).at[e].set(1.0).at[r].add(rho_t[e])
+    A_w = jnp.zeros(n).at[w].set(1.0).at[r].add(rho_t[w])
+    unit_e, unit_w = jnp.zeros(n).at[e].set(1.0), jnp.zeros(n).at[w].set(1.0)
+    acc_q = Jinv[:, None] * (T_th * jnp.outer(unit_e, A_e) - B.T @ (F_x[:, None] * BZ))
+    acc_v = Jinv[:, None] * (T_om * jnp.outer(unit_e, A_e) - B.T @ (F_xd[:, None] * BZ))
+    acc_s = Jinv * road_s * unit_w
+    acc_wb = Jinv * T_wb * unit_e
+    tau_t = T_t * unit_e
+    for node in scenario.brake_nodes:
+        tau_t = tau_t.at[m.dof_index(node)].add(brake_t)
+    acc_t = Jinv * tau_t
+
+    def project(a):  # q̈ = θ̈ − ρ̃ θ̈_ref, row-wise on a Jacobian block
+        return a - jnp.outer(rho_t, a[r]) if a.ndim == 2 else a - rho_t * a[r]
+
+    rows_acc = jnp.concatenate(
+        [project(acc_q), project(acc_v), project(acc_s)[:, None], project(acc_wb)[:, None]], axis=1
+    )
+    # ṡ = r_w θ̇_w cos φ(s), dω̄/dt = g(θ̇_e, ω̄)
+    sd_om, sd_s = jax.grad(
+        lambda v, p: scenario.rolling_radius * v * jnp.cos(scenario.hill.angle(p)), argnums=(0, 1)
+    )(omega[w], pos)
+    g_om, g_wb = jax.grad(scenario.turbine_drag.mean_speed_rate, argnums=(0, 1))(omega[e], wbar)
+    zeros_n = jnp.zeros(n)
+    row_s = jnp.concatenate([zeros_n, sd_om * A_w, jnp.stack([sd_s, 0.0 * sd_s])])
+    row_wb = jnp.concatenate([zeros_n, g_om * A_e, jnp.stack([0.0 * g_wb, g_wb])])
+    jac = jnp.concatenate([rows_acc, row_s[None], row_wb[None]], axis=0)
+    f_t = jnp.concatenate([project(acc_t), jnp.zeros(2)])
+    return jac, f_t

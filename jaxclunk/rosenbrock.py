@@ -211,8 +211,8 @@ class AbstractRosenbrock(diffrax.AbstractAdaptiveSolver):
         tab = self.tableau
         h = t1 - t0
         f = lambda t, y: terms.vf(t, y, args)
-        factor, f_t = self.stage_matrix.factor(f, t0, y0, 1.0 / (h * tab.gamma))
-        ks = []
+        factor, f_t = self.stage_matrix.factor(f, t0, y0, 1.0 / (h * tab.gamma), args)
+        ks = []  # the sums are written out: fused by XLA, faster than products with stacked k
         for i in range(tab.stages):
             u = y0
             for j in range(i):

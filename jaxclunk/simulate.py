@@ -25,6 +25,7 @@ from .dynamics import (
     quasi_static_state,
     split_state,
     vector_field,
+    vector_field_jacobian,
 )
 from .presets import MESHES
 from .scenario import Scenario
@@ -161,8 +162,14 @@ def augmented_field(scenario: Scenario, extra, t, y):
 
 def stage_matrix(scenario: Scenario, extra) -> SecondOrderStageMatrix:
     """The Jacobian structure of the augmented state for a Rosenbrock solver: [q, q̇]
-    of the DOFs, (s, ω̄), then the accumulators of `extra`, which never feed back."""
-    return SecondOrderStageMatrix(scenario.model.n_dofs, N_EXTRA, int(extra.atol.shape[0]))
+    of the DOFs, (s, ω̄), then the accumulators of `extra`, which never feed back; the
+    dynamics rows from `vector_field_jacobian`."""
+    return SecondOrderStageMatrix(scenario.model.n_dofs, N_EXTRA, int(extra.atol.shape[0]),
+                                  jacobian=_dynamics_jacobian)
+
+
+def _dynamics_jacobian(t, y_d, scenario):
+    return vector_field_jacobian(scenario, t, y_d, smoothed_lash_force(scenario))
 
 
 @eqx.filter_jit

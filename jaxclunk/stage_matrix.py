@@ -1,5 +1,6 @@
 """The linear algebra of a Rosenbrock step: build J = ∂f/∂y and ∂f/∂t at the step's
-start, factorise W = α I − J (α = 1/(h γ)) once, and solve W k = r for every stage.
+start, factorise (or invert) W = α I − J (α = 1/(h γ)) once, and solve W k = r for every
+stage.
 
 `DenseStageMatrix`: J by `jax.jacfwd` of the whole field, LU of the full W. For any ODE.
 
@@ -17,15 +18,18 @@ and W k = r reduces to n + m unknowns. With k_v = α k_q − r_q (first block ro
     [α I − F_v − F_q/α     −F_e/α  ] [k_q]   [r_q + (r_v − F_v r_q)/α]
     [−G_q − α G_v           α I − G_e] [k_e] = [r_e − G_v r_q           ]
 
-(the first block row divided by α), one (n + m)×(n + m) LU instead of (2n + m + p)². The
-quadrature rows are taken with R_y = 0, i.e. k_a = r_a/α: an approximation of J (the
+(the first block row divided by α): one (n + m)×(n + m) matrix, inverted once per step
+(`gauss_jordan_inverse`), instead of an LU of the (2n + m + p)² one; each stage is then a
+matrix–vector product. The quadrature rows are taken with R_y = 0, i.e. k_a = r_a/α: an approximation of J (the
 accumulators enter no other row, so the dynamics keep the method's order and its
 L-stability; the accumulators' own error is under the step-size control like any
 other component). Only the rows of F and G are differentiated (n + m + 1 tangents with
-∂/∂t), and the rates R are left out of the Jacobian's evaluation.
+∂/∂t), or given by a structural `jacobian`, and the rates R are left out of it.
 """
 
 from __future__ import annotations
+
+from typing import Callable
 
 import equinox as eqx
 import jax
@@ -56,7 +60,7 @@ def gauss_jordan_inverse(m):
 class DenseStageMatrix(eqx.Module):
     """W = α I − J with J = jax.jacfwd of the whole field; dense LU."""
 
-    def factor(self, f, t, y, alpha):
+    def factor(self, f, t, y, alpha, args=None):
         """(LU of W, ∂f/∂t) at (t, y)."""
         jac, f_t = jax.jacfwd(lambda y_, t_: f(t_, y_), argnums=(0, 1))(y, t)
         w = alpha * jnp.eye(y.shape[0], dtype=y.dtype) - jac
@@ -69,11 +73,15 @@ class DenseStageMatrix(eqx.Module):
 
 class SecondOrderStageMatrix(eqx.Module):
     """The reduction of the module docstring for y = [q (n_dofs), v (n_dofs),
-    e (n_first_order), a (n_quadrature)]."""
+    e (n_first_order), a (n_quadrature)]. `jacobian(t, y_d, args)`, if given, returns the
+    rows [F; G] of J over y_d = [q, v, e] and their ∂/∂t (e.g. the model's structural
+    Jacobian, `jaxclunk.dynamics.vector_field_jacobian`); otherwise they come from
+    `jax.jacfwd` of the field."""
 
     n_dofs: int = eqx.field(static=True)
     n_first_order: int = eqx.field(static=True)
     n_quadrature: int = eqx.field(static=True)
+    jacobian: Callable | None = eqx.field(static=True, default=None)
 
     def __check_init__(self):
         for name in ("n_dofs", "n_first_order", "n_quadrature"):
@@ -94,8 +102,8 @@ class SecondOrderStageMatrix(eqx.Module):
                 f"{self.n_first_order} + {self.n_quadrature} = {self.size}"
             )
 
-    def factor(self, f, t, y, alpha):
-        """(LU of the reduced matrix with its blocks, ∂f/∂t) at (t, y)."""
+    def factor(self, f, t, y, alpha, args=None):
+        """(inverse of the reduced matrix with its blocks, ∂f/∂t) at (t, y)."""
         self._check(y)
         n, m = self.n_dofs, self.n_first_order
         nd = 2 * n + m
@@ -104,7 +112,10 @@ class SecondOrderStageMatrix(eqx.Module):
         def dynamics(yd, t_):  # rows v, e
             return f(t_, jnp.concatenate([yd, y_a]))[n:nd]
 
-        jac, ft_d = jax.jacfwd(dynamics, argnums=(0, 1))(y_d, t)
+        if self.jacobian is None:
+            jac, ft_d = jax.jacfwd(dynamics, argnums=(0, 1))(y_d, t)
+        else:
+            jac, ft_d = self.jacobian(t, y_d, args)
         F_q, F_v, F_e = jac[:n, :n], jac[:n, n : 2 * n], jac[:n, 2 * n :]
         G_q, G_v, G_e = jac[n:, :n], jac[n:, n : 2 * n], jac[n:, 2 * n :]
         eye_n = jnp.eye(n, dtype=y.dtype)

@@ -213,3 +213,21 @@ def test_failing_member_reported_rest_complete():
     ref = diffrax.diffeqsolve(diffrax.ODETerm(f), diffrax.Kvaerno5(), 0.0, 1.0, 1e-3, jnp.array([1.0]), args=2.0,
                               stepsize_controller=diffrax.PIDController(rtol=1e-10, atol=1e-12)).ys[-1, 0]
     assert abs(float(y1[0]) - float(ref)) < 1e-5
+
+
+def test_short_crest_rodas5p_at_default_tolerances_matches_converged_kvaerno5():
+    """The crest model through its release and first clunk bursts (short crest to 0.85 s):
+    Rodas5P with the structural stage matrix at the default tolerances gives every
+    surrogate within 1e-3 of Kvaerno5 at tolerances x0.01 (measured: ≤ 1.4e-4), where
+    Kvaerno5 at the defaults is up to 1.9 % off (transmission impact energy)."""
+    from jaxclunk.scenario import short_hill_crest
+    from jaxclunk.simulate import simulate
+
+    s = short_hill_crest(t1=0.85)
+    ref = simulate(s, options=SolverOptions().scaled(0.01))
+    got = simulate(s, options=SolverOptions(solver="rodas5p"))
+    assert bool(ref.ok) and bool(got.ok)
+    for name, value in got.surrogates.items():
+        expected = float(ref.surrogates[name])
+        assert abs(float(value) - expected) <= 1e-3 * abs(expected), (name, float(value), expected)
+    assert int(got.n_steps) < int(ref.n_steps)
