@@ -10,6 +10,7 @@ share a file system share the directory."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 from pathlib import Path
 
@@ -40,3 +41,32 @@ def enable_compilation_cache() -> Path | None:
         return None
     jax.config.update("jax_compilation_cache_dir", str(path))
     return path
+
+
+@contextlib.contextmanager
+def cacheable_checks():
+    """Trace with equinox's runtime checks (`eqx.error_if`) lowered as NaN-producing
+    selects instead of host callbacks, inside this block only.
+
+    JAX does not write a program that contains a host callback to the persistent cache
+    ("uses host callbacks"), and `diffrax.diffeqsolve` adds one whenever t0, t1 are traced
+    (its check (t1 − t0)·dt0 ≥ 0). jaxclunk validates t1 > t0 and dt0 > 0 before it
+    traces, so that check cannot fire; with it as a select the solve programs are cached.
+    This is equinox's `EQX_ON_ERROR=nan`, set for jaxclunk's own traces and restored after,
+    so the user's other equinox code keeps raising. (It sets `equinox._errors.EQX_ON_ERROR`,
+    which equinox reads when a check is traced; should that name go, nothing is changed
+    and the programs are simply not cached.)"""
+    try:
+        from equinox import _errors
+    except ImportError:  # pragma: no cover
+        yield
+        return
+    if not hasattr(_errors, "EQX_ON_ERROR"):  # pragma: no cover
+        yield
+        return
+    previous = _errors.EQX_ON_ERROR
+    _errors.EQX_ON_ERROR = "nan"
+    try:
+        yield
+    finally:
+        _errors.EQX_ON_ERROR = previous

@@ -6,8 +6,12 @@ arrays on the scenario (validated per variant, e.g. knot order), then solves chu
 variants with `jax.vmap` of the smoothed simulation inside one jit-compiled function,
 metrics only (online surrogates, no dense trajectories). Chunks are padded to one
 shape, so the function compiles once. With several XLA host devices
-(`XLA_FLAGS=--xla_force_host_platform_device_count=2`) each chunk is split across them
-(measured: helps Tsit5 1.47x; with Kvaerno5 the nested Newton loops stalled). Whole
+(`jax.config.update("jax_num_cpu_devices", 2)` right after importing JAX, or
+`XLA_FLAGS=--xla_force_host_platform_device_count=2`; `jaxclunk sweep --devices`) each
+chunk is split across them: a Rosenbrock solver (fixed work per step) then uses both
+cores (256 crest variants with Rodas5P: 43 s against 76 s on one device); Tsit5 gained
+1.47x; with Kvaerno5 the nested Newton loops stalled, so sweeps with the other solvers
+stay on the first device unless `devices` says otherwise. Whole
 chunks per device do not help as things stand: `eqx.filter_jit` blocks until each call
 has finished, so chunks dispatched to two devices ran one after the other (64 variants:
 176.6 s against 150.4 s on one device), and one thread per device, which did run them
@@ -32,7 +36,7 @@ import numpy as np
 from ._validation import check_bounds
 from .scenario import Scenario, accessor, get_parameter, set_parameters
 from .simulate import SurrogateRates, _solve
-from .solver import SolverOptions, result_code, result_name
+from .solver import ROSENBROCK, SolverOptions, result_code, result_name
 from .surrogates import Surrogates
 
 
@@ -195,6 +199,9 @@ def sweep(
     Kvaerno5's steps on the crest: 1.5x less CPU measured, benchmarks/README.md). The
     result is in the variants' own order either way.
 
+    `devices`: the devices each chunk is split across (default: all of JAX's devices for
+    a Rosenbrock solver, the first device for the others; see the module docstring).
+
     A sweep smaller than `chunk` runs as one chunk of its own size unless `pad`: then it
     is padded to `chunk` variants, so it runs the very program a full chunk runs. Lanes of
     a batch do not interact, so a variant gets the same result alone (padded) as inside
@@ -209,7 +216,11 @@ def sweep(
     names = variants.names
     n = len(variants)
     chunk = int(chunk if pad else min(chunk, n))
-    devices = list(jax.devices()) if devices is None else devices
+    if devices is None:  # every device for a Rosenbrock solver, the first for the others (module docstring)
+        devices = list(jax.devices()) if options.solver in ROSENBROCK else list(jax.devices()[:1])
+    devices = list(devices)
+    if not devices:
+        raise ValueError("sweep: devices must name at least one device")
     n_dev = len(devices)
     if chunk % n_dev:
         chunk = int(math.ceil(chunk / n_dev) * n_dev)

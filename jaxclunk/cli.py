@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 
 
@@ -175,9 +176,13 @@ def _cmd_simulate(args) -> int:
 
 
 def _add_solver_argument(p) -> None:
+    import dataclasses
+
     from .solver import SOLVERS, SolverOptions
 
-    default = SolverOptions().solver
+    # the field's default, without building options (their arrays would start JAX's
+    # backend before `sweep --devices` can ask for CPU devices)
+    default = next(f.default for f in dataclasses.fields(SolverOptions) if f.name == "solver")
     p.add_argument("--solver", choices=sorted(SOLVERS), default=default,
                    help=f"integrator of the smoothed model (default {default}; rodas5p: Rosenbrock, "
                         "fixed work per step, fastest for sweeps)")
@@ -197,10 +202,31 @@ def _split_spec(flag: str, item: str, n_parts: int, command: str = "sweep") -> t
     return name.strip(), values
 
 
+def _cpu_devices(n: int | None, solver: str) -> list:
+    """The devices a sweep shards over: `n` XLA CPU devices (default: one per core for a
+    Rosenbrock solver, one for the others), asked for before JAX's backend starts; where
+    it already runs (the CLI called in-process), as many of its devices as there are."""
+    import jax
+
+    from .solver import ROSENBROCK
+
+    if n is None:
+        n = (os.cpu_count() or 1) if solver in ROSENBROCK else 1
+    try:
+        jax.config.update("jax_num_cpu_devices", n)
+    except RuntimeError:
+        pass  # backend initialised already: use the devices it has
+    return list(jax.devices())[:n]
+
+
 def _cmd_sweep(args) -> int:
     import time
 
     import numpy as np
+
+    if args.devices is not None and args.devices < 1:
+        raise _UsageError("jaxclunk sweep: error: --devices must be at least 1")
+    devices = _cpu_devices(args.devices, args.solver)
 
     from .batch import Variants, sweep
     from .scenario import accessor, hill_crest, set_parameters
@@ -228,15 +254,16 @@ def _cmd_sweep(args) -> int:
         accessor(scenario, name)
     if args.chunk < 1:
         raise _UsageError("jaxclunk sweep: error: --chunk must be at least 1")
-    start = time.perf_counter()
     from .solver import SolverOptions
 
+    start, cpu_start = time.perf_counter(), time.process_time()
     result = sweep(scenario, variants, chunk=args.chunk, progress=not args.quiet, sort_by=args.sort_by,
-                   options=SolverOptions(solver=args.solver))
-    wall = time.perf_counter() - start
+                   options=SolverOptions(solver=args.solver), devices=devices)
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     n = len(variants)
     print(f"variants: {n}, failed: {result.n_failed}, wall time: {wall:.1f} s, "
-          f"{n / wall:.3g} variants/s (first chunk incl. compile {result.compile_time:.1f} s)")
+          f"{n / wall:.3g} variants/s (first chunk incl. compile {result.compile_time:.1f} s), "
+          f"CPU {cpu / wall:.0%} on {len(devices)} device(s), solver {args.solver}")
     print(f"steps per variant: median {np.median(result.n_steps):.0f}, max {np.max(result.n_steps)}; "
           f"rejected: median {np.median(result.n_rejected):.0f}")
     for f in result.failures():
@@ -339,6 +366,9 @@ def _build_parser() -> _Parser:
     p.add_argument("--drag", type=_nonneg_float, default=2.0, help="turbine drag D [N m s/rad] (default 2)")
     p.add_argument("--t1", type=_positive_float, default=5.0, help="end of the horizon [s] (default 5)")
     _add_solver_argument(p)
+    p.add_argument("--devices", type=int, default=None, metavar="N",
+                   help="XLA CPU devices each chunk is split across (default: one per core for a Rosenbrock "
+                        "solver, 1 for the others)")
     p.add_argument("--metric", default="transmission.impact_energy", help="metric for the summary and heat map")
     p.add_argument("--out", default=None, help="NetCDF file for the results")
     p.add_argument("--figure", default=None, help="PNG heat map over the first two grid axes")

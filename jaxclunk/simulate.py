@@ -13,9 +13,12 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array
 
 from . import contact
+from ._cache import cacheable_checks
+from ._validation import is_concrete
 from .dynamics import (
     N_EXTRA,
     absolute,
@@ -185,20 +188,21 @@ def _solve(scenario: Scenario, extra, options: SolverOptions, ts):
         return augmented_field(sc, extra, t, y)
 
     saveat = diffrax.SaveAt(t1=True) if ts is None else diffrax.SaveAt(ts=ts, t1=True)
-    sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(field),
-        options.make_solver(stage_matrix(scenario, extra)),
-        t0=scenario.t0,
-        t1=scenario.t1,
-        dt0=options.dt0,
-        y0=y0,
-        args=scenario,
-        saveat=saveat,
-        stepsize_controller=options.controller(options.atol_vector(m.n_dofs, extra.atol)),
-        max_steps=options.max_steps,
-        adjoint=options.make_adjoint(),
-        throw=False,
-    )
+    with cacheable_checks():  # so that the compiled solve goes to the persistent cache
+        sol = diffrax.diffeqsolve(
+            diffrax.ODETerm(field),
+            options.make_solver(stage_matrix(scenario, extra)),
+            t0=scenario.t0,
+            t1=scenario.t1,
+            dt0=options.dt0,
+            y0=y0,
+            args=scenario,
+            saveat=saveat,
+            stepsize_controller=options.controller(options.atol_vector(m.n_dofs, extra.atol)),
+            max_steps=options.max_steps,
+            adjoint=options.make_adjoint(),
+            throw=False,
+        )
     return sol.ys, sol.result._value, sol.stats["num_steps"], sol.stats["num_rejected_steps"]
 
 
@@ -220,6 +224,11 @@ def simulate(
         ts = jnp.asarray(ts, dtype=float)
         if ts.ndim != 1 or ts.size < 1:
             raise ValueError(f"simulate: ts must be a non-empty 1-D array of times, got shape {ts.shape}")
+        if is_concrete((ts, scenario.t0, scenario.t1)):
+            t0, t1, times = float(scenario.t0), float(scenario.t1), np.asarray(ts)
+            if not (np.all(np.isfinite(times)) and np.all(np.diff(times) >= 0)
+                    and times[0] >= t0 and times[-1] <= t1):
+                raise ValueError(f"simulate: ts must be non-decreasing times within [t0, t1] = [{t0}, {t1}]")
     extra = SurrogateRates(scenario, surrogates)
     ys, result, n_steps, n_rej = _solve(scenario, extra, options, ts)
     y1 = ys[-1]

@@ -105,6 +105,8 @@ def test_bad_sweep_arguments(short_crest):
     bad = Variants(("brake_release_time",), [[0.9], [0.35]])
     with pytest.raises(ValueError, match="brake: knot times"):
         sweep(short_crest, bad)
+    with pytest.raises(ValueError, match="devices must name at least one device"):
+        sweep(short_crest, v, devices=[])
 
 
 def test_samples_within_bounds():
@@ -175,3 +177,34 @@ def test_cli_sweep_bad_arguments(argv, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_cli_sweep_on_two_cpu_devices_equals_one(tmp_path):
+    """`jaxclunk sweep --solver rodas5p --devices 2` (a fresh process: the CPU devices are
+    set before JAX starts) splits each chunk over two XLA CPU devices, one per core, and
+    gives the one-device metrics; the summary reports the devices and the CPU use. The
+    horizon ends before the brake release, where the rattle would amplify the last-bit
+    differences of two differently compiled programs. Those still change a few of the
+    ~760 adaptive steps, so the metrics agree at the tolerance level (measured ≤ 1.3e-4
+    relative; neighbouring variants differ by ≥ 0.9 %, so a misplaced variant fails)."""
+    import subprocess
+    import sys
+
+    from jaxclunk.sweep_io import load
+
+    results, outputs = {}, {}
+    for n in (1, 2):
+        nc = tmp_path / f"d{n}.nc"
+        proc = subprocess.run(
+            [sys.executable, "-m", "jaxclunk.cli", "sweep", "--grid", "turbine_drag=1.5:2.5:4", "--t1", "0.49",
+             "--set", "throttle_tip_out_time=0.3", "--set", "brake_tap_time=0.3", "--set", "brake_release_time=0.5",
+             "--solver", "rodas5p", "--devices", str(n), "--chunk", "4", "--quiet", "--out", str(nc)],
+            capture_output=True, text=True, timeout=600,
+        )
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        results[n], outputs[n] = load(nc), proc.stdout
+    assert "on 2 device(s), solver rodas5p" in outputs[2] and "on 1 device(s)" in outputs[1]
+    assert results[1].ok.all() and results[2].ok.all()
+    for name, values in results[1].metrics.items():
+        np.testing.assert_allclose(results[2].metrics[name], values, rtol=1e-3, atol=1e-15, err_msg=name)
+    assert np.all(results[1].metrics["vehicle.jerk_lp"] > 1.0)  # the tip-out and the tap excite the driveline

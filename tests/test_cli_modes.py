@@ -93,6 +93,7 @@ def test_drag_changes_shuffle_damping(capsys):
         ([], "a command is required"),
         (["sweep", "--grid", "turbine_drag=1:2:2", "--solver", "rodas6"], "rodas5p"),
         (["simulate", "--solver", "rk4"], "kvaerno5"),
+        (["sweep", "--grid", "turbine_drag=1:2:2", "--devices", "0"], "--devices must be at least 1"),
     ],
 )
 def test_bad_arguments(capsys, argv, needle):
