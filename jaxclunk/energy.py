@@ -223,7 +223,10 @@ def energy_balance(
     """
     if law not in LAWS:
         raise ValueError(f"energy_balance: law must be 'exact' or 'smoothed', got {law!r}")
-    options = SolverOptions() if options is None else options
+    # a verification tool: Kvaerno5 by default, as the event-driven reference (the free
+    # shaft's dissipation is within 1e-6 of its closed form with it; Rodas5P at the same
+    # tolerances: 4.8e-6)
+    options = SolverOptions(solver="kvaerno5") if options is None else options
     if not atol_energy > 0:
         raise ValueError(f"energy_balance: atol_energy must be positive, got {atol_energy}")
     events = law == "exact" if events is None else bool(events)

@@ -37,11 +37,12 @@ from .simulate import mesh_names, smoothed_lash_force
 from .solver import SolverOptions, result_code, result_name
 
 
-#: Default tolerances of the event-driven solves: 100x tighter than `SolverOptions()`.
+#: Default options of the event-driven solves: Kvaerno5, at tolerances 100x tighter than
+#: `SolverOptions()`.
 #: At the plain defaults Kvaerno5 separates the meshes 1e-8 s late, which the rattle after
 #: the brake release amplifies (transmission peak impact velocity +22 %); at 1e-2 of them
 #: the reference agrees with scipy's Radau and with a 1e-4 run (benchmarks/README.md).
-REFERENCE_OPTIONS = SolverOptions().scaled(1e-2)
+REFERENCE_OPTIONS = SolverOptions(solver="kvaerno5").scaled(1e-2)
 
 
 @dataclasses.dataclass

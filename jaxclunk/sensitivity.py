@@ -53,13 +53,14 @@ from .surrogates import metric_names as surrogate_metric_names
 
 MODES = ("reverse", "forward")
 
-#: Default solver options of every gradient: 1000x tighter than `SolverOptions()`. The
+#: Default solver options of every gradient: Kvaerno5 (where the gradients were verified
+#: against finite differences), at tolerances 1000x tighter than `SolverOptions()`. The
 #: gradient is the derivative of the discrete solve, and at the value defaults it is not
 #: converged: on the short crest halving the tolerances moved the final-drive impact
 #: energy by 1e-4 but its derivative w.r.t. the brake release time from +115 to −81 J/s.
 #: At 1e-3x the gradients match central finite differences to ~1e-3 (tests/test_gradients.py)
 #: for about 2.2x the steps.
-GRADIENT_OPTIONS = SolverOptions().scaled(1e-3)
+GRADIENT_OPTIONS = SolverOptions(solver="kvaerno5").scaled(1e-3)
 
 #: Backlash smoothing width ε [m] every gradient is taken at unless told otherwise
 #: (`epsilon=None` keeps the scenario's). The scenario default (1 nm,

@@ -1,8 +1,15 @@
 """Solver options and result codes, shared by every simulation path.
 
-Default: Kvaerno5, an L-stable ESDIRK method. BDF-type methods above order 2 are
-stability-limited by the lightly damped 1.4–2.5 kHz mesh modes of this model; L-stable
-implicit Runge–Kutta methods are not. Error control is per component: twist angles
+Default: Rodas5P (`jaxclunk.rosenbrock`), an L-stable, stiffly accurate Rosenbrock method:
+no Newton iterations, one Jacobian and one small factorisation per step, so the lanes of
+a batch do equal work. On the short crest at the default tolerances it lies within
+1.4e-4 of Kvaerno5 at 100x tighter ones (Kvaerno5 at the defaults: 1.9 % off), and a
+1024-variant crest sweep costs 0.09 s per variant (benchmarks/README.md). Kvaerno5 (an
+L-stable ESDIRK method) stays selectable and is what the event-driven reference
+(`jaxclunk.reference.REFERENCE_OPTIONS`) and the gradients
+(`jaxclunk.sensitivity.GRADIENT_OPTIONS`) use, where they were verified. BDF-type
+methods above order 2 are stability-limited by the lightly damped 1.4–2.5 kHz mesh modes
+of this model; L-stable implicit Runge–Kutta and Rosenbrock methods are not. Error control is per component: twist angles
 (`atol_angle`), speeds (`atol_speed`), vehicle position and turbine mean speed, plus
 the surrogate accumulators, each on its own absolute scale.
 """
@@ -91,7 +98,7 @@ class SolverOptions(eqx.Module):
     The tolerances are traced array leaves (every other option is static): programs
     compiled for one set of tolerances run any other. (So options are not hashable.)"""
 
-    solver: str = eqx.field(static=True, default="kvaerno5")
+    solver: str = eqx.field(static=True, default="rodas5p")
     rtol: Array = eqx.field(converter=_tolerance, default=1e-6)
     atol_angle: Array = eqx.field(converter=_tolerance, default=1e-9)
     atol_speed: Array = eqx.field(converter=_tolerance, default=1e-6)

@@ -12,8 +12,8 @@ peak impact velocity, total impact energy, time in clearance) of
 1. the exact event-driven reference at solver tolerances × 0.5, × 2 and × 100 (`.scaled(f)`:
    rtol and every atol) of the event-driven default options (`measure`'s
    `options=None`: `jaxclunk.reference.REFERENCE_OPTIONS`, which is
-   `SolverOptions().scaled(1e-2)`; plain `SolverOptions()` where that name is absent),
-   against those defaults; × 100 is plain `SolverOptions()`;
+   Kvaerno5 at `SolverOptions()`'s tolerances × 1e-2; plain `SolverOptions()` where that
+   name is absent), against those defaults; × 100 gives the plain tolerances;
 2. the exact reference with the maximum step `dtmax` capped (a halving series),
    against the default (uncapped adaptive step);
 3. the smoothed law (`measure(s, "smoothed")`) at ε = 1e-7, 1e-8, 1e-9 m, against the
@@ -45,7 +45,7 @@ import _common as common  # noqa: E402
 
 DEFAULT_OUT = "out/convergence"
 # factors on every tolerance of the event-driven default; 1 is the reference, 100 gives
-# plain `SolverOptions()` (which the default was tightened from)
+# the plain `SolverOptions()` tolerances (which the default was tightened from)
 TOLERANCES = (1.0, 0.5, 2.0, 100.0)
 DTMAX = (4e-4, 2e-4, 1e-4)  # s, maximum step: a halving series (the mean step is ≈ 2e-4 s)
 EPSILONS = (1e-7, 1e-8, 1e-9)  # m

@@ -224,7 +224,7 @@ def test_short_crest_rodas5p_at_default_tolerances_matches_converged_kvaerno5():
     from jaxclunk.simulate import simulate
 
     s = short_hill_crest(t1=0.85)
-    ref = simulate(s, options=SolverOptions().scaled(0.01))
+    ref = simulate(s, options=SolverOptions(solver="kvaerno5").scaled(0.01))
     got = simulate(s, options=SolverOptions(solver="rodas5p"))
     assert bool(ref.ok) and bool(got.ok)
     for name, value in got.surrogates.items():
