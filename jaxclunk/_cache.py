@@ -6,7 +6,11 @@ are traced, so they do not matter) loads it from disk in a second or two. The
 directory is `$JAXCLUNK_CACHE_DIR`, else `$XDG_CACHE_HOME/jaxclunk/jax` (default
 `~/.cache/jaxclunk/jax`); `JAXCLUNK_CACHE_DIR=off` leaves the cache alone, and a cache
 directory the user has set for JAX already is kept. Sweeps on several workers that
-share a file system share the directory."""
+share a file system share the directory. Entries are keyed by the program, so a new
+version of jaxclunk writes new ones beside the old (a crest solve's program is 0.5–5 MB;
+this session's work left 32 MB): delete the directory to reclaim the space. (JAX's size
+cap, `jax_compilation_cache_max_size`, needs the `filelock` package; without it setting
+the cap switches the cache off.)"""
 
 from __future__ import annotations
 

@@ -1,0 +1,54 @@
+"""The persistent compilation cache (jaxclunk._cache): where it points, and that a solve's
+program is written by one process and loaded by the next (no host callbacks in it)."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from jaxclunk import _cache
+
+
+@pytest.mark.parametrize(
+    "env, expected",
+    [
+        ({"JAXCLUNK_CACHE_DIR": "off"}, None),
+        ({"JAXCLUNK_CACHE_DIR": "/tmp/somewhere"}, "/tmp/somewhere"),
+        ({"XDG_CACHE_HOME": "/tmp/xdg"}, "/tmp/xdg/jaxclunk/jax"),
+    ],
+)
+def test_cache_directory(monkeypatch, env, expected):
+    monkeypatch.delenv("JAXCLUNK_CACHE_DIR", raising=False)
+    monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
+    for k, v in env.items():
+        monkeypatch.setenv(k, v)
+    got = _cache.cache_directory()
+    assert (None if got is None else str(got)) == expected
+
+
+SCRIPT = """
+import logging, jax
+logging.basicConfig(level=logging.WARNING)
+logging.getLogger("jax._src.compiler").setLevel(logging.DEBUG)
+logging.getLogger("jax._src.compilation_cache").setLevel(logging.DEBUG)
+from jaxclunk.scenario import short_hill_crest
+from jaxclunk.simulate import simulate
+sim = simulate(short_hill_crest(t1=0.01))
+assert bool(sim.ok)
+"""
+
+
+def test_solve_program_persists_across_processes(tmp_path):
+    """diffrax's check (t1 − t0)·dt0 ≥ 0 on traced times was a host callback, which JAX
+    never caches; traced under `cacheable_checks` the solve is written by the first
+    process and hit by the second."""
+    env = {**os.environ, "JAXCLUNK_CACHE_DIR": str(tmp_path)}
+    logs = []
+    for _ in range(2):
+        proc = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True, timeout=600, env=env)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        logs.append(proc.stderr)
+    assert "uses host callbacks" not in logs[0]
+    assert "Writing jit__solve to persistent compilation cache" in logs[0]
+    assert "Persistent compilation cache hit for 'jit__solve'" in logs[1]
