@@ -121,7 +121,7 @@ class SweepResult:
     """One row per variant: `values` of the varied parameters, every surrogate
     `metrics[name]`, the diffrax `result` code, `n_steps`, `n_rejected`; `ok` flags
     successful solves. `wall_time` [s] excludes nothing (compile included) and
-    `compile_time` is the first chunk's extra cost."""
+    `compile_time` is the first chunk's extra cost; `n_devices` chunks were split over."""
 
     variants: Variants
     metrics: dict
@@ -130,6 +130,7 @@ class SweepResult:
     n_rejected: np.ndarray
     wall_time: float
     compile_time: float
+    n_devices: int = 1
 
     @property
     def ok(self) -> np.ndarray:
@@ -217,10 +218,11 @@ def sweep(
     n = len(variants)
     chunk = int(chunk if pad else min(chunk, n))
     if devices is None:  # every device for a Rosenbrock solver, the first for the others (module docstring)
-        devices = list(jax.devices()) if options.solver in ROSENBROCK else list(jax.devices()[:1])
+        devices = jax.devices() if options.solver in ROSENBROCK else jax.devices()[:1]
     devices = list(devices)
     if not devices:
         raise ValueError("sweep: devices must name at least one device")
+    devices = devices[: max(chunk, 1)]  # no more devices than lanes: padding would only add lanes
     n_dev = len(devices)
     if chunk % n_dev:
         chunk = int(math.ceil(chunk / n_dev) * n_dev)
@@ -257,6 +259,7 @@ def sweep(
         n_rejected=n_rejected,
         wall_time=wall,
         compile_time=compile_time,
+        n_devices=n_dev,
     )
 
 

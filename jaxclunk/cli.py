@@ -202,21 +202,18 @@ def _split_spec(flag: str, item: str, n_parts: int, command: str = "sweep") -> t
     return name.strip(), values
 
 
-def _cpu_devices(n: int | None, solver: str) -> list:
-    """The devices a sweep shards over: `n` XLA CPU devices (default: one per core for a
-    Rosenbrock solver, one for the others), asked for before JAX's backend starts; where
-    it already runs (the CLI called in-process), as many of its devices as there are."""
+def _cpu_devices(n: int | None) -> list | None:
+    """Ask JAX for `n` XLA CPU devices (default: one per CPU this process may use) before
+    its backend starts, so that a sweep can split its chunks over the cores; returns the
+    first `n` CPU devices, or None without `n` (then `sweep` picks them by solver). Where
+    the backend already runs (the CLI called in-process) it keeps the devices it has."""
     import jax
 
-    from .solver import ROSENBROCK
-
-    if n is None:
-        n = (os.cpu_count() or 1) if solver in ROSENBROCK else 1
     try:
-        jax.config.update("jax_num_cpu_devices", n)
+        jax.config.update("jax_num_cpu_devices", n or len(os.sched_getaffinity(0)))
     except RuntimeError:
         pass  # backend initialised already: use the devices it has
-    return list(jax.devices())[:n]
+    return None if n is None else list(jax.devices("cpu"))[:n]
 
 
 def _cmd_sweep(args) -> int:
@@ -226,7 +223,12 @@ def _cmd_sweep(args) -> int:
 
     if args.devices is not None and args.devices < 1:
         raise _UsageError("jaxclunk sweep: error: --devices must be at least 1")
-    devices = _cpu_devices(args.devices, args.solver)
+    if args.chunk < 1:
+        raise _UsageError("jaxclunk sweep: error: --chunk must be at least 1")
+    if bool(args.grid) == bool(args.sample):
+        raise _UsageError("jaxclunk sweep: error: give either --grid axes or --sample bounds")
+    # before the first JAX operation (the scenario's arrays): the CPU devices are fixed then
+    devices = _cpu_devices(args.devices)
 
     from .batch import Variants, sweep
     from .scenario import accessor, hill_crest, set_parameters
@@ -235,8 +237,6 @@ def _cmd_sweep(args) -> int:
     fixed = _parse_set(args.set)
     if fixed:
         scenario = set_parameters(scenario, fixed)
-    if bool(args.grid) == bool(args.sample):
-        raise _UsageError("jaxclunk sweep: error: give either --grid axes or --sample bounds")
     if args.grid:
         spec = {}
         for item in args.grid:
@@ -252,8 +252,6 @@ def _cmd_sweep(args) -> int:
         variants = Variants.sample(bounds, args.samples, args.method, seed=args.seed)
     for name in variants.names:
         accessor(scenario, name)
-    if args.chunk < 1:
-        raise _UsageError("jaxclunk sweep: error: --chunk must be at least 1")
     from .solver import SolverOptions
 
     start, cpu_start = time.perf_counter(), time.process_time()
@@ -263,7 +261,7 @@ def _cmd_sweep(args) -> int:
     n = len(variants)
     print(f"variants: {n}, failed: {result.n_failed}, wall time: {wall:.1f} s, "
           f"{n / wall:.3g} variants/s (first chunk incl. compile {result.compile_time:.1f} s), "
-          f"CPU {cpu / wall:.0%} on {len(devices)} device(s), solver {args.solver}")
+          f"CPU {cpu / wall:.0%} on {result.n_devices} device(s), solver {args.solver}")
     print(f"steps per variant: median {np.median(result.n_steps):.0f}, max {np.max(result.n_steps)}; "
           f"rejected: median {np.median(result.n_rejected):.0f}")
     for f in result.failures():
@@ -367,8 +365,8 @@ def _build_parser() -> _Parser:
     p.add_argument("--t1", type=_positive_float, default=5.0, help="end of the horizon [s] (default 5)")
     _add_solver_argument(p)
     p.add_argument("--devices", type=int, default=None, metavar="N",
-                   help="XLA CPU devices each chunk is split across (default: one per core for a Rosenbrock "
-                        "solver, 1 for the others)")
+                   help="XLA CPU devices each chunk is split across (default: one per usable CPU for a "
+                        "Rosenbrock solver, 1 for the others)")
     p.add_argument("--metric", default="transmission.impact_energy", help="metric for the summary and heat map")
     p.add_argument("--out", default=None, help="NetCDF file for the results")
     p.add_argument("--figure", default=None, help="PNG heat map over the first two grid axes")

@@ -92,6 +92,11 @@ def road_torque(scenario: Scenario, position):
     return -scenario.vehicle_mass * GRAVITY * jnp.sin(phi) * scenario.rolling_radius - scenario.road_load
 
 
+def vehicle_speed(scenario: Scenario, wheel_speed, position):
+    """ṡ = r_w θ̇_wheel cos φ(s) [m/s], the rate of the vehicle position along the road."""
+    return scenario.rolling_radius * wheel_speed * jnp.cos(scenario.hill.angle(position))
+
+
 def external_torques(scenario: Scenario, t, theta, omega, position, mean_speed, *, harmonics=True):
     """τ_ext [N m] on every DOF (engine, brake and road torques on their nodes), plus
     (ṡ, dω̄/dt) with ṡ = r_w θ̇_wheel cos φ(s)."""
@@ -105,7 +110,7 @@ def external_torques(scenario: Scenario, t, theta, omega, position, mean_speed, 
     for node in scenario.brake_nodes:
         tau = tau.at[m.dof_index(node)].add(brake)
     tau = tau.at[w].add(road_torque(scenario, position))
-    s_dot = scenario.rolling_radius * omega[w] * jnp.cos(scenario.hill.angle(position))
+    s_dot = vehicle_speed(scenario, omega[w], position)
     wbar_dot = scenario.turbine_drag.mean_speed_rate(speed, mean_speed)
     return tau, s_dot, wbar_dot
 
@@ -235,9 +240,7 @@ def vector_field_jacobian(scenario: Scenario, t, y, lash_force: Callable):
         [project(acc_q), project(acc_v), project(acc_s)[:, None], project(acc_wb)[:, None]], axis=1
     )
     # ṡ = r_w θ̇_w cos φ(s), dω̄/dt = g(θ̇_e, ω̄)
-    sd_om, sd_s = jax.grad(
-        lambda v, p: scenario.rolling_radius * v * jnp.cos(scenario.hill.angle(p)), argnums=(0, 1)
-    )(omega[w], pos)
+    sd_om, sd_s = jax.grad(lambda v, p: vehicle_speed(scenario, v, p), argnums=(0, 1))(omega[w], pos)
     g_om, g_wb = jax.grad(scenario.turbine_drag.mean_speed_rate, argnums=(0, 1))(omega[e], wbar)
     zeros_n = jnp.zeros(n)
     row_s = jnp.concatenate([zeros_n, sd_om * A_w, jnp.stack([sd_s, 0.0 * sd_s])])

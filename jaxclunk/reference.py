@@ -29,7 +29,6 @@ import numpy as np
 import optimistix as optx
 
 from . import contact
-from ._cache import cacheable_checks
 from .contact import GAP, NEG_CLIPPED, NEG_CONTACT, POS_CLIPPED, POS_CONTACT
 from .dynamics import deformations, quasi_static_state, split_state, vector_field
 from .scenario import Scenario
@@ -152,21 +151,20 @@ def _segment(scenario: Scenario, law: str, options: SolverOptions, modes, t_star
     conds = [make_cond(k) for k in range(2 * n_lash)]
     event = diffrax.Event(conds, root_finder=optx.Newton(rtol=1e-10, atol=1e-13), direction=False)
     ts = jnp.clip(grid, t_start, scenario.t1)
-    with cacheable_checks():  # so that the compiled segment goes to the persistent cache
-        sol = diffrax.diffeqsolve(
-            diffrax.ODETerm(field),
-            options.make_solver(),
-            t0=t_start,
-            t1=scenario.t1,
-            dt0=options.dt0,
-            y0=y_start,
-            args=(scenario, modes),
-            saveat=diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts), diffrax.SubSaveAt(t1=True)]),
-            stepsize_controller=options.controller(options.atol_vector(m.n_dofs, None if extra is None else extra.atol)),
-            max_steps=options.max_steps,
-            event=event,
-            throw=False,
-        )
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(field),
+        options.make_solver(),
+        t0=t_start,
+        t1=scenario.t1,
+        dt0=None,  # the controller's first step: options.dt0
+        y0=y_start,
+        args=(scenario, modes),
+        saveat=diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts), diffrax.SubSaveAt(t1=True)]),
+        stepsize_controller=options.controller(options.atol_vector(m.n_dofs, None if extra is None else extra.atol)),
+        max_steps=options.max_steps,
+        event=event,
+        throw=False,
+    )
     y_end = sol.ys[1][0]
     fired = order[jnp.argmax(jnp.stack([jnp.asarray(v) for v in sol.event_mask]))]
     guards = jnp.stack(_guards(scenario, law, y_end, modes))

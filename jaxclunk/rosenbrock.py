@@ -41,8 +41,8 @@ class RosenbrockTableau:
     """Coefficients of a Rosenbrock method in transformed form: `gamma` γ, stage
     points `a` (s×s, strictly lower), `C` (s×s, strictly lower), nodes `c`, time
     derivative weights `d`, solution weights `b`, error weights `b_error`, dense-output
-    matrix `H` (n×s: the interpolant's increments H k), the `order` and its embedded
-    `error_order`."""
+    matrix `H` (n×s: the interpolant's increments H k), the `order` and the order of the
+    embedded method, `embedded_order`."""
 
     gamma: float
     a: np.ndarray
@@ -53,7 +53,7 @@ class RosenbrockTableau:
     b_error: np.ndarray
     H: np.ndarray
     order: int
-    error_order: int
+    embedded_order: int
 
     @property
     def stages(self) -> int:
@@ -67,7 +67,7 @@ def _lower(rows, s):
     return m
 
 
-def _stiffly_accurate(a_rows, C_rows, c, d, H, gamma, order, error_order):
+def _stiffly_accurate(a_rows, C_rows, c, d, H, gamma, order, embedded_order):
     """Tableau of a stiffly accurate Rodas-type method whose last stages are increments
     of the previous stage point (u_{i+1} = u_i + k_i once c_i = 1), with y₁ = u_s + k_s
     and the last increment k_s as the error estimate (as Rodas4 and Rodas5P are built)."""
@@ -86,7 +86,7 @@ def _stiffly_accurate(a_rows, C_rows, c, d, H, gamma, order, error_order):
     d_full[: len(d)] = d
     return RosenbrockTableau(
         gamma=gamma, a=a, C=_lower(C_rows, s), c=c_full, d=d_full, b=b, b_error=b_error,
-        H=np.asarray(H, dtype=float), order=order, error_order=error_order,
+        H=np.asarray(H, dtype=float), order=order, embedded_order=embedded_order,
     )
 
 
@@ -125,7 +125,7 @@ RODAS5P = _stiffly_accurate(
     ],
     gamma=0.21193756319429014,
     order=5,
-    error_order=4,
+    embedded_order=4,
 )
 
 #: Rodas4, Hairer & Wanner (1996), Section IV.7 (γ = 1/4), with Shampine's 3rd-order
@@ -155,7 +155,7 @@ RODAS4 = _stiffly_accurate(
     ],
     gamma=0.25,
     order=4,
-    error_order=3,
+    embedded_order=3,
 )
 
 
@@ -198,7 +198,9 @@ class AbstractRosenbrock(diffrax.AbstractAdaptiveSolver):
         return self.tableau.order
 
     def error_order(self, terms):
-        return self.tableau.error_order
+        """Order of the local error estimate, min(p, p̂) + 1 = p̂ + 1 (diffrax's convention,
+        as Kvaerno5's 5 for its 5(4) pair): the PID controller's exponents are 1/this."""
+        return self.tableau.embedded_order + 1
 
     def init(self, terms, t0, t1, y0, args):
         return None

@@ -17,7 +17,6 @@ import numpy as np
 from jaxtyping import Array
 
 from . import contact
-from ._cache import cacheable_checks
 from ._validation import is_concrete
 from .dynamics import (
     N_EXTRA,
@@ -188,21 +187,20 @@ def _solve(scenario: Scenario, extra, options: SolverOptions, ts):
         return augmented_field(sc, extra, t, y)
 
     saveat = diffrax.SaveAt(t1=True) if ts is None else diffrax.SaveAt(ts=ts, t1=True)
-    with cacheable_checks():  # so that the compiled solve goes to the persistent cache
-        sol = diffrax.diffeqsolve(
-            diffrax.ODETerm(field),
-            options.make_solver(stage_matrix(scenario, extra)),
-            t0=scenario.t0,
-            t1=scenario.t1,
-            dt0=options.dt0,
-            y0=y0,
-            args=scenario,
-            saveat=saveat,
-            stepsize_controller=options.controller(options.atol_vector(m.n_dofs, extra.atol)),
-            max_steps=options.max_steps,
-            adjoint=options.make_adjoint(),
-            throw=False,
-        )
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(field),
+        options.make_solver(stage_matrix(scenario, extra)),
+        t0=scenario.t0,
+        t1=scenario.t1,
+        dt0=None,  # the controller's first step: options.dt0
+        y0=y0,
+        args=scenario,
+        saveat=saveat,
+        stepsize_controller=options.controller(options.atol_vector(m.n_dofs, extra.atol)),
+        max_steps=options.max_steps,
+        adjoint=options.make_adjoint(),
+        throw=False,
+    )
     return sol.ys, sol.result._value, sol.stats["num_steps"], sol.stats["num_rejected_steps"]
 
 

@@ -40,7 +40,6 @@ SOLVERS = {
     "dopri8": diffrax.Dopri8,
 }
 ADJOINTS = ("reverse", "forward")
-IMPLICIT = {"kvaerno3", "kvaerno4", "kvaerno5", "implicit_euler", "rodas5p", "rodas4"}
 ROSENBROCK = {name for name, cls in SOLVERS.items() if issubclass(cls, AbstractRosenbrock)}
 
 RESULT_NAMES = (
@@ -73,6 +72,22 @@ def result_name(code) -> str:
         if item is not None and int(item._value) == code:
             return name
     return f"code_{code}"
+
+
+class FirstStepPIDController(diffrax.PIDController):
+    """diffrax's PID controller with the first step `first_step` [s] as its own field.
+
+    `diffeqsolve(..., dt0=None)` then starts with that step, exactly as with
+    `dt0=first_step`, but without diffrax's check (t1 − t0)·dt0 ≥ 0, which on traced
+    times is a host callback: JAX keeps a program with a host callback out of its
+    persistent compilation cache. (t1 > t0 and dt0 > 0 are validated before tracing.)"""
+
+    first_step: float | None = None
+
+    def init(self, terms, t0, t1, y0, dt0, args, func, error_order):
+        if dt0 is None and self.first_step is not None:
+            dt0 = jnp.asarray(self.first_step, dtype=jnp.result_type(t0, float))
+        return super().init(terms, t0, t1, y0, dt0, args, func, error_order)
 
 
 def _tolerance(value):
@@ -145,12 +160,15 @@ class SolverOptions(eqx.Module):
         return diffrax.RecursiveCheckpointAdjoint(checkpoints=self.checkpoints)
 
     def controller(self, atol_vector):
-        return diffrax.PIDController(
+        """The PID step-size controller, starting with the step `dt0` (pass dt0=None to
+        `diffeqsolve`: see `FirstStepPIDController`)."""
+        return FirstStepPIDController(
             rtol=self.rtol,
             atol=atol_vector,
             pcoeff=self.pcoeff,
             icoeff=self.icoeff,
             dtmax=self.dtmax,
+            first_step=self.dt0,
         )
 
     def atol_vector(self, n_dofs: int, extra=None):

@@ -23,8 +23,8 @@ and W k = r reduces to n + m unknowns. With k_v = α k_q − r_q (first block ro
 matrix–vector product. The quadrature rows are taken with R_y = 0, i.e. k_a = r_a/α: an approximation of J (the
 accumulators enter no other row, so the dynamics keep the method's order and its
 L-stability; the accumulators' own error is under the step-size control like any
-other component). Only the rows of F and G are differentiated (n + m + 1 tangents with
-∂/∂t), or given by a structural `jacobian`, and the rates R are left out of it.
+other component). Only the rows of F and G are differentiated (by `jax.jacfwd`: 2n + m
+tangents and ∂/∂t), or given by a structural `jacobian`; the rates R are left out of it.
 """
 
 from __future__ import annotations
@@ -40,14 +40,14 @@ import jax.scipy.linalg as jsl
 def gauss_jordan_inverse(m):
     """m⁻¹ by Gauss–Jordan elimination without pivoting, unrolled over the (static) size.
 
-    For W-type matrices α I − J of a mechanical system the pivots stay positive: W is
-    αI plus, after the diagonal similarity M^{1/2}, a positive semi-definite stiffness
-    and damping part (and small external-torque terms). Where a pivot vanishes anyway the
-    inverse is non-finite, the step's error is NaN and diffrax rejects it; the smaller
-    step that follows raises α and with it the diagonal. Under `jax.vmap` on the CPU this
-    measured 1.5 µs per 12×12 matrix against 3.4 µs for `jnp.linalg.inv` (LAPACK per
-    matrix), and each stage solve is then a matrix–vector product instead of two
-    triangular solves."""
+    No pivoting, so no data-dependent gathers in the batched loop. On the crest's reduced
+    W (α I plus stiffness, damping and small external-torque terms, in twist coordinates)
+    every pivot was found ≥ α for steps from 1e-8 to 1e-1 s, with residuals ≤ 3e-13: an
+    observation, not a guarantee. A zero pivot makes the inverse non-finite, the step's
+    error NaN, and diffrax rejects the step; the smaller step that follows raises α and
+    with it the diagonal. Under `jax.vmap` on the CPU this measured 1.5 µs per 12×12
+    matrix against 3.4 µs for `jnp.linalg.inv` (LAPACK per matrix), and each stage solve
+    is then a matrix–vector product instead of two triangular solves."""
     n = m.shape[0]
     a = jnp.concatenate([m, jnp.eye(n, dtype=m.dtype)], axis=1)
     for k in range(n):
@@ -64,11 +64,10 @@ class DenseStageMatrix(eqx.Module):
         """(LU of W, ∂f/∂t) at (t, y)."""
         jac, f_t = jax.jacfwd(lambda y_, t_: f(t_, y_), argnums=(0, 1))(y, t)
         w = alpha * jnp.eye(y.shape[0], dtype=y.dtype) - jac
-        return (jsl.lu_factor(w), alpha), f_t
+        return jsl.lu_factor(w), f_t
 
     def solve(self, factor, rhs):
-        lu, _ = factor
-        return jsl.lu_solve(lu, rhs)
+        return jsl.lu_solve(factor, rhs)
 
 
 class SecondOrderStageMatrix(eqx.Module):
@@ -116,6 +115,11 @@ class SecondOrderStageMatrix(eqx.Module):
             jac, ft_d = jax.jacfwd(dynamics, argnums=(0, 1))(y_d, t)
         else:
             jac, ft_d = self.jacobian(t, y_d, args)
+            if jac.shape != (n + m, nd) or ft_d.shape != (n + m,):
+                raise ValueError(
+                    f"stage matrix: jacobian must return shapes ({n + m}, {nd}) and ({n + m},) "
+                    f"(rows v, e over [q, v, e]), got {jac.shape} and {ft_d.shape}"
+                )
         F_q, F_v, F_e = jac[:n, :n], jac[:n, n : 2 * n], jac[:n, 2 * n :]
         G_q, G_v, G_e = jac[n:, :n], jac[n:, n : 2 * n], jac[n:, 2 * n :]
         eye_n = jnp.eye(n, dtype=y.dtype)

@@ -41,8 +41,9 @@ assert bool(sim.ok)
 
 def test_solve_program_persists_across_processes(tmp_path):
     """diffrax's check (t1 − t0)·dt0 ≥ 0 on traced times was a host callback, which JAX
-    never caches; traced under `cacheable_checks` the solve is written by the first
-    process and hit by the second."""
+    never caches; with the first step given to the controller instead
+    (`FirstStepPIDController`) the solve is written by the first process and hit by the
+    second."""
     env = {**os.environ, "JAXCLUNK_CACHE_DIR": str(tmp_path)}
     logs = []
     for _ in range(2):

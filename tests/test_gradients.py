@@ -48,7 +48,7 @@ FLAT_OR_ILL_CONDITIONED = {("vehicle.jerk_lp", "lash_transmission"), ("vehicle.j
 #: the previous code multiplied by (1 + 1e-13), the forward-mode gradients of
 #: final_drive.impact_energy / turbine_drag and of both time-in-clearance metrics /
 #: brake_release_time moved by 0.5-3 %; writing the jerk out instead of by nested jvp
-#: (the same value to ~1e-15, tests/test_jerk.py) moved the three pairs below by 0.2 %,
+#: (the same value to ~1e-15, tests/test_field_derivatives.py) moved the three pairs below by 0.2 %,
 #: 0.4 % and 0.8 % from their FD: the clunk bursts after the release are chaotic, so a
 #: pointwise derivative here carries roughness (issue 11 replaces these checks with
 #: sensitivities at a declared scale). Such a pair is checked at 1e-2 plus the FD's own

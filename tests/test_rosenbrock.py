@@ -33,7 +33,8 @@ def _observed_orders(errors):
 @pytest.mark.parametrize("cls, order", SOLVERS)
 def test_tableau_consistency(cls, order):
     tab = cls.tableau
-    assert tab.order == order and tab.error_order == order - 1
+    assert tab.order == order and tab.embedded_order == order - 1
+    assert cls().error_order(None) == order  # diffrax's convention: p̂ + 1, as Kvaerno5's 5
     # stiffly accurate: y1 is the last stage point plus its increment
     np.testing.assert_allclose(tab.b, np.r_[tab.a[-1, :-1], 1.0])
     # transformed form a = α Γ⁻¹: the second stage point is at α₂₁ = a₂₁ γ = c₂
@@ -179,6 +180,9 @@ def test_second_order_rodas5p_dynamics_equal_dense_and_quadrature_converges():
 def test_stage_matrix_validates():
     with pytest.raises(ValueError, match="n_dofs"):
         SecondOrderStageMatrix(0, 1, 1)
+    wrong = SecondOrderStageMatrix(3, 1, 2, jacobian=lambda t, yd, args: (jnp.zeros((7, 7)), jnp.zeros(4)))
+    with pytest.raises(ValueError, match=r"jacobian must return shapes \(4, 7\)"):
+        wrong.factor(lambda t, y: y, 0.0, jnp.zeros(9), 1.0)
     with pytest.raises(ValueError, match="n_quadrature"):
         SecondOrderStageMatrix(2, 1, -1)
     with pytest.raises(ValueError, match="does not match"):
@@ -218,7 +222,7 @@ def test_failing_member_reported_rest_complete():
 def test_short_crest_rodas5p_at_default_tolerances_matches_converged_kvaerno5():
     """The crest model through its release and first clunk bursts (short crest to 0.85 s):
     Rodas5P with the structural stage matrix at the default tolerances gives every
-    surrogate within 1e-3 of Kvaerno5 at tolerances x0.01 (measured: ≤ 1.4e-4), where
+    surrogate within 1e-3 of Kvaerno5 at tolerances x0.01 (measured: ≤ 6e-4), where
     Kvaerno5 at the defaults is up to 1.9 % off (transmission impact energy)."""
     from jaxclunk.scenario import short_hill_crest
     from jaxclunk.simulate import simulate
@@ -231,3 +235,14 @@ def test_short_crest_rodas5p_at_default_tolerances_matches_converged_kvaerno5():
         expected = float(ref.surrogates[name])
         assert abs(float(value) - expected) <= 1e-3 * abs(expected), (name, float(value), expected)
     assert int(got.n_steps) < int(ref.n_steps)
+
+
+def test_simulate_rejects_unordered_save_times():
+    """`ts` out of order or outside [t0, t1] is refused before anything is traced."""
+    from jaxclunk.scenario import short_hill_crest
+    from jaxclunk.simulate import simulate
+
+    s = short_hill_crest(t1=0.1)
+    for ts in ([0.05, 0.02], [0.0, 0.2], [-0.1, 0.05], [0.01, float("nan")]):
+        with pytest.raises(ValueError, match="non-decreasing times within"):
+            simulate(s, ts=ts)
