@@ -201,7 +201,7 @@ def sweep(
     result is in the variants' own order either way.
 
     `devices`: the devices each chunk is split across (default: all of JAX's devices for
-    a Rosenbrock solver, the first device for the others; see the module docstring).
+    a Rosenbrock solver, the first device for the others; see `sweep_devices`).
 
     A sweep smaller than `chunk` runs as one chunk of its own size unless `pad`: then it
     is padded to `chunk` variants, so it runs the very program a full chunk runs. Lanes of
@@ -217,12 +217,7 @@ def sweep(
     names = variants.names
     n = len(variants)
     chunk = int(chunk if pad else min(chunk, n))
-    if devices is None:  # every device for a Rosenbrock solver, the first for the others (module docstring)
-        devices = jax.devices() if options.solver in ROSENBROCK else jax.devices()[:1]
-    devices = list(devices)
-    if not devices:
-        raise ValueError("sweep: devices must name at least one device")
-    devices = devices[: max(chunk, 1)]  # no more devices than lanes: padding would only add lanes
+    devices = sweep_devices(devices, options.solver, chunk)
     n_dev = len(devices)
     if chunk % n_dev:
         chunk = int(math.ceil(chunk / n_dev) * n_dev)
@@ -261,6 +256,37 @@ def sweep(
         compile_time=compile_time,
         n_devices=n_dev,
     )
+
+
+#: Most lanes per device a sharded chunk has been seen to run with: on this 2-core machine
+#: a Rodas5P crest chunk split over two XLA CPU devices ran with 128 and 192 lanes per
+#: device and hung with 224 and 256 (both devices idle, nothing computed; reproduced at
+#: t1 = 0.05 s), with or without multi-threaded Eigen. One device runs 512 lanes.
+MAX_LANES_PER_DEVICE = 192
+
+
+def sweep_devices(devices, solver: str, chunk: int) -> list:
+    """The devices a chunk of `chunk` lanes is split over. Default (`devices` None): every
+    JAX device for a Rosenbrock solver, the first for the others (module docstring), and
+    one device where the split would exceed `MAX_LANES_PER_DEVICE`. Never more devices
+    than lanes. Explicit `devices` that would exceed it are refused."""
+    automatic = devices is None
+    if automatic:
+        devices = jax.devices() if solver in ROSENBROCK else jax.devices()[:1]
+    devices = list(devices)
+    if not devices:
+        raise ValueError("sweep: devices must name at least one device")
+    devices = devices[: max(chunk, 1)]  # no more devices than lanes: padding would only add lanes
+    if len(devices) > 1 and math.ceil(chunk / len(devices)) > MAX_LANES_PER_DEVICE:
+        if automatic:
+            return devices[:1]
+        raise ValueError(
+            f"sweep: a chunk of {chunk} over {len(devices)} devices is {math.ceil(chunk / len(devices))} lanes "
+            f"per device; above {MAX_LANES_PER_DEVICE} the sharded program hung XLA's CPU runtime here "
+            f"(jaxclunk.batch.MAX_LANES_PER_DEVICE): use a chunk of at most "
+            f"{MAX_LANES_PER_DEVICE * len(devices)} or one device"
+        )
+    return devices
 
 
 def map_chunks(solve, build, values, chunk: int, *, progress=False, keep=None):

@@ -208,3 +208,26 @@ def test_cli_sweep_on_two_cpu_devices_equals_one(tmp_path):
     for name, values in results[1].metrics.items():
         np.testing.assert_allclose(results[2].metrics[name], values, rtol=1e-3, atol=1e-15, err_msg=name)
     assert np.all(results[1].metrics["vehicle.jerk_lp"] > 1.0)  # the tip-out and the tap excite the driveline
+
+
+def test_sweep_devices_policy():
+    """Which devices a chunk is split over (`sweep_devices`), with stand-in device objects:
+    all for a Rosenbrock solver, the first for Kvaerno5, never more than the lanes, one
+    device where the split would pass MAX_LANES_PER_DEVICE (where the sharded program hung)
+    and a clear error when such a split is asked for explicitly."""
+    from unittest import mock
+
+    from jaxclunk import batch
+
+    two = ["cpu0", "cpu1"]
+    with mock.patch.object(batch.jax, "devices", lambda *a: two):
+        assert batch.sweep_devices(None, "rodas5p", 256) == two
+        assert batch.sweep_devices(None, "kvaerno5", 256) == ["cpu0"]
+        assert batch.sweep_devices(None, "rodas5p", 1) == ["cpu0"]
+        assert batch.sweep_devices(None, "rodas5p", 2 * batch.MAX_LANES_PER_DEVICE) == two
+        assert batch.sweep_devices(None, "rodas5p", 2 * batch.MAX_LANES_PER_DEVICE + 2) == ["cpu0"]
+    assert batch.sweep_devices(two, "kvaerno5", 256) == two  # explicit devices are kept
+    with pytest.raises(ValueError, match="lanes per device"):
+        batch.sweep_devices(two, "rodas5p", 512)
+    with pytest.raises(ValueError, match="at least one device"):
+        batch.sweep_devices([], "rodas5p", 4)
