@@ -209,8 +209,9 @@ def _cpu_devices(n: int | None) -> list | None:
     the backend already runs (the CLI called in-process) it keeps the devices it has."""
     import jax
 
+    usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     try:
-        jax.config.update("jax_num_cpu_devices", n or len(os.sched_getaffinity(0)))
+        jax.config.update("jax_num_cpu_devices", n or usable)
     except RuntimeError:
         pass  # backend initialised already: use the devices it has
     return None if n is None else list(jax.devices("cpu"))[:n]
