@@ -122,6 +122,9 @@ def _print_metrics(metrics: dict, title: str) -> None:
         ("onsets (impacts)", "n_impacts", "{:d}"),
         ("clunk events", "n_events", "{:d}"),
         ("first separation [s]", "first_separation", "{:.4f}"),
+        ("first re-engagement [s]", "first_reengagement_time", "{:.4f}"),
+        ("  its velocity [m/s]", "first_reengagement_velocity", "{:.4f}"),
+        ("  its energy [J]", "first_reengagement_energy", "{:.4g}"),
         ("peak impact velocity [m/s]", "peak_impact_velocity", "{:.4f}"),
         ("impact energy [J]", "impact_energy", "{:.4g}"),
         ("time in clearance [s]", "time_in_clearance", "{:.4f}"),
@@ -289,7 +292,13 @@ def _cmd_sensitivity(args) -> int:
     import numpy as np
 
     from .sensitivity import GRADIENT_EPSILON, default_parameters, gradient, sensitivity_map
+    from .smoothing import Smoothing
 
+    smoothing = None if args.pointwise else Smoothing(scale=args.scale, samples=args.samples,
+                                                      estimator=args.estimator, seed=args.seed)
+    if smoothing is not None and args.mode == "reverse":
+        raise _UsageError("jaxclunk sensitivity: error: --mode reverse applies to the pointwise derivative "
+                          "only (add --pointwise)")
     scenario = _scenario_from_args(args)
     # the gradients' smoothing width, unless the user sets one
     epsilon = None if "epsilon" in _parse_set(args.set) else GRADIENT_EPSILON
@@ -309,7 +318,7 @@ def _cmd_sensitivity(args) -> int:
             axes[name] = np.linspace(start, stop, int(n))
         figure = args.figure or "sensitivity_map.png"
         smap = sensitivity_map(scenario, args.metric, axes, mode=args.mode, progress=not args.quiet,
-                               epsilon=epsilon)
+                               epsilon=epsilon, smoothing=smoothing)
         from .plotting import plot_sensitivity_map
 
         path = plot_sensitivity_map(smap, figure)
@@ -318,7 +327,8 @@ def _cmd_sensitivity(args) -> int:
               f"{smap.value.size} points, {failed} failed; figure written to {path}")
         return 0 if failed == 0 else 1
     params = args.param or default_parameters(scenario)
-    sens = gradient(scenario, args.metric, params, mode=args.mode, epsilon=epsilon)
+    sens = gradient(scenario, args.metric, params, mode=args.mode, epsilon=epsilon, smoothing=smoothing,
+                    progress=not args.quiet and not args.json)
     if args.json:
         print(json.dumps(sens.to_json(), indent=2))
     else:
@@ -382,7 +392,15 @@ def _build_parser() -> _Parser:
     p.add_argument("--param", action="append", default=[], metavar="NAME",
                    help="parameter to differentiate by (repeatable; default: every scalar parameter)")
     p.add_argument("--mode", choices=["forward", "reverse"], default="forward",
-                   help="autodiff mode (forward: the cheaper here; reverse compiles for minutes)")
+                   help="autodiff mode (forward: the cheaper here; reverse compiles for minutes, --pointwise only)")
+    p.add_argument("--scale", type=_finite_float, default=0.01,
+                   help="relative jitter sigma of the smoothed sensitivity (default 0.01: the trend over about +-2 %%)")
+    p.add_argument("--samples", type=int, default=16, help="samples K per parameter (default 16)")
+    p.add_argument("--estimator", default="blend",
+                   help="blend (default), pathwise or zeroth_order: see jaxclunk.smoothing")
+    p.add_argument("--seed", type=int, default=0, help="seed of the samples (default 0)")
+    p.add_argument("--pointwise", action="store_true",
+                   help="the raw pointwise derivative (no smoothing; chaos-dominated after the brake release)")
     p.add_argument("--map", action="append", default=[], metavar="NAME=START:STOP:N",
                    help="sensitivity map axis (give two)")
     p.add_argument("--figure", default=None, help="PNG for the map (default sensitivity_map.png)")

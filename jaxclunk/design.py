@@ -6,6 +6,13 @@ solved by L-BFGS-B (scipy.optimize, a bounded quasi-Newton method) on the scaled
 variables u_i = (p_i − lo_i)/(hi_i − lo_i) ∈ [0, 1], with the value and gradient from one
 gradient solve per iteration (`jaxclunk.sensitivity`). A failed solve at a trial
 point is reported as an infinite value, so the line search backs off from it.
+
+By default the objective is the expected metric under the declared jitter
+(`jaxclunk.smoothing`, `smoothing=DEFAULT_SMOOTHING`) and the gradient its smoothed
+derivative: after the brake release the pointwise metric is a chaotic function of the
+parameters, whose pointwise gradient would steer the search by roughness. The history
+keeps each evaluation's standard error, so a reduction smaller than it is visible as
+noise. `smoothing=None` optimises the pointwise metric.
 """
 
 from __future__ import annotations
@@ -16,7 +23,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from .scenario import Scenario, check_parameter_bounds, get_parameter, set_parameters
-from .sensitivity import GRADIENT_EPSILON, _at_epsilon, _one_metric, check_request, gradient
+from .sensitivity import DEFAULT_SMOOTHING, GRADIENT_EPSILON, _at_epsilon, _one_metric, check_request, gradient
 from .solver import SolverOptions
 from .surrogates import Surrogates
 
@@ -24,8 +31,9 @@ from .surrogates import Surrogates
 @dataclasses.dataclass(frozen=True)
 class Design:
     """Result of `optimise`: the parameter `names`, `bounds` [(lo, hi)], the `start` and
-    `optimum` values, the metric at both, the `history` of (values, metric) per
-    evaluation, and scipy's `message` and `success`."""
+    `optimum` values, the metric at both, the `history` of (values, metric, standard
+    error of the metric: 0 for a pointwise objective) per evaluation, and scipy's
+    `message` and `success`."""
 
     metric: str
     names: tuple[str, ...]
@@ -63,6 +71,7 @@ def optimise(
     max_iterations: int = 15,
     tolerance: float = 1e-4,
     epsilon: float | None = GRADIENT_EPSILON,
+    smoothing=DEFAULT_SMOOTHING,
 ) -> Design:
     """Minimise surrogate `metric` of `base` over `bounds` {name: (lo, hi)} from `start`
     (default: the values in `base`, clipped into the bounds; given values must lie inside),
@@ -91,12 +100,17 @@ def optimise(
         try:  # a trial point may break a combination (e.g. knot order): report it as inf
             trial = set_parameters(base, dict(zip(names, p)))
         except ValueError:
-            history.append((p.copy(), np.inf))
+            history.append((p.copy(), np.inf, 0.0))
             return np.inf, np.zeros(len(names))
-        sens = gradient(trial, metric, names, mode=mode, options=options, surrogates=surrogates, epsilon=None)
-        value, grad = float(sens.metric_value[0]), sens.gradient[0] * span
+        sens = gradient(trial, metric, names, mode=mode, options=options, surrogates=surrogates, epsilon=None,
+                        smoothing=smoothing)
+        if smoothing is None:
+            value, error = float(sens.metric_value[0]), 0.0
+        else:
+            value, error = float(sens.expected_value[0]), float(sens.expected_error[0])
+        grad = sens.gradient[0] * span
         ok = bool(sens.ok[0]) and np.isfinite(value) and np.all(np.isfinite(grad))
-        history.append((p.copy(), value if ok else np.inf))
+        history.append((p.copy(), value if ok else np.inf, error))
         return (value, grad) if ok else (np.inf, np.zeros_like(grad))
 
     u0 = (p_start - lo) / span

@@ -102,12 +102,15 @@ class BrakeProfile(eqx.Module):
         check_sorted("brake: knot times", times, axis=0)
 
     def knots(self):
-        t_tap = jnp.asarray(self.tap_time, dtype=float)
-        t_rel = jnp.asarray(self.release_time, dtype=float)
+        # every leaf may carry a batch axis (a sweep of any of them): broadcast to one shape
+        zero = jnp.zeros(jnp.broadcast_shapes(*(jnp.shape(getattr(self, f)) for f in (
+            "tap_time", "tap_rise", "tap_level", "release_time", "release_duration", "reapply_delay",
+            "reapply_rise", "hold_level"))))
+        t_tap = jnp.asarray(self.tap_time, dtype=float) + zero
+        t_rel = jnp.asarray(self.release_time, dtype=float) + zero
         t_off = t_rel + self.release_duration
         t_on = t_off + self.reapply_delay
-        zero = jnp.zeros_like(t_tap + t_rel)
-        times = jnp.stack([zero, t_tap + zero, t_tap + self.tap_rise + zero, t_rel + zero, t_off, t_on, t_on + self.reapply_rise])
+        times = jnp.stack([zero, t_tap, t_tap + self.tap_rise, t_rel, t_off, t_on, t_on + self.reapply_rise])
         lvl = jnp.asarray(self.tap_level, dtype=float) + zero
         hold = jnp.asarray(self.hold_level, dtype=float) + zero
         values = jnp.stack([zero, zero, lvl, lvl, zero, zero, hold])

@@ -6,6 +6,18 @@ less than `burst_gap` (5 ms) after the previous onset joins its burst; the event
 is its first onset and its velocity that of its strongest onset. Also: total time in
 clearance (|x| < δ/2), time of first separation (first entry into the clearance), peak
 contact force (over the dense samples). Vehicle: peak fore-aft jerk (dense samples).
+
+Robust metrics. After a re-engagement the flanks bounce at the mesh frequency (kHz),
+each bounce a new free flight of a few µm whose length depends on the previous one: an
+impact oscillator, whose later impacts are a chaotic function of the parameters (a 0.1 %
+change of turbine drag moves the burst totals by up to 3x on the crest). What comes
+before the first bounce depends smoothly on them. So each event (burst) also reports
+its *re-engagement*, its first onset (`first_velocity` [m/s], `first_energy` [J]: the
+first impact after at least `burst_gap` without one, the clunk a driver hears at each
+torque reversal) and its total `energy` [J] over the burst; per mesh, the first
+re-engagement of the manoeuvre (`first_reengagement_time` [s], `_velocity` [m/s],
+`_energy` [J]) is the first event's first onset: the clunk of the first torque reversal,
+determined before any rattle.
 """
 
 from __future__ import annotations
@@ -23,18 +35,27 @@ from .simulate import lash_properties, wheel_jerk
 BURST_GAP = 5e-3  # s
 
 
-def group_bursts(onsets: list[dict], gap: float = BURST_GAP) -> list[dict]:
-    """Clunk events from onsets [{'t', 'velocity'}] sorted in time."""
+def group_bursts(onsets: list[dict], gap: float = BURST_GAP, effective_mass: float | None = None) -> list[dict]:
+    """Clunk events from onsets [{'t', 'velocity'}] sorted in time: {'t' (first onset),
+    'velocity' (strongest onset), 'first_velocity' (first onset), 'n_onsets'}, and with
+    `effective_mass` m_eff [kg] also 'first_energy' ½ m_eff v₁² and 'energy' Σ ½ m_eff v² [J]."""
     events: list[dict] = []
     last_t = None
     for o in onsets:
+        v = o["velocity"]
         if last_t is None or o["t"] - last_t >= gap:
-            events.append({"t": o["t"], "velocity": o["velocity"], "n_onsets": 1})
+            events.append({"t": o["t"], "velocity": v, "first_velocity": v, "n_onsets": 1, "_sq": v**2})
         else:
             ev = events[-1]
-            ev["velocity"] = max(ev["velocity"], o["velocity"])
+            ev["velocity"] = max(ev["velocity"], v)
             ev["n_onsets"] += 1
+            ev["_sq"] += v**2
         last_t = o["t"]
+    for ev in events:
+        sq = ev.pop("_sq")
+        if effective_mass is not None:
+            ev["first_energy"] = 0.5 * effective_mass * ev["first_velocity"] ** 2
+            ev["energy"] = 0.5 * effective_mass * sq
     return events
 
 
@@ -65,8 +86,9 @@ def clunk_metrics(scenario: Scenario, sol: EventSolution, burst_gap: float = BUR
     for j, name in enumerate(sol.mesh_names):
         trans = [tr for tr in sol.transitions if tr.mesh == name]
         onsets = [{"t": tr.t, "velocity": abs(tr.velocity)} for tr in trans if tr.is_onset]
-        events = group_bursts(onsets, burst_gap)
+        events = group_bursts(onsets, burst_gap, float(meff[j]))
         separations = [tr.t for tr in trans if tr.is_separation]
+        first = events[0] if events else None
         meshes[name] = {
             "impacts": onsets,
             "n_impacts": len(onsets),
@@ -76,6 +98,9 @@ def clunk_metrics(scenario: Scenario, sol: EventSolution, burst_gap: float = BUR
             "impact_energy": float(sum(0.5 * meff[j] * o["velocity"] ** 2 for o in onsets)),
             "time_in_clearance": float(sol.mode_time[name].get(GAP, 0.0)),
             "first_separation": separations[0] if separations else None,
+            "first_reengagement_time": first["t"] if first else None,
+            "first_reengagement_velocity": first["first_velocity"] if first else 0.0,
+            "first_reengagement_energy": first["first_energy"] if first else 0.0,
             "peak_contact_force": float(np.max(np.abs(F[:, j]))) if F.size else 0.0,
         }
     vehicle = {"peak_jerk": float(np.max(np.abs(jerk))) if jerk.size else 0.0}

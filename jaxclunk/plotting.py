@@ -580,7 +580,8 @@ def plot_sensitivity_map(smap, path, units: dict | None = None) -> str:
     """Sensitivity map: the metric as a heat map with its gradient as arrows (each
     component scaled by its axis span, so an arrow shows the direction of steepest
     ascent in the plotted, normalised axes), and the elasticity ∂ ln m/∂ ln p of each
-    parameter as its own map."""
+    parameter as its own map, with the points where a smoothed derivative's sign is not
+    significant (|∂m/∂p| ≤ 2 standard errors) crossed out."""
     from .scenario import PARAMETERS
 
     units = {} if units is None else units
@@ -613,6 +614,10 @@ def plot_sensitivity_map(smap, path, units: dict | None = None) -> str:
         lim = lim if lim > 0 else 1.0  # each parameter on its own symmetric scale
         mesh = ax.pcolormesh(x, y, e[..., k], shading="nearest", cmap="RdBu_r", vmin=-lim, vmax=lim)
         fig.colorbar(mesh, ax=ax, label=f"∂ ln m / ∂ ln {name} [-]")
+        if smap.significant is not None and not np.all(smap.significant[..., k]):
+            weak = ~smap.significant[..., k]
+            ax.plot(X[weak], Y[weak], "kx", markersize=6, label="sign not significant (≤ 2 s.e.)")
+            ax.legend(loc="upper right", fontsize=7)
         ax.set_xlabel(label(n1))
         ax.set_ylabel(label(n0))
         ax.set_title(f"elasticity w.r.t. {name}")

@@ -38,6 +38,7 @@ value and gradient set to NaN and flagged, never passed off as a number.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import equinox as eqx
 import jax
@@ -47,6 +48,7 @@ import numpy as np
 from .batch import batched_scenario, map_chunks
 from .scenario import Scenario, get_parameter, parameter_names, set_parameters
 from .simulate import SurrogateRates, _solve, mesh_names
+from .smoothing import Estimate, Smoothing, estimate
 from .solver import SolverOptions, result_code, result_name
 from .surrogates import Surrogates
 from .surrogates import metric_names as surrogate_metric_names
@@ -147,13 +149,17 @@ def check_request(scenario: Scenario, metric, parameters) -> tuple[tuple[str, ..
     return names, np.asarray(values)
 
 
-def _options(options: SolverOptions | None, mode: str | None) -> SolverOptions:
+def _options(options: SolverOptions | None, mode: str | None, smoothing=None) -> SolverOptions:
     """The options of a gradient solve: `mode` if given, else the adjoint of `options`
-    if given, else forward mode; tolerances `GRADIENT_OPTIONS` unless `options` are given."""
+    if given, else forward mode; tolerances `GRADIENT_OPTIONS` (pointwise) or
+    `SMOOTHED_OPTIONS` (with a smoothing) unless `options` are given."""
     if mode is not None and mode not in MODES:
         raise ValueError(f"sensitivity: mode must be one of {MODES}, got {mode!r}")
+    if smoothing is not None and not isinstance(smoothing, Smoothing):
+        raise ValueError(f"sensitivity: smoothing must be a jaxclunk.smoothing.Smoothing or None, got {smoothing!r}")
     if options is None:
-        return dataclasses.replace(GRADIENT_OPTIONS, adjoint=mode or "forward")
+        default = GRADIENT_OPTIONS if smoothing is None else SMOOTHED_OPTIONS
+        return dataclasses.replace(default, adjoint=mode or "forward")
     return options if mode is None else dataclasses.replace(options, adjoint=mode)
 
 
@@ -166,27 +172,57 @@ def _at_epsilon(scenario: Scenario, epsilon) -> Scenario:
     return set_parameters(scenario, {"epsilon": float(epsilon)})
 
 
+def _check_chunk(chunk) -> None:
+    if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
+        raise ValueError(f"sensitivity: chunk size must be a positive integer, got {chunk!r}")
+
+
 def _one_metric(metric) -> str:
     if not isinstance(metric, str):
         raise ValueError(f"sensitivity: one metric name is expected here, got {metric!r}")
     return metric
 
 
-def _jacobian(scenario, names, metrics, surrogates, options, p):
-    """(m [n_metrics], ∂m/∂p [n_metrics, n_params], result code, steps) at parameter
-    values p (1-D, one per name): jacfwd in forward mode, jacrev in reverse mode."""
+def _metric_function(scenario, names, metrics, surrogates, options):
+    """p ↦ (m [n_metrics], (result code, steps)): the metrics of one smoothed solve at
+    the values p (1-D, one per name) of the parameters `names`."""
 
     def f(p):
         sc = set_parameters(scenario, dict(zip(names, p)))
         extra = SurrogateRates(sc, surrogates)
         ys, result, n_steps, _ = _solve(sc, extra, options, None)
         out = extra.metrics(sc, ys[-1])
-        value = jnp.stack([out[m] for m in metrics])
-        return value, (value, result, n_steps)
+        return jnp.stack([out[m] for m in metrics]), (result, n_steps)
+
+    return f
+
+
+def _jacobian(scenario, names, metrics, surrogates, options, p):
+    """(m [n_metrics], ∂m/∂p [n_metrics, n_params], result code, steps) at parameter
+    values p (1-D, one per name): jacfwd in forward mode, jacrev in reverse mode."""
+    f = _metric_function(scenario, names, metrics, surrogates, options)
+
+    def with_value(p):
+        value, aux = f(p)
+        return value, (value, *aux)
 
     jac = jax.jacrev if options.adjoint == "reverse" else jax.jacfwd
-    grad, (value, result, n_steps) = jac(f, has_aux=True)(p)
+    grad, (value, result, n_steps) = jac(with_value, has_aux=True)(p)
     return value, grad, result, n_steps
+
+
+def _directional(scenario, names, metrics, surrogates, options, p, direction):
+    """(m [n_metrics], ∂m/∂p · direction [n_metrics], result code, steps) at p: one
+    forward-mode tangent, the lane of a smoothed sensitivity (`jaxclunk.smoothing`)."""
+    f = _metric_function(scenario, names, metrics, surrogates, options)
+    value, tangent, (result, n_steps) = jax.jvp(f, (p,), (direction,), has_aux=True)
+    return value, tangent, result, n_steps
+
+
+@eqx.filter_jit
+def _directional_batch(scenario, names, metrics, surrogates, options, rows):
+    n = len(names)
+    return jax.vmap(lambda r: _directional(scenario, names, metrics, surrogates, options, r[:n], r[n:]))(rows)
 
 
 @eqx.filter_jit
@@ -222,6 +258,14 @@ class Sensitivity:
     `result` the diffrax result codes and `n_steps` the step counts, `epsilon` [m] the
     backlash smoothing width they were computed at. Failed points (result ≠
     successful) carry NaN in `metric_value` and `gradient`.
+
+    With a `smoothing` (`jaxclunk.smoothing.Smoothing`), `gradient` is the derivative of
+    the expected metric under its jitter, and `estimate` (`jaxclunk.smoothing.Estimate`,
+    arrays [n_points, n_params]) holds its `standard_error`, the `chaotic` flags (the
+    pointwise derivative is dominated by the roughness there) and the pathwise and
+    zeroth-order estimates it blends; `pointwise` is the raw derivative at the point.
+    Without one (`smoothing` None), `gradient` is the pointwise derivative and those
+    fields are None.
     """
 
     metric: str
@@ -233,6 +277,32 @@ class Sensitivity:
     n_steps: np.ndarray
     mode: str
     epsilon: float
+    smoothing: Smoothing | None = None
+    estimate: Estimate | None = None
+    pointwise: np.ndarray | None = None
+
+    @property
+    def standard_error(self) -> np.ndarray | None:
+        """[n_points, n_params] standard error of `gradient` (None without smoothing)."""
+        return None if self.estimate is None else self.estimate.standard_error
+
+    @property
+    def expected_value(self) -> np.ndarray | None:
+        """[n_points] the expected metric under the jitter (mean over every parameter's
+        samples; None without smoothing), with `expected_error` its standard error (the
+        mean of the per-parameter ones: the samples share their ξ, so not √n smaller)."""
+        return None if self.estimate is None else self.estimate.expected.mean(axis=-1)
+
+    @property
+    def expected_error(self) -> np.ndarray | None:
+        if self.estimate is None:
+            return None
+        return self.estimate.expected_se.mean(axis=-1)
+
+    @property
+    def chaotic(self) -> np.ndarray | None:
+        """[n_points, n_params] the pointwise derivative is chaos-dominated (None without smoothing)."""
+        return None if self.estimate is None else self.estimate.chaotic
 
     @property
     def ok(self) -> np.ndarray:
@@ -241,9 +311,22 @@ class Sensitivity:
     @property
     def elasticity(self) -> np.ndarray:
         """∂ ln m / ∂ ln p = (p / m) ∂m/∂p [-]; NaN where m = 0."""
+        return self._relative(self.gradient)
+
+    @property
+    def elasticity_error(self) -> np.ndarray | None:
+        """Standard error of the elasticity (p / |m|) SE [-] (None without smoothing)."""
+        return None if self.standard_error is None else np.abs(self._relative(self.standard_error))
+
+    def _relative(self, g):
         m = self.metric_value[:, None]
         with np.errstate(divide="ignore", invalid="ignore"):
-            return np.where(m != 0, self.gradient * self.values / m, np.nan)
+            return np.where(m != 0, g * self.values / m, np.nan)
+
+    @property
+    def significant(self) -> np.ndarray | None:
+        """|gradient| > 2 standard errors: the sign is resolved (None without smoothing)."""
+        return None if self.standard_error is None else np.abs(self.gradient) > 2 * self.standard_error
 
     def failures(self) -> list[dict]:
         return [
@@ -252,36 +335,57 @@ class Sensitivity:
         ]
 
     def ranked(self, point: int = 0) -> list[dict]:
-        """Rows {parameter, value, gradient, elasticity} of one point, most influential
-        first (by |elasticity|, parameters with undefined elasticity last)."""
+        """Rows {parameter, value, gradient, elasticity, and with a smoothing
+        standard_error, elasticity_error, pointwise, chaotic} of one point, most
+        influential first (by |elasticity|, parameters with undefined elasticity last)."""
         e = self.elasticity[point]
-        rows = [
-            {"parameter": n, "value": float(self.values[point, i]), "gradient": float(self.gradient[point, i]),
-             "elasticity": float(e[i])}
-            for i, n in enumerate(self.names)
-        ]
+        rows = []
+        for i, n in enumerate(self.names):
+            row = {"parameter": n, "value": float(self.values[point, i]), "gradient": float(self.gradient[point, i]),
+                   "elasticity": float(e[i])}
+            if self.smoothing is not None:
+                row.update(standard_error=float(self.standard_error[point, i]),
+                           elasticity_error=float(self.elasticity_error[point, i]),
+                           pointwise=float(self.pointwise[point, i]), chaotic=bool(self.chaotic[point, i]))
+            rows.append(row)
         return sorted(rows, key=lambda r: -abs(r["elasticity"]) if np.isfinite(r["elasticity"]) else np.inf)
 
     def table(self, point: int = 0, top: int | None = None) -> str:
         """The ranked table of one point as text."""
         rows = self.ranked(point)[:top]
+        how = f"{self.mode} mode"
+        if self.smoothing is not None:
+            how = (f"expected under a {self._scale_text()} jitter, {self.smoothing.samples} samples, "
+                   f"{self.smoothing.estimator} estimator")
         lines = [
-            f"{self.metric} = {self.metric_value[point]:.6g}  ({self.mode} mode, ε = {self.epsilon:g} m, "
+            f"{self.metric} = {self.metric_value[point]:.6g}  ({how}, ε = {self.epsilon:g} m, "
             f"{result_name(self.result[point])}, {int(self.n_steps[point])} steps)",
-            f"{'rank':>4}  {'parameter':<34} {'value':>12} {'dm/dp':>13} {'elasticity':>11}",
+            f"{'rank':>4}  {'parameter':<34} {'value':>12} {'dm/dp':>13} {'elasticity':>11}"
+            + ("  ± s.e.    pointwise dm/dp" if self.smoothing is not None else ""),
         ]
         for k, r in enumerate(rows, 1):
-            lines.append(
-                f"{k:>4}  {r['parameter']:<34} {r['value']:>12.5g} {r['gradient']:>13.5g} {r['elasticity']:>11.4g}"
-            )
+            line = f"{k:>4}  {r['parameter']:<34} {r['value']:>12.5g} {r['gradient']:>13.5g} {r['elasticity']:>11.4g}"
+            if self.smoothing is not None:
+                flag = " chaotic" if r["chaotic"] else ""
+                sig = "" if abs(r["gradient"]) > 2 * r["standard_error"] else " (sign not significant)"
+                line += f"  ±{r['elasticity_error']:<8.3g} {r['pointwise']:>11.4g}{flag}{sig}"
+            lines.append(line)
         return "\n".join(lines)
+
+    def _scale_text(self) -> str:
+        sm = self.smoothing
+        if isinstance(sm.scale, dict):
+            return "per-parameter (" + ", ".join(f"{k} {v:g}" for k, v in sm.scale.items()) + f", else {sm.default:g})"
+        return f"{100 * sm.scale:g} %"
 
     def to_json(self, point: int = 0) -> dict:
         """{"metric", "value", "gradients": {p: dm/dp}, "elasticities": {p: e}} (None
-        where a number is undefined), plus the solver status."""
+        where a number is undefined), plus the solver status; with a smoothing also
+        "standard_errors" {p: s.e. of dm/dp}, "smoothing" {scale, samples, estimator, seed},
+        "pointwise" {p: raw dm/dp at the point} and "chaotic" {p: bool}."""
         num = lambda x: float(x) if np.isfinite(x) else None  # noqa: E731
         e = self.elasticity[point]
-        return {
+        out = {
             "metric": self.metric,
             "value": num(self.metric_value[point]),
             "gradients": {n: num(self.gradient[point, i]) for i, n in enumerate(self.names)},
@@ -290,6 +394,12 @@ class Sensitivity:
             "epsilon": self.epsilon,
             "solver": {"result": result_name(self.result[point]), "n_steps": int(self.n_steps[point])},
         }
+        if self.smoothing is not None:
+            out["standard_errors"] = {n: num(self.standard_error[point, i]) for i, n in enumerate(self.names)}
+            out["smoothing"] = self.smoothing.to_json()
+            out["pointwise"] = {n: num(self.pointwise[point, i]) for i, n in enumerate(self.names)}
+            out["chaotic"] = {n: bool(self.chaotic[point, i]) for i, n in enumerate(self.names)}
+        return out
 
 
 def _finish(metrics, computed, single, names, values, value, grad, result, n_steps, mode, epsilon):
@@ -308,6 +418,69 @@ def _finish(metrics, computed, single, names, values, value, grad, result, n_ste
     return out[metrics[0]] if single else out
 
 
+#: Solver options of a smoothed sensitivity unless given: `SolverOptions()` (Rodas5P at
+#: the value defaults), forward mode. Its K x n lanes are one batch of one-tangent solves;
+#: the tolerance-level scatter of a chaotic metric is part of what the jitter averages,
+#: and the standard error carries it.
+SMOOTHED_OPTIONS = SolverOptions(adjoint="forward")
+
+#: The smoothing every sensitivity is taken at unless told otherwise (`smoothing=None`:
+#: the raw pointwise derivative).
+DEFAULT_SMOOTHING = Smoothing()
+
+
+def _smoothed(base, names, metrics, single, points, smoothing, surrogates, options, chunk, progress):
+    """Smoothed sensitivities (`jaxclunk.smoothing`) of `metrics` at `points`
+    [n_points, n_params]: for each point and parameter, K + 1 lanes (the point itself,
+    then the K jittered values of that parameter), each one solve with one forward-mode
+    tangent along that parameter, all in one chunked batch."""
+    if options.adjoint != "forward":
+        raise ValueError("sensitivity: a smoothed sensitivity takes one forward-mode tangent per sample; "
+                         "reverse mode applies to the pointwise derivative only (smoothing=None)")
+    points = np.atleast_2d(np.asarray(points, dtype=float))
+    n_points, n = points.shape
+    for j, name in enumerate(names):
+        if np.any(points[:, j] == 0):
+            raise ValueError(f"sensitivity: parameter {name!r} is 0 at a point, where a relative jitter "
+                             f"is no jitter; smooth it at another point or leave it out")
+    sigma = np.array([smoothing.scale_of(name) for name in names])
+    xi = np.concatenate([[0.0], smoothing.noise()])  # lane 0: the point itself
+    offsets = points[:, :, None] * sigma[None, :, None] * xi  # [n_points, n, K + 1]
+    lanes = np.repeat(points[:, None, None, :], n, axis=1).repeat(xi.size, axis=2)
+    for j in range(n):
+        lanes[:, j, :, j] += offsets[:, j, :]
+    directions = np.broadcast_to(np.eye(n)[None, :, None, :], lanes.shape)
+    rows = np.concatenate([lanes, directions], axis=-1).reshape(-1, 2 * n)
+    batched_scenario(base, names, rows[:, :n])  # every jittered point validated (knot order, signs)
+    computed = metric_names(base)
+    n_lanes = rows.shape[0]
+    per_chunk = int(math.ceil(n_lanes / math.ceil(n_lanes / chunk)))  # the least padding
+    (value, tangent, result, n_steps), _, _ = map_chunks(
+        lambda r: _directional_batch(base, names, computed, surrogates, options, r),
+        jnp.asarray, rows, per_chunk, progress=progress,
+    )
+    shape = (n_points, n, xi.size)
+    result = np.asarray(result).astype(int).reshape(shape)
+    lane_ok = result == result_code("successful")
+    value = np.where(lane_ok[..., None], np.asarray(value, dtype=float).reshape(*shape, -1), np.nan)
+    tangent = np.where(lane_ok[..., None], np.asarray(tangent, dtype=float).reshape(*shape, -1), np.nan)
+    flat = result.reshape(n_points, -1)
+    bad = flat != result_code("successful")
+    point_result = np.where(bad.any(axis=1), flat[np.arange(n_points), bad.argmax(axis=1)], flat[:, 0])
+    point_ok = ~bad.any(axis=1)
+    steps = np.asarray(n_steps).reshape(shape)[:, 0, 0]
+    out = {}
+    for m in metrics:
+        j = computed.index(m)
+        est = estimate(smoothing, offsets[..., 1:], value[..., 1:, j], tangent[..., 1:, j])
+        out[m] = Sensitivity(
+            m, names, points, np.where(point_ok, value[:, 0, 0, j], np.nan),
+            np.where(point_ok[:, None], est.gradient, np.nan), point_result, steps, "forward",
+            float(base.epsilon), smoothing, est, tangent[:, :, 0, j],
+        )
+    return out[metrics[0]] if single else out
+
+
 def gradient(
     scenario: Scenario,
     metric,
@@ -317,18 +490,28 @@ def gradient(
     options: SolverOptions | None = None,
     surrogates: Surrogates | None = None,
     epsilon: float | None = GRADIENT_EPSILON,
+    smoothing: Smoothing | None = DEFAULT_SMOOTHING,
+    chunk: int = 256,
+    progress: bool = False,
 ):
     """Value and gradient of surrogate `metric` (a name, or a sequence of names: then a
     dict {name: Sensitivity}) with respect to `parameters` (default:
     `default_parameters(scenario)`) at the scenario's own parameter values, with the
-    smoothing width `epsilon` (default `GRADIENT_EPSILON`; None: the scenario's)."""
+    backlash smoothing width `epsilon` (default `GRADIENT_EPSILON`; None: the scenario's).
+
+    `smoothing` (default `DEFAULT_SMOOTHING`: 1 % jitter, 16 samples, blend): the
+    derivative of the expected metric under that jitter with its standard error
+    (`jaxclunk.smoothing`), `chunk` lanes per batch; None: the pointwise derivative."""
     scenario = _at_epsilon(scenario, epsilon)
     parameters = default_parameters(scenario) if parameters is None else parameters
     names, p0 = check_request(scenario, metric, parameters)
     metrics, single = _metrics_arg(metric)
-    options = _options(options, mode)
-    computed = _computed_metrics(scenario, metrics, options.adjoint)
+    options = _options(options, mode, smoothing)
     surrogates = Surrogates() if surrogates is None else surrogates
+    if smoothing is not None:
+        _check_chunk(chunk)
+        return _smoothed(scenario, names, metrics, single, p0[None], smoothing, surrogates, options, chunk, progress)
+    computed = _computed_metrics(scenario, metrics, options.adjoint)
     out = _single(scenario, names, computed, surrogates, options, jnp.asarray(p0))
     return _finish(metrics, computed, single, names, p0[None], *(np.asarray(a)[None] for a in out), options.adjoint,
                    float(scenario.epsilon))
@@ -346,23 +529,25 @@ def gradients(
     surrogates: Surrogates | None = None,
     progress: bool = False,
     epsilon: float | None = GRADIENT_EPSILON,
+    smoothing: Smoothing | None = DEFAULT_SMOOTHING,
 ):
     """Value and gradient at many points: `values` [n_points, n_params] of `parameters`,
-    the other parameters as in `base` (smoothing width `epsilon` as in `gradient`);
-    `chunk` points per compiled vmap batch. Every point is validated (e.g. knot order)
-    before anything is solved."""
+    the other parameters as in `base` (`epsilon` and `smoothing` as in `gradient`);
+    `chunk` points (pointwise) or lanes (smoothed) per compiled vmap batch. Every point
+    is validated (e.g. knot order) before anything is solved."""
     base = _at_epsilon(base, epsilon)
     names, _ = check_request(base, metric, parameters)
     metrics, single = _metrics_arg(metric)
     values = np.asarray(values, dtype=float)
     if values.ndim != 2 or values.shape[1] != len(names) or values.shape[0] < 1:
         raise ValueError(f"sensitivity: values must have shape (n_points, {len(names)}), got {values.shape}")
-    if not isinstance(chunk, (int, np.integer)) or chunk < 1:
-        raise ValueError(f"sensitivity: chunk size must be a positive integer, got {chunk!r}")
+    _check_chunk(chunk)
     batched_scenario(base, names, values)  # every point validated at once (knot order, signs)
-    options = _options(options, mode)
-    computed = _computed_metrics(base, metrics, options.adjoint)
+    options = _options(options, mode, smoothing)
     surrogates = Surrogates() if surrogates is None else surrogates
+    if smoothing is not None:
+        return _smoothed(base, names, metrics, single, values, smoothing, surrogates, options, chunk, progress)
+    computed = _computed_metrics(base, metrics, options.adjoint)
     out, _, _ = map_chunks(
         lambda ps: _batched(base, names, computed, surrogates, options, ps),
         jnp.asarray,
@@ -395,6 +580,12 @@ class SensitivityMap:
         """[n₀, n₁, 2] ∂ ln m / ∂ ln p at each grid point."""
         return self.sensitivity.elasticity.reshape(self.value.shape + (2,))
 
+    @property
+    def significant(self) -> np.ndarray | None:
+        """[n₀, n₁, 2] |∂m/∂p| > 2 standard errors (None for pointwise derivatives)."""
+        sig = self.sensitivity.significant
+        return None if sig is None else sig.reshape(self.value.shape + (2,))
+
 
 def sensitivity_map(
     base: Scenario,
@@ -407,10 +598,12 @@ def sensitivity_map(
     surrogates: Surrogates | None = None,
     progress: bool = False,
     epsilon: float | None = GRADIENT_EPSILON,
+    smoothing: Smoothing | None = DEFAULT_SMOOTHING,
 ) -> SensitivityMap:
     """Metric and gradient over the grid `axes` = {name₀: values, name₁: values} (two
     parameters, each with at least two increasing values), in one batched call
-    (`gradients`)."""
+    (`gradients`, with its `smoothing`: each grid point's gradient with its standard
+    error, so the map shows where the sign is significant)."""
     from .batch import Variants
 
     _one_metric(metric)
@@ -424,7 +617,7 @@ def sensitivity_map(
             raise ValueError(f"sensitivity map: axis {name!r} must be finite and increasing, got {v}")
     grid = Variants.grid(axes)
     sens = gradients(base, metric, grid.names, grid.values, mode=mode, chunk=chunk, options=options,
-                     surrogates=surrogates, progress=progress, epsilon=epsilon)
+                     surrogates=surrogates, progress=progress, epsilon=epsilon, smoothing=smoothing)
     shape = grid.grid_shape
     return SensitivityMap(
         metric=metric,

@@ -20,6 +20,7 @@ from jaxclunk.global_sensitivity import indices_from_evaluations, saltelli_rows,
 from jaxclunk.metrics import measure
 from jaxclunk.scenario import Scenario, get_parameter, set_parameter, set_parameters, short_hill_crest
 from jaxclunk.sensitivity import GRADIENT_EPSILON, GRADIENT_OPTIONS, gradient, gradients, metric_names, sensitivity_map
+from jaxclunk.smoothing import Smoothing
 from jaxclunk.solver import SolverOptions
 
 #: Finite-difference checks. The gradient is that of the discrete solve with its step
@@ -80,7 +81,7 @@ def level():
 @pytest.fixture(scope="module")
 def tight(scenario):
     """Forward-mode gradients of every metric at the gradient defaults."""
-    return gradient(scenario, metric_names(scenario), NAMES)
+    return gradient(scenario, metric_names(scenario), NAMES, smoothing=None)
 
 
 @pytest.fixture(scope="module")
@@ -144,7 +145,7 @@ def test_gradients_are_stable_when_the_tolerances_are_halved(scenario, tight):
     defaults the sensitivities p ∂m/∂p move by < 5 % of the largest when every tolerance
     is halved, and none of the significant ones (> 10 % of the largest) changes sign."""
     p = np.array([float(get_parameter(scenario, n)) for n in NAMES])
-    halved = gradient(scenario, metric_names(scenario), NAMES, options=GRADIENT_OPTIONS.scaled(0.5))
+    halved = gradient(scenario, metric_names(scenario), NAMES, options=GRADIENT_OPTIONS.scaled(0.5), smoothing=None)
     for metric in METRICS:
         ga, gb = tight[metric].gradient[0] * p, halved[metric].gradient[0] * p
         keep = [i for i, n in enumerate(NAMES) if (metric, n) not in FLAT_OR_ILL_CONDITIONED]
@@ -164,8 +165,8 @@ def test_batched_gradients_equal_one_by_one(scenario, tight):
     k = float(get_parameter(scenario, NAMES[3]))
     p0 = [float(get_parameter(scenario, n)) for n in NAMES]
     values = np.array([p0, [1.6e-3, 1.0, 0.80, 1.2 * k]])
-    ab = gradients(scenario, metric_names(scenario), NAMES, values)
-    ba = gradients(scenario, metric_names(scenario), NAMES, values[::-1])
+    ab = gradients(scenario, metric_names(scenario), NAMES, values, smoothing=None)
+    ba = gradients(scenario, metric_names(scenario), NAMES, values[::-1], smoothing=None)
     for m in METRICS:
         assert ab[m].ok.all() and ba[m].ok.all()
         np.testing.assert_allclose(ab[m].metric_value, ba[m].metric_value[::-1], rtol=1e-10, atol=1e-300)
@@ -185,7 +186,7 @@ def test_smoothed_gradient_agrees_with_exact_reference_differences(scenario):
         assert m["solver"]["result"] == "successful"
         exact.append(m["meshes"]["final_drive"]["time_in_clearance"])
     fd_exact = (exact[1] - exact[0]) / (2 * h)
-    g = gradient(scenario, metric_names(scenario), NAMES)[metric].gradient[0, NAMES.index(name)]
+    g = gradient(scenario, metric_names(scenario), NAMES, smoothing=None)[metric].gradient[0, NAMES.index(name)]
     assert np.sign(g) == np.sign(fd_exact) and abs(g - fd_exact) <= 0.2 * abs(fd_exact), (g, fd_exact)
 
 
@@ -203,8 +204,8 @@ def test_reverse_mode_equals_forward_mode():
     names = ["element.transmission_mesh.lash", "element.input_shaft.stiffness", "road_load"]
     metrics = ["vehicle.jerk_lp", "transmission.impact_energy", "transmission.time_in_clearance"]
     opts = SolverOptions(solver="kvaerno3")
-    fwd = gradient(s, metrics, names, options=opts)
-    rev = gradient(s, metrics, names, mode="reverse", options=opts)
+    fwd = gradient(s, metrics, names, options=opts, smoothing=None)
+    rev = gradient(s, metrics, names, mode="reverse", options=opts, smoothing=None)
     for m in metrics:
         assert fwd[m].ok.all() and rev[m].ok.all()
         np.testing.assert_allclose(rev[m].metric_value, fwd[m].metric_value, rtol=1e-12, atol=1e-300)
@@ -241,25 +242,37 @@ SHORT = ["--t1", "0.85", "--set", "throttle_tip_out_time=0.3", "--set", "brake_t
 
 
 def test_cli_sensitivity_json_matches_the_api(capsys, scenario):
-    """`jaxclunk sensitivity --json` at the short crest: the keys the issue names, and
-    every gradient and elasticity equal to the API's (whose agreement with finite
-    differences the tests above check)."""
-    argv = ["sensitivity", "--metric", "final_drive.time_in_clearance", *SHORT, "--json"]
+    """`jaxclunk sensitivity --json` at the short crest: the keys the issue names, with
+    the smoothing's standard errors, and every gradient and elasticity equal to the API's
+    at the same smoothing (`--pointwise`: the pointwise derivative, whose agreement with
+    finite differences the tests above check)."""
+    argv = ["sensitivity", "--metric", "final_drive.time_in_clearance", *SHORT, "--json", "--samples", "4"]
     for name in NAMES:
         argv += ["--param", name]
     code = cli.main(argv)
     out = json.loads(capsys.readouterr().out)
     assert code == 0
-    assert set(out) >= {"metric", "value", "gradients", "elasticities"}
-    assert list(out["gradients"]) == list(NAMES) and list(out["elasticities"]) == list(NAMES)
+    assert set(out) >= {"metric", "value", "gradients", "elasticities", "standard_errors", "smoothing"}
+    assert out["smoothing"] == {"scale": 0.01, "samples": 4, "estimator": "blend", "seed": 0}
+    assert list(out["gradients"]) == list(NAMES) == list(out["standard_errors"]) == list(out["elasticities"])
     assert out["mode"] == "forward" and out["solver"]["result"] == "successful"
     assert out["epsilon"] == GRADIENT_EPSILON  # not the scenario default: see GRADIENT_EPSILON
-    ref = gradient(scenario, metric_names(scenario), NAMES)["final_drive.time_in_clearance"]
+    ref = gradient(scenario, "final_drive.time_in_clearance", NAMES, smoothing=Smoothing(samples=4))
     assert abs(out["value"] - ref.metric_value[0]) < 1e-9 * ref.metric_value[0]
     for i, name in enumerate(NAMES):
         assert abs(out["gradients"][name] - ref.gradient[0, i]) < 1e-9 * np.abs(ref.gradient[0]).max(), name
+        assert out["standard_errors"][name] == pytest.approx(ref.standard_error[0, i], rel=1e-9, abs=1e-300)
         e = ref.gradient[0, i] * float(get_parameter(scenario, name)) / ref.metric_value[0]
         assert abs(out["elasticities"][name] - e) < 1e-9 * max(1.0, abs(e))
+    # the raw derivative, as before
+    argv = ["sensitivity", "--metric", "final_drive.time_in_clearance", *SHORT, "--json", "--pointwise"]
+    for name in NAMES:
+        argv += ["--param", name]
+    assert cli.main(argv) == 0
+    raw = json.loads(capsys.readouterr().out)
+    assert "standard_errors" not in raw and "smoothing" not in raw
+    pointwise = gradient(scenario, metric_names(scenario), NAMES, smoothing=None)["final_drive.time_in_clearance"]
+    assert raw["gradients"][NAMES[0]] == pytest.approx(pointwise.gradient[0, 0], rel=1e-9)
 
 
 def test_cli_sensitivity_rejects_bad_requests(capsys):
@@ -272,6 +285,11 @@ def test_cli_sensitivity_rejects_bad_requests(capsys):
         ["sensitivity", "--set", "lash_transmission=-1e-4"],
         ["sensitivity", "--top", "0"],
         ["sensitivity", "--map", "lash_transmission=1e-4:2e-4:3", "--map", "turbine_drag=0.5:2:3", "--json"],
+        ["sensitivity", "--scale", "0"],
+        ["sensitivity", "--scale", "-0.01"],
+        ["sensitivity", "--samples", "1"],
+        ["sensitivity", "--estimator", "bootstrap"],
+        ["sensitivity", "--mode", "reverse"],
     ]
     for argv in cases:
         assert cli.main(argv) == 2, argv

@@ -116,6 +116,43 @@ def test_low_drag_gives_more_clunk(high_drag, low_drag, mesh):
     assert low_drag[1]["meshes"][mesh]["first_separation"] < RELEASE
 
 
+def test_group_bursts_reengagement_and_energy():
+    """Hand-made onsets: two bursts (gap 5 ms); per burst its first onset's velocity and
+    energy and the sum of ½ m v² over its onsets, with m = 2 kg."""
+    from jaxclunk.metrics import group_bursts
+
+    onsets = [{"t": 1.000, "velocity": 0.1}, {"t": 1.001, "velocity": 0.3}, {"t": 1.004, "velocity": 0.2},
+              {"t": 1.010, "velocity": 0.05}]
+    ev = group_bursts(onsets, 5e-3, effective_mass=2.0)
+    assert [e["n_onsets"] for e in ev] == [3, 1]
+    assert ev[0]["first_velocity"] == 0.1 and ev[0]["velocity"] == 0.3
+    assert ev[0]["first_energy"] == pytest.approx(0.01)
+    assert ev[0]["energy"] == pytest.approx(0.01 + 0.09 + 0.04)
+    assert ev[1]["energy"] == pytest.approx(0.0025) and ev[1]["t"] == 1.010
+    assert "energy" not in group_bursts(onsets)[0]  # no effective mass, no energies
+
+
+@pytest.mark.parametrize("mesh", MESHES)
+def test_first_reengagement_is_the_first_onset_after_separation(high_drag, mesh):
+    """The first re-engagement is the first onset of the manoeuvre, after the first
+    separation and before the rattle; its energy is ½ m_eff v² and the burst energies
+    add up to the total impact energy."""
+    sol, m = high_drag
+    mm = m["meshes"][mesh]
+    first = next(tr for tr in sol.transitions if tr.mesh == mesh and tr.is_onset)
+    assert mm["first_reengagement_time"] == first.t > mm["first_separation"]
+    assert mm["first_reengagement_velocity"] == abs(first.velocity) > 0
+    energies = [e["energy"] for e in mm["events"]]
+    assert sum(energies) == pytest.approx(mm["impact_energy"], rel=1e-12)
+    m_eff = mm["first_reengagement_energy"] / (0.5 * mm["first_reengagement_velocity"] ** 2)
+    assert mm["events"][0]["first_energy"] == mm["first_reengagement_energy"]
+    assert all(e["first_energy"] == pytest.approx(0.5 * m_eff * e["first_velocity"] ** 2) for e in mm["events"])
+    # published numbers of the issue (exact reference, D = 2): final drive 0.222 m/s at 4.523 s
+    if mesh == "final_drive":
+        assert mm["first_reengagement_velocity"] == pytest.approx(0.222, abs=2e-3)
+        assert mm["first_reengagement_time"] == pytest.approx(4.5231, abs=5e-4)
+
+
 # --- smoothed vs exact, default ε -----------------------------------------------------------
 def _event_times(m, mesh):
     return np.array([e["t"] for e in m["meshes"][mesh]["events"]])

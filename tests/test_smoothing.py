@@ -1,0 +1,91 @@
+"""Sensitivities at a declared scale (`jaxclunk.smoothing`): the estimators on functions
+whose smoothed derivative is known in closed form, the honesty of their standard errors,
+and bad input."""
+
+import numpy as np
+import pytest
+
+from jaxclunk.smoothing import ESTIMATORS, Smoothing, estimate
+
+P0 = 2.0
+
+
+def rough(p):
+    """A trend of slope 3 under a fast oscillation (an impact oscillator's roughness in
+    miniature): m = 3 p + A sin(ω p), m' = 3 + A ω cos(ω p)."""
+    A, w = 0.05, 2e3
+    return 3 * p + A * np.sin(w * p), 3 + A * w * np.cos(w * p)
+
+
+def smooth(p):
+    return p**2, 2 * p
+
+
+def samples(f, smoothing, p0=P0):
+    x = p0 * smoothing.scale * smoothing.noise()
+    m, d = f(p0 + x)
+    return x[None], m[None], d[None]
+
+
+def test_smooth_function_all_estimators_find_the_derivative():
+    """m = p², Gaussian jitter: E[m] = p² + σ²p², so d/dp₀ of the expected metric under
+    the jitter of p₀ (σ relative) is 2 p₀ (1 + σ²). All three estimators find it within
+    their standard errors, and the blend's jackknife error lies between theirs."""
+    sm = Smoothing(scale=0.05, samples=32)
+    x, m, d = samples(smooth, sm)
+    exact = 2 * P0 * (1 + 0.05**2)
+    for name in ESTIMATORS:
+        est = estimate(Smoothing(scale=0.05, samples=32, estimator=name), x, m, d)
+        assert abs(est.gradient[0] - exact) <= 3 * est.standard_error[0] + 1e-9, name
+        assert not est.chaotic[0]
+    blend = estimate(sm, x, m, d)
+    assert 0 < blend.alpha[0] < 1
+    assert blend.standard_error[0] <= max(blend.pathwise_se[0], blend.zeroth_order_se[0])
+
+
+def test_rough_function_blend_rejects_the_pathwise_derivative():
+    """m = 3p + A sin(ωp) at σ p₀ ω = 200: the expected metric's slope is 3 (the
+    oscillation averages out: its smoothed amplitude is A exp(−(σ p₀ ω)²/2) ≈ 0), but the
+    pointwise derivatives scatter by A ω = 100. The zeroth-order estimate finds 3 within
+    its error; the blend follows it and flags the pointwise derivative as chaotic."""
+    sm = Smoothing(scale=0.05, samples=64, seed=3)
+    x, m, d = samples(rough, sm)
+    est = estimate(sm, x, m, d)
+    assert abs(est.zeroth_order[0] - 3) <= 3 * est.zeroth_order_se[0]
+    assert abs(est.gradient[0] - 3) <= 3 * est.standard_error[0]
+    assert est.standard_error[0] < 0.1 * 3  # and the trend is resolved
+    assert est.chaotic[0]
+    assert est.pathwise_se[0] > 5 * est.zeroth_order_se[0]
+
+
+@pytest.mark.parametrize("estimator", ESTIMATORS)
+@pytest.mark.parametrize("f", [rough, smooth])
+def test_standard_errors_are_honest(estimator, f):
+    """Over 200 seeds, the spread of each estimate matches the mean reported standard
+    error within a factor of 2 (and its mean is the expected slope within 4 spreads/√200)."""
+    est = [estimate(Smoothing(scale=0.05, samples=16, seed=s, estimator=estimator), *samples(
+        f, Smoothing(scale=0.05, samples=16, seed=s))) for s in range(200)]
+    g = np.array([e.gradient[0] for e in est])
+    se = np.array([e.standard_error[0] for e in est])
+    assert 0.5 < g.std(ddof=1) / se.mean() < 2.0, (g.std(ddof=1), se.mean())
+    exact = 3.0 if f is rough else 2 * P0 * (1 + 0.05**2)
+    if not (f is rough and estimator == "pathwise"):  # the pathwise mean is the roughness' own average
+        assert abs(g.mean() - exact) < 4 * g.std(ddof=1) / np.sqrt(200) + 1e-9
+
+
+def test_bad_smoothing_is_refused_by_name():
+    for bad in (0.0, -0.01, float("nan"), float("inf"), "0.01", True):
+        with pytest.raises(ValueError, match="scale"):
+            Smoothing(scale=bad)
+    with pytest.raises(ValueError, match="scale"):
+        Smoothing(scale={"turbine_drag": -1.0})
+    for bad in (1, 0, -3, 2.5, True):
+        with pytest.raises(ValueError, match="samples"):
+            Smoothing(samples=bad)
+    with pytest.raises(ValueError, match="samples must be an integer of at least 3"):
+        Smoothing(samples=2)  # the regression needs a residual
+    assert Smoothing(samples=2, estimator="pathwise").samples == 2
+    with pytest.raises(ValueError, match="unknown estimator 'bootstrap'; estimators: blend, pathwise, zeroth_order"):
+        Smoothing(estimator="bootstrap")
+    with pytest.raises(ValueError, match="seed"):
+        Smoothing(seed=1.5)
