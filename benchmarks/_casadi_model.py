@@ -287,7 +287,20 @@ class CasadiModel:
             sp_ = sigmoid((xi - a) / wid)
             sn = sigmoid((-xi - a) / wid)
             flux = ca.fmax((sp_ * (1 - sp_) - sn * (1 - sn)) * xdi / wid, 0.0)
-            rates += [gap, flux, 0.5 * meff * xdi**2 * flux, (ca.fabs(xdi) / vs) ** pexp * flux]
+            # first re-engagement: armed time, first onsets, weight and its velocity and time moments
+            wf = float(sg.first_width)
+            af = half - 4.0 * wf
+            spf, snf = sigmoid((xi - af) / wf), sigmoid((-xi - af) / wf)
+            flux_f = ca.fmax((spf * (1 - spf) - snf * (1 - snf)) * xdi / wf, 0.0)
+            own = self.n_base + len(rates)  # this mesh's first accumulator
+            armed = 1.0 - ca.exp(-y[own + 4] / float(sg.arm_time))
+            ad = half - float(sg.arm_depth)
+            wa = float(sg.arm_depth) / 20.0
+            deep = 1.0 - (sigmoid((xi - ad) / wa) + sigmoid((-xi - ad) / wa))
+            first_flux = armed * flux_f
+            weight = ca.exp(-float(sg.first_decay) * y[own + 5]) * first_flux
+            rates += [gap, flux, 0.5 * meff * xdi**2 * flux, (ca.fabs(xdi) / vs) ** pexp * flux,
+                      deep, first_flux, weight, ca.fabs(xdi) * weight, t * weight]
         rates.append((ca.fabs(jerk) / js) ** pexp)
         self.rhs_expr = ca.vertcat(dy, *rates)
         self.rhs = ca.Function("rhs", [t, y, p], [self.rhs_expr])
@@ -340,7 +353,8 @@ class CasadiModel:
         """The surrogate metrics from the accumulators of a final state (accumulators only)."""
         if not self.accumulators:
             raise ValueError("casadi translator: built without accumulators, no surrogate metrics")
-        fin = self.surrogates.finalise(jnp.asarray(y1[self.n_base :]), self.names, float(self.s.t1) - float(self.s.t0))
+        fin = self.surrogates.finalise(jnp.asarray(y1[self.n_base :]), self.names, float(self.s.t1) - float(self.s.t0),
+                                      lash_properties(self.s)[1])
         return {k: float(v) for k, v in fin.items()}
 
     def jax_rhs(self, t, y, values):

@@ -322,7 +322,8 @@ class ScipyRadauSmoothed:
 
     def metrics(self, y1, sc=None):
         sc = self.s if sc is None else sc
-        fin = self.surrogates.finalise(jnp.asarray(y1[self.n_base :]), self.names, float(sc.t1) - float(sc.t0))
+        fin = self.surrogates.finalise(jnp.asarray(y1[self.n_base :]), self.names, float(sc.t1) - float(sc.t0),
+                                      lash_properties(sc)[1])
         return {k: float(v) for k, v in fin.items()}
 
 

@@ -159,7 +159,8 @@ def _cmd_simulate(args) -> int:
         from .solver import SolverOptions
 
         sim = simulate(scenario, options=SolverOptions(solver=args.solver).scaled(args.tolerance_scale))
-        metrics["surrogates"] = {k: float(v) for k, v in sim.surrogates.items()}
+        # None where a surrogate is undefined (no re-engagement: no first_reengagement_time)
+        metrics["surrogates"] = {k: float(v) if np.isfinite(v) else None for k, v in sim.surrogates.items()}
         metrics["solver"]["surrogate_result"] = int(sim.result)
         metrics["solver"]["surrogate_steps"] = int(sim.n_steps)
     if args.out:
@@ -172,7 +173,8 @@ def _cmd_simulate(args) -> int:
         return 0 if metrics["solver"]["result"] == "successful" else 1
     _print_metrics(metrics, f"Hill crest, {law} backlash law, D = {args.drag:g} N m s/rad")
     if "surrogates" in metrics:
-        print("surrogates: " + ", ".join(f"{k}={v:.4g}" for k, v in metrics["surrogates"].items()))
+        print("surrogates: " + ", ".join(f"{k}={v:.4g}" if v is not None else f"{k}=-"
+                                         for k, v in metrics["surrogates"].items()))
     if args.out:
         print(f"figures written to {args.out}")
     return 0 if metrics["solver"]["result"] == "successful" else 1

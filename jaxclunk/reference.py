@@ -136,7 +136,7 @@ def _segment(scenario: Scenario, law: str, options: SolverOptions, modes, t_star
     def field(t, y, args):
         sc, md = args
         dy, aux = vector_field(sc, t, y[:n_base], _lash_force(sc, law, md))
-        return dy if extra is None else jnp.concatenate([dy, extra.rates(sc, t, y[:n_base], dy, aux)])
+        return dy if extra is None else jnp.concatenate([dy, extra.rates(sc, t, y, dy, aux)])
 
     def make_cond(k):
         def cond(t, y, args, **kwargs):

@@ -131,7 +131,8 @@ def wheel_jerk(scenario: Scenario, t, y, dy, acc, lash_force):
 class SurrogateRates(eqx.Module):
     """The online surrogates as accumulators for `_solve` (and the `extra` hook of
     `jaxclunk.reference.event_driven_solve`): `atol` per state, `rates(scenario, t, y,
-    dy, aux)` their time derivatives from the base state and `vector_field`'s output."""
+    dy, aux)` their time derivatives from the state y (base state, then the
+    accumulators) and `vector_field`'s output."""
 
     surrogates: Surrogates
     atol: Array
@@ -143,29 +144,34 @@ class SurrogateRates(eqx.Module):
     def metrics(self, scenario: Scenario, y1) -> dict:
         """The surrogate metrics {name: value} from a final state y1 (base + accumulators)."""
         n_base = 2 * scenario.model.n_dofs + 2
-        return self.surrogates.finalise(y1[n_base:], mesh_names(scenario), scenario.t1 - scenario.t0)
+        _, meff = lash_properties(scenario)
+        return self.surrogates.finalise(y1[n_base:], mesh_names(scenario), scenario.t1 - scenario.t0, meff)
 
     def rates(self, scenario, t, y, dy, aux):
         x, xd, _, acc = aux
         jerk = wheel_jerk(scenario, t, y, dy, acc, smoothed_lash_force(scenario))
         lash, meff = lash_properties(scenario)
-        idx = jnp.array(scenario.model.lash_elements)
-        return self.surrogates.rates(lash, meff, x[idx], xd[idx], jerk, scenario.epsilon)
+        m = scenario.model
+        idx = jnp.array(m.lash_elements)
+        return self.surrogates.rates(t, lash, meff, x[idx], xd[idx], jerk, y[2 * m.n_dofs + 2:])
 
 
 def augmented_field(scenario: Scenario, extra, t, y):
     """d/dt of [base state, accumulators] for the smoothed law: `vector_field` on the base
-    state and `extra.rates` (e.g. `SurrogateRates`) on what follows it. The field `_solve`
-    integrates, and the one the benchmarks' baselines integrate."""
+    state and `extra.rates` (e.g. `SurrogateRates`, given the whole state) on what
+    follows it. The field `_solve` integrates, and the one the benchmarks' baselines
+    integrate."""
     n_base = 2 * scenario.model.n_dofs + 2
     dy, aux = vector_field(scenario, t, y[:n_base], smoothed_lash_force(scenario))
-    return jnp.concatenate([dy, extra.rates(scenario, t, y[:n_base], dy, aux)])
+    return jnp.concatenate([dy, extra.rates(scenario, t, y, dy, aux)])
 
 
 def stage_matrix(scenario: Scenario, extra) -> SecondOrderStageMatrix:
     """The Jacobian structure of the augmented state for a Rosenbrock solver: [q, q̇]
-    of the DOFs, (s, ω̄), then the accumulators of `extra`, which never feed back; the
-    dynamics rows from `vector_field_jacobian`."""
+    of the DOFs, (s, ω̄), then the accumulators of `extra`, which never feed the
+    dynamics (their rows are taken with J = 0; where one accumulator's rate reads another,
+    as the first re-engagement's weights do, the error control sees that coupling
+    integrated explicitly); the dynamics rows from `vector_field_jacobian`."""
     return SecondOrderStageMatrix(scenario.model.n_dofs, N_EXTRA, int(extra.atol.shape[0]),
                                   jacobian=_dynamics_jacobian)
 

@@ -13,6 +13,28 @@ the accumulators are
     impact_energy       E   = ∫ ½ m_eff ẋ² ṡ_m⁺ dt                        [J]
     impact velocity     P   = ∫ (|ẋ|/v_s)^p ṡ_m⁺ dt,  peak ≈ v_s P^{1/p}   [m/s]
 
+the first re-engagement after the first separation (`first_*`; the clunk of the first torque
+reversal, which comes before any rattle and so is a smooth function of the parameters):
+
+    armed               A(t) = 1 − exp(−T_a/τ_a),  T_a = ∫ g_a(x) dt,  g_a = 1 − s(x; δ − 2 d_a, w_a)
+                        (time spent deeper than d_a in the gap: 0 while the flanks are loaded,
+                        w_a = d_a/20 so that it is 2e-9 there; its derivative plays no part,
+                        A is 1 long before the teeth arrive)
+    first onsets        N₁ = ∫ A ṡ_f⁺ dt,  with ṡ_f⁺ the closing flux of a narrow band
+                        (width w_f = 50 nm, at δ/2 − 4 w_f)
+    first weight        W  = ∫ A e^{−λ N₁} ṡ_f⁺ dt,   V = ∫ |ẋ| A e^{−λ N₁} ṡ_f⁺ dt,
+                        Θ = ∫ t A e^{−λ N₁} ṡ_f⁺ dt
+    first re-engagement velocity v₁ = V/W [m/s], time t₁ = Θ/W [s], energy ½ m_eff v₁² [J]:
+
+the weight e^{−λN₁} keeps the first armed crossing (N₁ from 0 to 1) and leaves the next
+ones e^{−λ} smaller (λ = 8: 3e-4). The band reads ẋ 0.3 µm before the flank: at 3 mm/s
+(the transmission at D = 0.5) the teeth take 0.1 ms there, and a band 1.2 µm out read
+15 % low, free flight still accelerating them (carrying ẋ to the flank at the present ẍ
+did worse: ẍ carries the shafts' kHz ringing). The price of the narrow band is its
+derivative: crossed in about a µs, within steps, the derivative of the discrete solve
+converges slowly in the tolerances (tests/test_smoothing.py). The rates of N₁, W, V, Θ
+depend on other accumulators (A, N₁): a one-way chain, no accumulator feeds the dynamics.
+
 and for the vehicle the jerk moment Q = ∫ (|j|/j_s)^p dt, with j = r_w d³θ_wheel/dt³,
 reported as the L^p mean j_s (Q/T)^{1/p} [m/s³]. Each closing crossing of the band
 contributes ∫ ṡ_m⁺ dt = 1, so N counts onsets, E sums ½ m_eff v² at onset and v_s P^{1/p}
@@ -39,10 +61,12 @@ from jaxtyping import ArrayLike
 from ._validation import check_nonnegative, check_positive
 from .contact import contact_indicator
 
-PER_MESH = ("time_in_clearance", "onsets", "impact_energy", "velocity_moment")
+PER_MESH = ("time_in_clearance", "onsets", "impact_energy", "velocity_moment",
+            "armed_time", "first_onsets", "first_weight", "first_velocity", "first_time")
 VEHICLE = ("jerk_moment",)
 #: Metric names `finalise` reports per lash element (`<mesh>.<name>`) and for the vehicle.
-SURROGATE_NAMES = ("time_in_clearance", "onsets", "impact_energy", "peak_impact_velocity")
+SURROGATE_NAMES = ("time_in_clearance", "onsets", "impact_energy", "peak_impact_velocity",
+                   "first_reengagement_time", "first_reengagement_velocity", "first_reengagement_energy")
 VEHICLE_METRICS = ("vehicle.jerk_lp",)
 
 
@@ -55,7 +79,9 @@ class Surrogates(eqx.Module):
     """Smoothing of the online metrics: `width` w [m] of the onset band,
     `clearance_width` w_c [m] and `clearance_offset` (a_c = δ/2 − offset·w_c) of the
     time-in-clearance indicator, `exponent` p [-], `velocity_scale` v_s [m/s],
-    `jerk_scale` j_s [m/s³]."""
+    `jerk_scale` j_s [m/s³]; of the first re-engagement the band width `first_width`
+    w_f [m], the arming depth `arm_depth` d_a [m] and time `arm_time` τ_a [s], and the
+    weight decay `first_decay` λ [-]."""
 
     width: ArrayLike = 5e-6
     clearance_width: ArrayLike = 1e-6
@@ -63,9 +89,14 @@ class Surrogates(eqx.Module):
     exponent: ArrayLike = 8.0
     velocity_scale: ArrayLike = 0.1
     jerk_scale: ArrayLike = 10.0
+    first_width: ArrayLike = 5e-8
+    arm_depth: ArrayLike = 1e-6
+    arm_time: ArrayLike = 1e-3
+    first_decay: ArrayLike = 8.0
 
     def __check_init__(self):
-        for name in ("width", "clearance_width", "exponent", "velocity_scale", "jerk_scale"):
+        for name in ("width", "clearance_width", "exponent", "velocity_scale", "jerk_scale", "first_width",
+                     "arm_depth", "arm_time", "first_decay"):
             check_positive(f"surrogates: {name}", getattr(self, name))
         check_nonnegative("surrogates: clearance_offset", self.clearance_offset)
 
@@ -74,38 +105,57 @@ class Surrogates(eqx.Module):
 
     def atol(self, n_lash: int):
         """Absolute tolerances of the accumulators: time [s], onsets [-], energy [J],
-        velocity moment [-] per lash element, then the jerk moment [-]."""
-        per = jnp.array([1e-4, 1e-1, 1e-5, 1e-1])
+        velocity moment [-], armed time [s], first onsets [-], first weight [-], its
+        velocity [m/s] and time [s] moments per lash element, then the jerk moment [-]."""
+        per = jnp.array([1e-4, 1e-1, 1e-5, 1e-1, 1e-4, 1e-2, 1e-4, 1e-6, 1e-4])
         return jnp.concatenate([jnp.tile(per, n_lash), jnp.array([1e-1])])
 
-    def rates(self, lash, m_eff, x, xd, jerk, eps):
-        """d/dt of the accumulators, for lash deformations x, ẋ (arrays over the lash
-        elements) with clearances `lash` and effective masses `m_eff`. `eps` (the law's
-        width) is not used: the indicators have widths of their own, see the module."""
+    def rates(self, t, lash, m_eff, x, xd, jerk, acc):
+        """d/dt of the accumulators at time t [s], for lash deformations x, ẋ (arrays over
+        the lash elements) with clearances `lash` and effective masses `m_eff`, and the
+        accumulators `acc` so far (the first re-engagement's weights read them). The
+        indicators have widths of their own, not the contact law's: see the module."""
         w = self.width
-        half = 0.5 * lash
         wc = self.clearance_width
         gap = 1.0 - contact_indicator(x, lash - 2.0 * self.clearance_offset * wc, wc)
-        a = half - 4.0 * w
-        sp_ = jax.nn.sigmoid((x - a) / w)
-        sn = jax.nn.sigmoid((-x - a) / w)
-        flux = jnp.maximum((sp_ * (1 - sp_) - sn * (1 - sn)) * xd / w, 0.0)
+        flux = _closing_flux(x, xd, lash, w)
         energy = 0.5 * m_eff * xd**2 * flux
         vel = (jnp.abs(xd) / self.velocity_scale) ** self.exponent * flux
-        per = jnp.stack([gap, flux, energy, vel], axis=-1).reshape(-1)
+        wf = self.first_width
+        own = acc[: len(PER_MESH) * lash.shape[0]].reshape(lash.shape[0], len(PER_MESH))
+        armed = -jnp.expm1(-own[:, 4] / self.arm_time)
+        deep = 1.0 - contact_indicator(x, lash - 2.0 * self.arm_depth, self.arm_depth / 20.0)
+        first_flux = armed * _closing_flux(x, xd, lash, wf)
+        weight = jnp.exp(-self.first_decay * own[:, 5]) * first_flux
+        per = jnp.stack([gap, flux, energy, vel, deep, first_flux, weight, jnp.abs(xd) * weight, t * weight],
+                        axis=-1).reshape(-1)
         jm = (jnp.abs(jerk) / self.jerk_scale) ** self.exponent
         return jnp.concatenate([per, jnp.atleast_1d(jm)])
 
-    def finalise(self, acc, mesh_names, duration) -> dict:
-        """Metric values from the accumulated integrals."""
+    def finalise(self, acc, mesh_names, duration, m_eff) -> dict:
+        """Metric values from the accumulated integrals (`m_eff` [kg] per lash element);
+        the first re-engagement time is NaN where there was none (its velocity 0)."""
         n = len(mesh_names)
         per = acc[: len(PER_MESH) * n].reshape(n, len(PER_MESH))
         values = []
         for i in range(n):
-            values += [per[i, 0], per[i, 1], per[i, 2], self.velocity_scale * _root(per[i, 3], self.exponent)]
+            weight = per[i, 6]
+            seen = weight > 1e-3 / self.first_decay  # a first re-engagement happened
+            safe = jnp.where(seen, weight, 1.0)
+            v1 = jnp.where(seen, per[i, 7] / safe, 0.0)
+            values += [per[i, 0], per[i, 1], per[i, 2], self.velocity_scale * _root(per[i, 3], self.exponent),
+                       jnp.where(seen, per[i, 8] / safe, jnp.nan), v1, 0.5 * m_eff[i] * v1**2]
         q = acc[len(PER_MESH) * n]
         values.append(self.jerk_scale * _root(q / duration, self.exponent))
         return dict(zip(metric_names(mesh_names), values))
+
+
+def _closing_flux(x, xd, lash, w):
+    """ṡ⁺ = max(ds/dt, 0) [1/s] of the band s = σ((x − a)/w) + σ((−x − a)/w), a = δ/2 − 4w."""
+    a = 0.5 * lash - 4.0 * w
+    sp_ = jax.nn.sigmoid((x - a) / w)
+    sn = jax.nn.sigmoid((-x - a) / w)
+    return jnp.maximum((sp_ * (1 - sp_) - sn * (1 - sn)) * xd / w, 0.0)
 
 
 def _root(value, p):

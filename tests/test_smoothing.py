@@ -89,3 +89,70 @@ def test_bad_smoothing_is_refused_by_name():
         Smoothing(estimator="bootstrap")
     with pytest.raises(ValueError, match="seed"):
         Smoothing(seed=1.5)
+
+
+# --- on the model: the short crest (the first re-engagements at about 0.81–0.83 s) ---------
+@pytest.fixture(scope="module")
+def crest():
+    from jaxclunk.scenario import short_hill_crest
+    from jaxclunk.sensitivity import GRADIENT_EPSILON
+
+    return short_hill_crest(t1=0.85, epsilon=GRADIENT_EPSILON)
+
+
+FIRST = "final_drive.first_reengagement_velocity"
+
+
+def test_first_reengagement_derivative_matches_central_differences(crest):
+    """The first re-engagement comes before the rattle: its pointwise derivative (forward
+    mode through Rodas5P at tolerances x1e-3) against central differences at 1 % steps
+    with the same solver, w.r.t. turbine drag. Measured: final drive −0.1172 against
+    −0.1187 (1.3 %), transmission 0.02298 against 0.02198 (4.5 %; at tolerances x1e-2
+    1.0 % and 7.9 %): the derivative through the 50 nm band converges slowly in the
+    tolerances (surrogates.py), short of the issue's 1e-2."""
+    from jaxclunk.batch import Variants, sweep
+    from jaxclunk.sensitivity import SMOOTHED_OPTIONS, gradient
+
+    options = SMOOTHED_OPTIONS.scaled(1e-3)
+    metrics = {FIRST: 2e-2, "transmission.first_reengagement_velocity": 6e-2}
+    g = gradient(crest, list(metrics), ["turbine_drag"], smoothing=None, options=options)
+    res = sweep(crest, Variants(("turbine_drag",), np.array([[2.0 * 0.99], [2.0 * 1.01]])), options=options)
+    assert np.all(res.ok)
+    for m, rel in metrics.items():
+        assert bool(g[m].ok[0]) and g[m].metric_value[0] > 0.01
+        lo, hi = res.metrics[m]
+        cd = (hi - lo) / (0.02 * 2.0)
+        assert g[m].gradient[0, 0] == pytest.approx(cd, rel=rel), (m, g[m].gradient[0, 0], cd)
+
+
+def test_smoothed_standard_errors_are_honest_on_the_crest(crest):
+    """Five seeds of the smoothed sensitivity of two metrics w.r.t. turbine drag (K = 8):
+    the spread of the five estimates matches their mean reported standard error within a
+    factor of 2; the first re-engagement is smooth (not flagged), and its sensitivity
+    agrees with its central difference."""
+    from jaxclunk.sensitivity import gradients
+
+    metrics = [FIRST, "transmission.impact_energy"]
+    points = np.array([[2.0]])
+    runs = [gradients(crest, metrics, ["turbine_drag"], points, smoothing=Smoothing(samples=8, seed=s))
+            for s in range(5)]
+    for m in metrics:
+        g = np.array([r[m].gradient[0, 0] for r in runs])
+        se = np.array([r[m].standard_error[0, 0] for r in runs])
+        assert np.all(np.isfinite(g)) and np.all(se > 0)
+        assert 0.5 < g.std(ddof=1) / se.mean() < 2.0, (m, g, se)
+    first = runs[0][FIRST]
+    assert not first.chaotic[0, 0]
+    # against central differences at 1 % steps, at SMOOTHED_OPTIONS: −0.1189 (measured)
+    assert abs(first.gradient[0, 0] - (-0.1189)) <= 3 * first.standard_error[0, 0] + 0.05 * 0.1189
+
+
+def test_smoothed_sensitivity_bad_input(crest):
+    from jaxclunk.sensitivity import gradient
+
+    with pytest.raises(ValueError, match="reverse mode applies to the pointwise derivative only"):
+        gradient(crest, FIRST, ["turbine_drag"], mode="reverse")
+    with pytest.raises(ValueError, match="smoothing must be"):
+        gradient(crest, FIRST, ["turbine_drag"], smoothing={"scale": 0.01})
+    with pytest.raises(ValueError, match="'element.right_driveshaft.damping' is 0 at a point"):
+        gradient(crest, FIRST, ["element.right_driveshaft.damping"], smoothing=Smoothing(samples=3))

@@ -153,6 +153,31 @@ def test_first_reengagement_is_the_first_onset_after_separation(high_drag, mesh)
         assert mm["first_reengagement_time"] == pytest.approx(4.5231, abs=5e-4)
 
 
+@pytest.fixture(scope="module")
+def full_crest_surrogates():
+    """The smoothed solve with the online surrogates (package defaults: Rodas5P) at D = 2 and 0.5."""
+    return {drag: simulate(scenario(drag=drag)) for drag in (2.0, 0.5)}
+
+
+@pytest.mark.parametrize("mesh", MESHES)
+@pytest.mark.parametrize("drag", [2.0, 0.5])
+def test_first_reengagement_surrogate_matches_exact(high_drag, low_drag, full_crest_surrogates, mesh, drag):
+    """The differentiable first re-engagement (surrogates.py) against the exact
+    reference on the full crest: velocity within 5 %, time within 0.5 ms. Measured:
+    D = 2 transmission 0.02124 / 0.02129 m/s, final drive 0.2220 / 0.2220; D = 0.5
+    0.00339 / 0.00350 (at 3.5 mm/s the band's 0.3 µm before the flank shows) and 0.03361 /
+    0.03364 m/s."""
+    exact = (high_drag if drag == 2.0 else low_drag)[1]["meshes"][mesh]
+    sim = full_crest_surrogates[drag]
+    assert bool(sim.ok)
+    v = float(sim.surrogates[f"{mesh}.first_reengagement_velocity"])
+    t = float(sim.surrogates[f"{mesh}.first_reengagement_time"])
+    assert v == pytest.approx(exact["first_reengagement_velocity"], rel=0.05)
+    assert abs(t - exact["first_reengagement_time"]) < 5e-4
+    e = float(sim.surrogates[f"{mesh}.first_reengagement_energy"])
+    assert e == pytest.approx(exact["first_reengagement_energy"], rel=0.10)
+
+
 # --- smoothed vs exact, default ε -----------------------------------------------------------
 def _event_times(m, mesh):
     return np.array([e["t"] for e in m["meshes"][mesh]["events"]])
@@ -262,7 +287,7 @@ def surrogates_by_tolerance():
 def test_surrogates_converged_in_tolerance(surrogates_by_tolerance):
     """Halving rtol and every atol changes each surrogate metric by less than 2 %."""
     base, half = surrogates_by_tolerance[1.0], surrogates_by_tolerance[0.5]
-    assert set(base) == set(half) and len(base) == 9
+    assert set(base) == set(half) and len(base) == 2 * 7 + 1  # seven per mesh, and the vehicle's
     for name in base:
         assert np.isfinite(base[name]) and base[name] > 0, name
         assert half[name] == pytest.approx(base[name], rel=0.02), name
