@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import socket
 import sys
 import time
 
@@ -33,8 +35,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._compile_clock import CompileClock
 from ._validation import check_bounds
-from .scenario import Scenario, accessor, get_parameter, set_parameters
+from .scenario import PARAMETERS, Scenario, accessor, get_parameter, set_parameters
 from .simulate import SurrogateRates, _solve
 from .solver import ROSENBROCK, SolverOptions, result_code, result_name
 from .surrogates import Surrogates
@@ -116,12 +119,22 @@ class Variants:
         return cls(names, qmc.scale(unit, low, high))
 
 
+#: Result code of the variants of a chunk that failed twice on a cluster (its worker died
+#: or it raised, twice): not a diffrax code; their metrics are NaN and their steps -1.
+CHUNK_FAILED = -1
+
+
 @dataclasses.dataclass
 class SweepResult:
     """One row per variant: `values` of the varied parameters, every surrogate
-    `metrics[name]`, the diffrax `result` code, `n_steps`, `n_rejected`; `ok` flags
-    successful solves. `wall_time` [s] excludes nothing (compile included) and
-    `compile_time` is the first chunk's extra cost; `n_devices` chunks were split over."""
+    `metrics[name]`, the diffrax `result` code (`CHUNK_FAILED` where the chunk could not
+    be solved), `n_steps`, `n_rejected`; `ok` flags successful solves. `wall_time` [s]
+    is this run's, compile included; `compile_time` [s] the time spent compiling (or
+    loading compiled programs from the persistent cache), summed over the processes
+    that solved chunks, one `ChunkTiming` each in `timings`; `n_devices` chunks were
+    split over; `n_resumed` chunks were read back from an interrupted run's store.
+    `defaults` are the scenario's scalar parameters (the values of those not varied),
+    `attrs` provenance written with the results (`jaxclunk.store`)."""
 
     variants: Variants
     metrics: dict
@@ -131,6 +144,10 @@ class SweepResult:
     wall_time: float
     compile_time: float
     n_devices: int = 1
+    timings: tuple = ()
+    defaults: dict = dataclasses.field(default_factory=dict)
+    attrs: dict = dataclasses.field(default_factory=dict)
+    n_resumed: int = 0
 
     @property
     def ok(self) -> np.ndarray:
@@ -148,14 +165,41 @@ class SweepResult:
 
     def failures(self) -> list[dict]:
         return [
-            {**dict(zip(self.variants.names, self.variants.values[i])), "result": result_name(self.result[i])}
+            {**dict(zip(self.variants.names, self.variants.values[i])), "result": _result_label(self.result[i])}
             for i in np.flatnonzero(~self.ok)
         ]
 
+    def by_worker(self) -> dict:
+        """{worker: {"chunks", "compile", "solve"}} over `timings` [s]."""
+        out = {}
+        for t in self.timings:
+            row = out.setdefault(t.worker, {"chunks": 0, "compile": 0.0, "solve": 0.0})
+            row["chunks"] += 1
+            row["compile"] += t.compile
+            row["solve"] += t.solve
+        return out
+
+    def to_xarray(self):
+        """The results as an `xarray.Dataset` (`jaxclunk.sweep_io.to_xarray`)."""
+        from .sweep_io import to_xarray
+
+        return to_xarray(self)
+
     def to_netcdf(self, path) -> None:
+        """Write NetCDF4 (HDF5, via h5netcdf); `jaxclunk.sweep_io.load` reads it back."""
         from .sweep_io import save
 
-        save(self, path)
+        save(self, path, format="netcdf")
+
+    def to_zarr(self, path) -> None:
+        """Write a Zarr store (a directory); `jaxclunk.sweep_io.load` reads it back."""
+        from .sweep_io import save
+
+        save(self, path, format="zarr")
+
+
+def _result_label(code) -> str:
+    return "chunk_failed" if int(code) == CHUNK_FAILED else result_name(code)
 
 
 def batched_scenario(base: Scenario, names, values) -> Scenario:
@@ -191,6 +235,9 @@ def sweep(
     devices: list | None = None,
     pad: bool = False,
     sort_by: str | None = None,
+    client=None,
+    out=None,
+    resume: bool = False,
 ) -> SweepResult:
     """Solve every variant of `base` (smoothed model, metrics only), `chunk` at a time.
 
@@ -203,6 +250,17 @@ def sweep(
     `devices`: the devices each chunk is split across (default: all of JAX's devices for
     a Rosenbrock solver, the first device for the others; see `sweep_devices`).
 
+    `client`: a `dask.distributed.Client` (`jaxclunk.distributed.cluster`); every chunk
+    is then a task on its cluster, solved on the worker's one device (`devices` does not
+    apply), and a chunk whose worker dies is run again elsewhere.
+
+    `out`: a path (".zarr": a Zarr store, else NetCDF4) the result is written to; while
+    the sweep runs, each finished chunk is kept in `<out>.chunks/` as it completes
+    (`jaxclunk.store.ChunkStore`), so an interrupted sweep loses only the chunks in
+    flight, and `resume=True` solves only the missing chunks of the same sweep (the
+    same scenario, variants, chunk size, order and solver options; anything else is
+    refused before anything is changed).
+
     A sweep smaller than `chunk` runs as one chunk of its own size unless `pad`: then it
     is padded to `chunk` variants, so it runs the very program a full chunk runs. Lanes of
     a batch do not interact, so a variant gets the same result alone (padded) as inside
@@ -212,12 +270,16 @@ def sweep(
     """
     if not isinstance(chunk, (int, np.integer)) or chunk < 1:
         raise ValueError(f"sweep: chunk size must be a positive integer, got {chunk!r}")
+    if client is not None and devices is not None:
+        raise ValueError("sweep: devices do not apply with a client (each worker solves on its one device)")
+    if resume and out is None:
+        raise ValueError("sweep: resume needs the store to resume from (out)")
     options = SolverOptions() if options is None else options
     surrogates = Surrogates() if surrogates is None else surrogates
     names = variants.names
     n = len(variants)
     chunk = int(chunk if pad else min(chunk, n))
-    devices = sweep_devices(devices, options.solver, chunk)
+    devices = [None] if client is not None else sweep_devices(devices, options.solver, chunk)
     n_dev = len(devices)
     if chunk % n_dev:
         chunk = int(math.ceil(chunk / n_dev) * n_dev)
@@ -227,35 +289,67 @@ def sweep(
     batched_scenario(base, names, variants.values)
     order = (np.argsort(variants.values[:, names.index(sort_by)], kind="stable") if sort_by is not None
              else np.arange(n))
+    store = None
+    if out is not None:
+        from .store import ChunkStore
+
+        store = ChunkStore.open(out, base, variants, chunk=chunk, order=order, options=options,
+                                surrogates=surrogates, resume=resume)
+        if store.complete is not None:
+            return store.complete
 
     def build(rows):
         scen = batched_scenario(base, names, rows)
         return _shard(scen, names, devices) if n_dev > 1 else scen
 
-    (y1, result, n_steps, n_rejected), wall, compile_time = map_chunks(
+    run = map_chunks(
         lambda scen: _solve_chunk(scen, names, surrogates, options),
         build,
         variants.values[order],
         chunk,
         progress=progress,
         keep=lambda out: (out[0][:, -1], *out[1:]),
+        client=client,
+        done=None if store is None else store.finished(),
+        on_chunk=None if store is None else store.write,
     )
     back = np.argsort(order)  # solving order -> the variants' own order
-    y1, result, n_steps, n_rejected = y1[back], result[back], n_steps[back], n_rejected[back]
-    result = result.astype(int)
+    y1, result, n_steps, n_rejected = (a[back] for a in run.outputs)
+    result = np.where(run.failed[back], CHUNK_FAILED, result).astype(int)
     per = jax.vmap(lambda y: SurrogateRates(base, surrogates).metrics(base, y))(jnp.asarray(y1))
     ok = result == result_code("successful")
     metrics = {k: np.where(ok, np.asarray(v), np.nan) for k, v in per.items()}
-    return SweepResult(
+    res = SweepResult(
         variants=variants,
         metrics=metrics,
         result=result,
         n_steps=n_steps,
         n_rejected=n_rejected,
-        wall_time=wall,
-        compile_time=compile_time,
+        wall_time=run.wall,
+        compile_time=float(sum(t.compile for t in run.timings)),
         n_devices=n_dev,
+        timings=run.timings,
+        defaults=scenario_defaults(base),
+        attrs={} if store is None else store.attrs,
+        n_resumed=run.n_resumed,
     )
+    if store is not None:
+        store.finish(res, run.errors)
+    return res
+
+
+def scenario_defaults(scenario: Scenario) -> dict:
+    """{name: value} of every named scalar parameter `scenario` has (SI units,
+    `jaxclunk.scenario.PARAMETERS`)."""
+    out = {}
+    for name in PARAMETERS:
+        try:
+            value = get_parameter(scenario, name)
+        except ValueError:
+            continue
+        if np.ndim(value) == 0:
+            out[name] = float(value)
+    return out
 
 
 #: Most lanes per device a sharded chunk has been seen to run with: on this 2-core machine
@@ -289,14 +383,63 @@ def sweep_devices(devices, solver: str, chunk: int) -> list:
     return devices
 
 
-def map_chunks(solve, build, values, chunk: int, *, progress=False, keep=None):
+@dataclasses.dataclass(frozen=True)
+class ChunkTiming:
+    """One solved chunk: its `index`, the `worker` process that solved it
+    ("host:pid"), the seconds it spent `compile`-ing (trace, lowering and XLA compile,
+    or loading the program from the persistent cache: `jaxclunk._compile_clock`) and
+    the rest of its wall time, `solve` [s]."""
+
+    index: int
+    worker: str
+    compile: float
+    solve: float
+
+
+@dataclasses.dataclass(frozen=True)
+class ChunkRun:
+    """What `map_chunks` returns: the kept `outputs` over every row (in row order),
+    this run's `wall` time [s], one `ChunkTiming` per chunk solved in this run,
+    `failed` (n_rows,) True on rows of chunks that failed twice on a cluster (their
+    outputs are NaN for floats, -1 for integers), `errors` {chunk: message} for those,
+    and `n_resumed`, the chunks taken from `done` instead of solved."""
+
+    outputs: tuple
+    wall: float
+    timings: tuple
+    failed: np.ndarray
+    errors: dict
+    n_resumed: int = 0
+
+
+def _worker_name() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def run_chunk(solve, build, keep, rows, n_real):
+    """`keep(solve(build(rows)))` as numpy arrays of the first `n_real` rows, with a
+    `ChunkTiming` (index -1: the caller knows it) split into compile and the rest. This
+    is what a cluster worker runs for each task, and the in-process loop for each chunk."""
+    t0 = time.perf_counter()
+    with CompileClock() as clock:
+        out = jax.block_until_ready(solve(build(rows)))
+        arrays = [np.asarray(a)[:n_real] for a in keep(out)]
+    total = time.perf_counter() - t0
+    return arrays, ChunkTiming(-1, _worker_name(), clock.seconds, total - clock.seconds)
+
+
+def map_chunks(solve, build, values, chunk: int, *, progress=False, keep=None, client=None, done=None,
+               on_chunk=None) -> ChunkRun:
     """Run `solve(build(rows))` over `values` (variants × parameters), `chunk` rows at a
     time, the last chunk padded (repeating its last row) so that every call has the
     same shape and compiles once. `keep(outputs)` selects what to keep of each call (default: all
     outputs), and the kept arrays are concatenated over chunks with the padding dropped.
 
-    Returns (outputs as numpy arrays, wall time [s], compile time [s]: the first chunk's
-    time less the second's, 0 with a single chunk).
+    `client`: a `dask.distributed.Client`; each chunk is then one task on its cluster
+    (`jaxclunk.distributed.solve_chunks`: a chunk whose worker dies or that raises is run
+    once more, a second failure flags its rows), else the chunks run here one by one.
+    `done` {chunk index: kept arrays} are chunks finished earlier (a resumed sweep), not
+    solved again; `on_chunk(index, arrays)` is called as each chunk finishes (to store it).
     """
     keep = (lambda out: out) if keep is None else keep
     values = np.asarray(values)
@@ -306,30 +449,55 @@ def map_chunks(solve, build, values, chunk: int, *, progress=False, keep=None):
         raise ValueError(f"map_chunks: chunk size must be a positive integer, got {chunk!r}")
     n = values.shape[0]
     n_chunks = int(math.ceil(n / chunk))
-    parts, times = [], []
-    t_start = time.perf_counter()
-    for c in range(n_chunks):
+    done = dict(done or {})
+    if any(not 0 <= c < n_chunks for c in done):
+        raise ValueError(f"map_chunks: done chunks must be indices below {n_chunks}, got {sorted(done)}")
+
+    def rows_of(c):
         rows = values[c * chunk : (c + 1) * chunk]
-        n_pad = chunk - rows.shape[0]
-        if n_pad:
-            rows = np.concatenate([rows, np.repeat(rows[-1:], n_pad, axis=0)])
-        batch = build(rows)
-        t0 = time.perf_counter()
-        out = jax.block_until_ready(solve(batch))
-        times.append(time.perf_counter() - t0)
-        parts.append([np.asarray(a)[: chunk - n_pad] for a in keep(out)])
+        n_real = rows.shape[0]
+        if n_real < chunk:
+            rows = np.concatenate([rows, np.repeat(rows[-1:], chunk - n_real, axis=0)])
+        return rows, n_real
+
+    todo = [c for c in range(n_chunks) if c not in done]
+    parts, timings, errors = dict(done), [], {}
+    t_start = time.perf_counter()
+    if client is None:
+        finished = ((c, *run_chunk(solve, build, keep, *rows_of(c))) for c in todo)
+    else:
+        from .distributed import solve_chunks
+
+        finished = solve_chunks(client, run_chunk, (solve, build, keep), {c: rows_of(c) for c in todo})
+    for k, (c, arrays, timing) in enumerate(finished):
+        if isinstance(timing, ChunkTiming):
+            parts[c] = arrays
+            timings.append(dataclasses.replace(timing, index=c))
+            if on_chunk is not None:
+                on_chunk(c, arrays)
+        else:  # a failure message
+            errors[c] = timing
         if progress:
             elapsed = time.perf_counter() - t_start
-            left = elapsed / (c + 1) * (n_chunks - c - 1)
+            left = elapsed / (k + 1) * (len(todo) - k - 1)
             print(
-                f"\rchunk {c + 1}/{n_chunks}  {elapsed:7.1f} s elapsed, ~{left:7.1f} s left",
-                end="" if c + 1 < n_chunks else "\n",
+                f"\rchunk {len(done) + k + 1}/{n_chunks}  {elapsed:7.1f} s elapsed, ~{left:7.1f} s left",
+                end="" if k + 1 < len(todo) else "\n",
                 file=sys.stderr,
                 flush=True,
             )
     wall = time.perf_counter() - t_start
-    compile_time = max(times[0] - times[1], 0.0) if len(times) > 1 else 0.0
-    return tuple(np.concatenate(a) for a in zip(*parts)), wall, compile_time
+    if not parts:
+        raise RuntimeError(f"map_chunks: every chunk failed; chunk 0: {errors.get(0)}")
+    template = next(iter(parts.values()))
+    failed = np.zeros(n, dtype=bool)
+    for c in errors:
+        n_real = rows_of(c)[1]
+        failed[c * chunk : c * chunk + n_real] = True
+        parts[c] = [np.full((n_real, *a.shape[1:]), np.nan if a.dtype.kind == "f" else -1, dtype=a.dtype)
+                    for a in template]
+    outputs = tuple(np.concatenate(a) for a in zip(*(parts[c] for c in range(n_chunks))))
+    return ChunkRun(outputs, wall, tuple(timings), failed, errors, len(done))
 
 
 def _shard(scenario: Scenario, names, devices):

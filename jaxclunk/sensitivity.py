@@ -363,13 +363,13 @@ def gradients(
     options = _options(options, mode)
     computed = _computed_metrics(base, metrics, options.adjoint)
     surrogates = Surrogates() if surrogates is None else surrogates
-    out, _, _ = map_chunks(
+    out = map_chunks(
         lambda ps: _batched(base, names, computed, surrogates, options, ps),
         jnp.asarray,
         values,
         int(min(chunk, values.shape[0])),
         progress=progress,
-    )
+    ).outputs
     return _finish(metrics, computed, single, names, values, *out, options.adjoint, float(base.epsilon))
 
 

@@ -46,6 +46,16 @@ SURROGATE_NAMES = ("time_in_clearance", "onsets", "impact_energy", "peak_impact_
 VEHICLE_METRICS = ("vehicle.jerk_lp",)
 
 
+#: SI unit of each reported metric (by its last name part; "1": a count).
+METRIC_UNITS = {"time_in_clearance": "s", "onsets": "1", "impact_energy": "J", "peak_impact_velocity": "m/s",
+                "jerk_lp": "m/s^3"}
+
+
+def metric_unit(name: str) -> str:
+    """The unit of metric `name` (e.g. "transmission.impact_energy": "J"; "" if unknown)."""
+    return METRIC_UNITS.get(name.rsplit(".", 1)[-1], "")
+
+
 def metric_names(mesh_names) -> tuple[str, ...]:
     """The keys of `Surrogates.finalise` for these lash elements, in its order."""
     return tuple(f"{m}.{n}" for m in mesh_names for n in SURROGATE_NAMES) + VEHICLE_METRICS

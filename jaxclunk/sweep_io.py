@@ -1,82 +1,137 @@
-"""Save and load sweep results as NetCDF (classic format, via scipy.io.netcdf_file).
+"""Sweep results as labelled data: an `xarray.Dataset`, saved as NetCDF4 or Zarr.
 
-NetCDF is the standard self-describing labelled format of the field: every metric is a
-variable with named dimensions (the grid axes for a full-factorial grid, `variant`
-otherwise), the parameter values are coordinate variables, units and the solver result
-codes travel along, and xarray, ncdump or any NetCDF reader opens the file. scipy, already
-a dependency, writes the classic format, so no new package is needed.
+`to_xarray` lays a `SweepResult` out the way NetCDF readers expect: a full-factorial
+grid keeps its axes as dimensions (the varied parameters, with their values as index
+coordinates), samples and lists have one `variant` dimension with the parameter values
+as coordinates along it. Every metric is a float variable (NaN where the solve failed)
+with its unit, `result` (diffrax result code, `jaxclunk.batch.CHUNK_FAILED` = -1 for a
+chunk that could not be solved; `ok` flags success), `n_steps` and `n_rejected` are
+integer variables. Attributes: the varied `parameters`, the scenario's scalar
+parameters as `default.<name>` (with `unit.<name>`), wall and compile time, and the
+store's provenance (`jaxclunk.store`). `save` writes NetCDF4 (HDF5 through h5netcdf) or,
+for a path ending in ".zarr", a Zarr store; `load` reads those and the NetCDF classic
+files the earlier writer (scipy's `netcdf_file`) made.
 """
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 
-from .batch import SweepResult, Variants
+from .batch import ChunkTiming, SweepResult, Variants
+from .scenario import PARAMETERS
+from .surrogates import metric_unit
+
+_INTEGER_VARIABLES = ("result", "n_steps", "n_rejected")
 
 
-def _var_name(name: str) -> str:
-    return name.replace(".", "__")
-
-
-def save(result: SweepResult, path) -> None:
-    from scipy.io import netcdf_file
+def to_xarray(result: SweepResult):
+    """The result as an `xarray.Dataset` (module docstring)."""
+    import xarray as xr
 
     v = result.variants
-    with netcdf_file(str(path), "w") as nc:
-        nc.title = "jaxclunk sweep"
-        nc.parameters = ",".join(v.names)
-        if v.grid_shape is not None:
-            dims = tuple(v.names)
-            for name, axis in v.axes.items():
-                nc.createDimension(name, axis.size)
-                var = nc.createVariable(name, "d", (name,))
-                var[:] = axis
-            shape = v.grid_shape
-        else:
-            dims = ("variant",)
-            nc.createDimension("variant", len(v))
-            for i, name in enumerate(v.names):
-                var = nc.createVariable(name, "d", dims)
-                var[:] = v.values[:, i]
-            shape = (len(v),)
-        for name, values in result.metrics.items():
-            var = nc.createVariable(_var_name(name), "d", dims)
-            var[:] = np.asarray(values).reshape(shape)
-            var.metric = name
-        for name, values, typ in (
-            ("result", result.result, "i"),
-            ("n_steps", result.n_steps, "i"),
-            ("n_rejected", result.n_rejected, "i"),
-        ):
-            var = nc.createVariable(name, typ, dims)
-            var[:] = np.asarray(values).reshape(shape).astype(np.int32)
-        nc.wall_time = float(result.wall_time)
-        nc.compile_time = float(result.compile_time)
+    if v.grid_shape is not None:
+        dims, shape = tuple(v.names), v.grid_shape
+        coords = {name: (name, np.asarray(axis, dtype=float), _unit(name)) for name, axis in v.axes.items()}
+    else:
+        dims, shape = ("variant",), (len(v),)
+        coords = {"variant": np.arange(len(v))}
+        coords.update({name: ("variant", v.values[:, i], _unit(name)) for i, name in enumerate(v.names)})
+    data = {}
+    for name, values in result.metrics.items():
+        data[name] = (dims, np.asarray(values, dtype=float).reshape(shape),
+                      {"units": metric_unit(name), "long_name": name, "metric": name})
+    labels = {"result": "diffrax result code (0: successful, -1: chunk failed)",
+              "n_steps": "solver steps, rejected included", "n_rejected": "rejected steps"}
+    for name in _INTEGER_VARIABLES:
+        data[name] = (dims, np.asarray(getattr(result, name)).astype(np.int32).reshape(shape),
+                      {"long_name": labels[name]})
+    data["ok"] = (dims, result.ok.reshape(shape).astype(np.int8), {"long_name": "1 where the solve succeeded"})
+    attrs = {
+        "title": "jaxclunk sweep",
+        "parameters": ",".join(v.names),
+        "wall_time": float(result.wall_time),
+        "compile_time": float(result.compile_time),
+        "n_devices": int(result.n_devices),
+        "n_resumed": int(result.n_resumed),
+        "timings": json.dumps([[t.index, t.worker, t.compile, t.solve] for t in result.timings]),
+    }
+    for name, value in result.defaults.items():
+        attrs[f"default.{name}"] = float(value)
+        attrs[f"unit.{name}"] = PARAMETERS[name][1]
+    attrs.update(result.attrs)
+    return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def _unit(name: str) -> dict:
+    return {"units": PARAMETERS[name][1]} if name in PARAMETERS else {}
+
+
+def from_xarray(ds) -> SweepResult:
+    """The `SweepResult` of a dataset written by `to_xarray` or by the earlier NetCDF
+    classic writer (metrics named with "__" for "."; no defaults or timings)."""
+    names = tuple(str(ds.attrs["parameters"]).split(","))
+    if "variant" in ds.dims:
+        variants = Variants(names, np.stack([np.asarray(ds[n].values, dtype=float) for n in names], axis=1))
+    else:
+        ds = ds.transpose(*names)
+        variants = Variants.grid({n: np.asarray(ds[n].values, dtype=float) for n in names})
+    metrics = {str(var.attrs["metric"]): np.asarray(var.values, dtype=float).ravel()
+               for var in ds.data_vars.values() if "metric" in var.attrs}
+    ints = {k: np.asarray(ds[k].values).ravel().astype(int) for k in _INTEGER_VARIABLES}
+    attrs = dict(ds.attrs)
+    defaults = {k.split(".", 1)[1]: float(v) for k, v in attrs.items() if k.startswith("default.")}
+    timings = tuple(ChunkTiming(int(i), str(w), float(c), float(s)) for i, w, c, s in json.loads(attrs.get("timings", "[]")))
+    provenance = {k: v for k, v in attrs.items() if k.startswith("jaxclunk.")}
+    return SweepResult(
+        variants=variants,
+        metrics=metrics,
+        **ints,
+        wall_time=float(attrs.get("wall_time", np.nan)),
+        compile_time=float(attrs.get("compile_time", np.nan)),
+        n_devices=int(attrs.get("n_devices", 1)),
+        timings=timings,
+        defaults=defaults,
+        attrs=provenance,
+        n_resumed=int(attrs.get("n_resumed", 0)),
+    )
+
+
+def is_zarr(path) -> bool:
+    """A path that names (or will name) a Zarr store: a ".zarr" suffix or a directory."""
+    path = Path(path)
+    return path.suffix == ".zarr" or path.is_dir()
+
+
+def save(result: SweepResult, path, format: str | None = None) -> None:
+    """Write `result` to `path`: `format` "netcdf" (NetCDF4, h5netcdf) or "zarr"; by
+    default Zarr for a ".zarr" path, NetCDF4 otherwise. An existing file or store at
+    `path` is replaced."""
+    import shutil
+
+    if format is None:
+        format = "zarr" if is_zarr(path) else "netcdf"
+    if format not in ("netcdf", "zarr"):
+        raise ValueError(f"save: format must be 'netcdf' or 'zarr', got {format!r}")
+    ds = to_xarray(result)
+    path = Path(path)
+    if format == "zarr":
+        if path.is_dir():
+            shutil.rmtree(path)
+        ds.to_zarr(path, mode="w", zarr_format=2, consolidated=True)
+    else:
+        ds.to_netcdf(path, engine="h5netcdf", mode="w")
 
 
 def load(path) -> SweepResult:
-    from scipy.io import netcdf_file
+    """Read a result written by `save` (NetCDF4 or Zarr) or by the earlier classic writer."""
+    import xarray as xr
 
-    with netcdf_file(str(path), "r", mmap=False) as nc:
-        names = tuple(nc.parameters.decode().split(",") if isinstance(nc.parameters, bytes) else nc.parameters.split(","))
-        is_grid = "variant" not in nc.dimensions
-        if is_grid:
-            axes = {n: np.array(nc.variables[n][:]) for n in names}
-            variants = Variants.grid(axes)
-        else:
-            values = np.stack([np.array(nc.variables[n][:]) for n in names], axis=1)
-            variants = Variants(names, values)
-        metrics = {}
-        for key, var in nc.variables.items():
-            metric = getattr(var, "metric", None)
-            if metric is not None:
-                metrics[metric.decode() if isinstance(metric, bytes) else metric] = np.array(var[:]).ravel()
-        return SweepResult(
-            variants=variants,
-            metrics=metrics,
-            result=np.array(nc.variables["result"][:]).ravel().astype(int),
-            n_steps=np.array(nc.variables["n_steps"][:]).ravel().astype(int),
-            n_rejected=np.array(nc.variables["n_rejected"][:]).ravel().astype(int),
-            wall_time=float(nc.wall_time),
-            compile_time=float(nc.compile_time),
-        )
+    path = Path(path)
+    if not path.exists():
+        raise ValueError(f"load: no sweep result at {path}")
+    opened = xr.open_zarr(path) if path.is_dir() else xr.open_dataset(path)
+    with opened as ds:
+        return from_xarray(ds.load())
