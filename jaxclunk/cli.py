@@ -218,6 +218,7 @@ def _cpu_devices(n: int | None) -> list | None:
 
 
 def _cmd_sweep(args) -> int:
+    import contextlib
     import time
 
     import numpy as np
@@ -228,8 +229,16 @@ def _cmd_sweep(args) -> int:
         raise _UsageError("jaxclunk sweep: error: --chunk must be at least 1")
     if bool(args.grid) == bool(args.sample):
         raise _UsageError("jaxclunk sweep: error: give either --grid axes or --sample bounds")
+    if args.workers is not None and args.scheduler is not None:
+        raise _UsageError("jaxclunk sweep: error: give --workers (a local cluster) or --scheduler, not both")
+    on_cluster = args.workers is not None or args.scheduler is not None
+    if on_cluster and args.devices is not None:
+        raise _UsageError("jaxclunk sweep: error: --devices does not apply with --workers/--scheduler "
+                          "(each worker solves on one device)")
+    if args.resume and not args.out:
+        raise _UsageError("jaxclunk sweep: error: --resume needs --out, the store to resume")
     # before the first JAX operation (the scenario's arrays): the CPU devices are fixed then
-    devices = _cpu_devices(args.devices)
+    devices = None if on_cluster else _cpu_devices(args.devices)
 
     from .batch import Variants, sweep
     from .scenario import accessor, hill_crest, set_parameters
@@ -255,14 +264,39 @@ def _cmd_sweep(args) -> int:
         accessor(scenario, name)
     from .solver import SolverOptions
 
+    engine = contextlib.nullcontext()
+    if on_cluster:
+        from .distributed import cluster
+
+        engine = cluster(workers=args.workers, scheduler=args.scheduler)
     start, cpu_start = time.perf_counter(), time.process_time()
-    result = sweep(scenario, variants, chunk=args.chunk, progress=not args.quiet, sort_by=args.sort_by,
-                   options=SolverOptions(solver=args.solver), devices=devices)
+    try:
+        with engine as client:
+            result = sweep(scenario, variants, chunk=args.chunk, progress=not args.quiet, sort_by=args.sort_by,
+                           options=SolverOptions(solver=args.solver), devices=devices, client=client,
+                           out=args.out, resume=args.resume)
+    except KeyboardInterrupt:
+        if not args.out:
+            raise
+        from .store import chunks_kept, journal_path
+
+        print(f"\njaxclunk sweep: interrupted; {chunks_kept(args.out)} finished chunk(s) kept in "
+              f"{journal_path(args.out)}: rerun with --resume to solve the rest", file=sys.stderr)
+        return 130
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     n = len(variants)
-    print(f"variants: {n}, failed: {result.n_failed}, wall time: {wall:.1f} s, "
-          f"{n / wall:.3g} variants/s (first chunk incl. compile {result.compile_time:.1f} s), "
-          f"CPU {cpu / wall:.0%} on {result.n_devices} device(s), solver {args.solver}")
+    where = (f"{len(result.by_worker())} worker process(es)" if on_cluster
+             else f"{result.n_devices} device(s), CPU {cpu / wall:.0%}")
+    print(f"variants: {n}, failed: {result.n_failed}, wall time: {wall:.1f} s, {n / wall:.3g} variants/s "
+          f"on {where}, solver {args.solver}")
+    solve = sum(t.solve for t in result.timings)
+    print(f"compile {result.compile_time:.1f} s (trace, lowering, XLA compile or persistent-cache load), "
+          f"solve {solve:.1f} s, over {len(result.timings)} chunk(s) solved"
+          + (f"; {result.n_resumed} chunk(s) read back from the store" if result.n_resumed else ""))
+    if on_cluster:
+        for worker, row in sorted(result.by_worker().items()):
+            print(f"  worker {worker}: {row['chunks']} chunk(s), compile {row['compile']:.1f} s, "
+                  f"solve {row['solve']:.1f} s")
     print(f"steps per variant: median {np.median(result.n_steps):.0f}, max {np.max(result.n_steps)}; "
           f"rejected: median {np.median(result.n_rejected):.0f}")
     for f in result.failures():
@@ -274,7 +308,6 @@ def _cmd_sweep(args) -> int:
     if vals.size:
         print(f"{args.metric}: min {vals.min():.4g}, median {np.median(vals):.4g}, max {vals.max():.4g}")
     if args.out:
-        result.to_netcdf(args.out)
         print(f"results written to {args.out}")
     if args.figure:
         from .plotting import plot_sweep_heatmap
@@ -368,8 +401,16 @@ def _build_parser() -> _Parser:
     p.add_argument("--devices", type=int, default=None, metavar="N",
                    help="XLA CPU devices each chunk is split across (default: one per usable CPU for a "
                         "Rosenbrock solver, 1 for the others)")
+    p.add_argument("--workers", type=_positive_int, default=None, metavar="N",
+                   help="solve the chunks on a local Dask cluster of N worker processes, one core each")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="solve the chunks on the Dask cluster of this running scheduler, e.g. tcp://host:8786")
     p.add_argument("--metric", default="transmission.impact_energy", help="metric for the summary and heat map")
-    p.add_argument("--out", default=None, help="NetCDF file for the results")
+    p.add_argument("--out", default=None,
+                   help="results: NetCDF4 file, or a Zarr store for a path ending in .zarr; finished chunks "
+                        "are kept in OUT.chunks/ while the sweep runs")
+    p.add_argument("--resume", action="store_true",
+                   help="finish the interrupted sweep stored at --out: solve only its missing chunks")
     p.add_argument("--figure", default=None, help="PNG heat map over the first two grid axes")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_sweep)

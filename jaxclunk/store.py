@@ -18,6 +18,7 @@ refused rather than overwritten: it holds finished work.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -145,7 +146,10 @@ class ChunkStore:
                 raise ValueError(f"resume: {out} is not a resumable jaxclunk sweep store ({exc}); "
                                  "nothing was changed") from None
             _refuse_other(stored_manifest, manifest, out)
-            return cls(out, manifest, complete=stored)
+            n_chunks = -(-len(variants) // int(chunk))
+            # nothing solved in this run: no timings, every chunk read back
+            return cls(out, manifest, complete=dataclasses.replace(
+                stored, wall_time=0.0, compile_time=0.0, timings=(), n_resumed=n_chunks))
         journal.mkdir(parents=True)
         _atomic_write(journal / MANIFEST, json.dumps(manifest, indent=1, sort_keys=True).encode())
         return cls(out, manifest)
