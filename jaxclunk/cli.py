@@ -285,10 +285,10 @@ def _cmd_sweep(args) -> int:
         return 130
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     n = len(variants)
-    where = (f"{len(result.by_worker())} worker process(es)" if on_cluster
-             else f"{result.n_devices} device(s), CPU {cpu / wall:.0%}")
-    print(f"variants: {n}, failed: {result.n_failed}, wall time: {wall:.1f} s, {n / wall:.3g} variants/s "
-          f"on {where}, solver {args.solver}")
+    where = (f"on {len(result.by_worker())} worker process(es)" if on_cluster
+             else f"CPU {cpu / wall:.0%} on {result.n_devices} device(s)")
+    print(f"variants: {n}, failed: {result.n_failed}, wall time: {wall:.1f} s, {n / wall:.3g} variants/s, "
+          f"{where}, solver {args.solver}")
     solve = sum(t.solve for t in result.timings)
     print(f"compile {result.compile_time:.1f} s (trace, lowering, XLA compile or persistent-cache load), "
           f"solve {solve:.1f} s, over {len(result.timings)} chunk(s) solved"
