@@ -132,7 +132,8 @@ class SweepResult:
     is this run's, compile included; `compile_time` [s] the time spent compiling (or
     loading compiled programs from the persistent cache), summed over the processes
     that solved chunks, one `ChunkTiming` each in `timings`; `n_devices` chunks were
-    split over; `n_resumed` chunks were read back from an interrupted run's store.
+    split over; `n_resumed` chunks were read back from an interrupted run's store;
+    `errors` {chunk index: message} of chunks that failed twice on a cluster.
     `defaults` are the scenario's scalar parameters (the values of those not varied),
     `attrs` provenance written with the results (`jaxclunk.store`)."""
 
@@ -148,6 +149,7 @@ class SweepResult:
     defaults: dict = dataclasses.field(default_factory=dict)
     attrs: dict = dataclasses.field(default_factory=dict)
     n_resumed: int = 0
+    errors: dict = dataclasses.field(default_factory=dict)
 
     @property
     def ok(self) -> np.ndarray:
@@ -332,9 +334,10 @@ def sweep(
         defaults=scenario_defaults(base),
         attrs={} if store is None else store.attrs,
         n_resumed=run.n_resumed,
+        errors=run.errors,
     )
     if store is not None:
-        store.finish(res, run.errors)
+        store.finish(res)
     return res
 
 
@@ -488,7 +491,7 @@ def map_chunks(solve, build, values, chunk: int, *, progress=False, keep=None, c
             )
     wall = time.perf_counter() - t_start
     if not parts:
-        raise RuntimeError(f"map_chunks: every chunk failed; chunk 0: {errors.get(0)}")
+        raise RuntimeError(f"map_chunks: every chunk failed; {next(iter(errors.values()), 'no chunk ran')}")
     template = next(iter(parts.values()))
     failed = np.zeros(n, dtype=bool)
     for c in errors:

@@ -299,6 +299,8 @@ def _cmd_sweep(args) -> int:
                   f"solve {row['solve']:.1f} s")
     print(f"steps per variant: median {np.median(result.n_steps):.0f}, max {np.max(result.n_steps)}; "
           f"rejected: median {np.median(result.n_rejected):.0f}")
+    for c, message in sorted(result.errors.items()):
+        print(f"chunk {c}: {message}; its variants are flagged chunk_failed (--resume tries it again)")
     for f in result.failures():
         print(f"failed: {f}")
     if args.metric not in result.metrics:

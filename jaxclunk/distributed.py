@@ -97,24 +97,41 @@ def _task(digest: str, blob: bytes, rows, n_real):
     return fn(*program, rows, n_real)
 
 
-def solve_chunks(client, fn, program: tuple, chunks: dict):
+def solve_chunks(client, fn, program: tuple, chunks: dict, *, in_flight: int | None = None):
     """Submit `fn(*program, rows, n_real)` for every chunk {index: (rows, n_real)} as a
     task and yield (index, arrays, timing) as they finish; a chunk that failed twice
-    yields (index, None, message). Unfinished tasks are cancelled when the caller stops
+    yields (index, None, message). At most `in_flight` tasks are submitted at a time
+    (default: 4 per worker thread, at least 16), so the scheduler holds O(workers) task
+    payloads rather than O(chunks). Unfinished tasks are cancelled when the caller stops
     early (Ctrl-C)."""
     import cloudpickle
     from distributed import as_completed
 
+    if in_flight is None:
+        threads = sum(w.get("nthreads", 1) for w in client.scheduler_info().get("workers", {}).values())
+        in_flight = max(4 * threads, 16)
     blob = cloudpickle.dumps((fn, program))
     digest = hashlib.sha256(blob).hexdigest()
     token = uuid.uuid4().hex[:8]
-    futures = {
-        client.submit(_task, digest, blob, rows, n_real, key=f"jaxclunk-chunk-{c}-{token}", pure=False, retries=1): c
-        for c, (rows, n_real) in chunks.items()
-    }
+    pending = iter(chunks.items())
+    futures = {}
+
+    def submit_next():
+        for c, (rows, n_real) in pending:
+            future = client.submit(_task, digest, blob, rows, n_real, key=f"jaxclunk-chunk-{c}-{token}",
+                                   pure=False, retries=1)
+            futures[future] = c
+            return future
+        return None
+
+    first = [f for f in (submit_next() for _ in range(in_flight)) if f is not None]
+    queue = as_completed(first)
     try:
-        for future in as_completed(futures):
-            c = futures[future]
+        for future in queue:
+            c = futures.pop(future)
+            following = submit_next()
+            if following is not None:
+                queue.add(following)
             if future.status == "finished":
                 arrays, timing = future.result()
                 yield c, arrays, timing

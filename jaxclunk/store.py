@@ -173,7 +173,7 @@ class ChunkStore:
         np.savez(buf, *arrays)
         _atomic_write(self._chunk_file(c), buf.getvalue())
 
-    def finish(self, result, errors: dict) -> None:
+    def finish(self, result) -> None:
         """Write the labelled result to `out`; remove the journal unless chunks failed."""
         from .sweep_io import is_zarr, save
 
@@ -183,7 +183,7 @@ class ChunkStore:
         save(result, tmp, format="zarr" if zarr else "netcdf")
         _remove(self.out)
         os.replace(tmp, self.out)
-        if not errors:
+        if not result.errors:
             shutil.rmtree(self.journal)
 
 

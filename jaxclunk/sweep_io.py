@@ -57,6 +57,7 @@ def to_xarray(result: SweepResult):
         "n_devices": int(result.n_devices),
         "n_resumed": int(result.n_resumed),
         "timings": json.dumps([[t.index, t.worker, t.compile, t.solve] for t in result.timings]),
+        "chunk_errors": json.dumps({str(c): m for c, m in result.errors.items()}),
     }
     for name, value in result.defaults.items():
         attrs[f"default.{name}"] = float(value)
@@ -96,6 +97,7 @@ def from_xarray(ds) -> SweepResult:
         defaults=defaults,
         attrs=provenance,
         n_resumed=int(attrs.get("n_resumed", 0)),
+        errors={int(c): m for c, m in json.loads(attrs.get("chunk_errors", "{}")).items()},
     )
 
 
