@@ -16,7 +16,9 @@ worker's compile is every later worker's load (`jaxclunk._cache`). A chunk whose
 worker dies is rescheduled by the scheduler (the local cluster allows one such death
 per chunk: `distributed.scheduler.allowed-failures` = 1; an external scheduler keeps its
 own setting, Dask's default is 3), one that raises is run once more (`retries=1`); a
-second failure is reported for that chunk, and the other chunks complete.
+second failure is reported for that chunk, and the other chunks complete. At most a few
+tasks per worker thread are in flight, so the scheduler's memory does not grow with the
+number of chunks (docs/scale.md).
 """
 
 from __future__ import annotations
