@@ -19,6 +19,12 @@ side by side, hung in a 64-variant run (both threads idle inside the jit wrapper
 
 A variant whose solve fails keeps its diffrax result code and is flagged; its metrics
 are NaN and `SweepResult.ok` is False there, so statistics can exclude it.
+
+Beyond one process, `sweep(..., client=...)` runs each chunk as a task on a Dask cluster
+(`jaxclunk.distributed`), and `sweep(..., out=...)` keeps each finished chunk on disk as
+it completes, so that `resume=True` solves only what is missing (`jaxclunk.store`); the
+results are labelled data (`SweepResult.to_xarray`, `jaxclunk.sweep_io`). Both go through
+`map_chunks`, the one chunk loop.
 """
 
 from __future__ import annotations
