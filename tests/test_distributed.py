@@ -83,27 +83,26 @@ def test_cluster_sweep_equals_in_process(crest, grid, reference, client):
 
 
 def test_killed_worker_loses_no_variant(crest, grid, reference, client):
-    """SIGKILL one worker while it holds a chunk (it is tracing the program again: the
-    workers' unpickled programs are dropped first): its chunk runs elsewhere and every
-    variant comes back, equal to the in-process sweep."""
-    client.run(lambda: __import__("jaxclunk.distributed").distributed._PROGRAMS.clear())
+    """SIGKILL one worker while it holds a chunk (it is tracing the program again: its
+    unpickled program is dropped first; the other worker keeps its own): its chunk runs
+    elsewhere and every variant comes back, equal to the in-process sweep."""
     pids = client.run(os.getpid)
+    victim = sorted(pids)[0]
+    client.run(lambda: __import__("jaxclunk.distributed").distributed._PROGRAMS.clear(), workers=[victim])
     box = {}
     thread = threading.Thread(target=lambda: box.setdefault("result", sweep(crest, grid, chunk=2, client=client)))
     thread.start()
     deadline = time.time() + 60
-    busy = []
-    while not busy and time.time() < deadline:
-        busy = [w for w, tasks in client.processing().items() if tasks and w in pids]
+    while not client.processing().get(victim) and time.time() < deadline:
         time.sleep(0.05)
-    assert busy, "no worker started a chunk"
+    assert client.processing().get(victim), "the worker to kill started no chunk"
     time.sleep(1.0)  # inside the chunk (tracing and loading take seconds)
-    os.kill(pids[busy[0]], signal.SIGKILL)
+    os.kill(pids[victim], signal.SIGKILL)
     thread.join(timeout=300)
     result = box["result"]
     assert_same_metrics(result, reference)
-    killed = f"{os.uname().nodename}:{pids[busy[0]]}"
-    assert killed not in result.by_worker()  # it finished nothing: its chunks were re-run
+    killed = f"{os.uname().nodename}:{pids[victim]}"
+    assert killed not in result.by_worker()  # it finished nothing: its chunk was re-run
     assert sum(w["chunks"] for w in result.by_worker().values()) == 3
 
 
