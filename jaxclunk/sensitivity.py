@@ -455,10 +455,10 @@ def _smoothed(base, names, metrics, single, points, smoothing, surrogates, optio
     computed = metric_names(base)
     n_lanes = rows.shape[0]
     per_chunk = int(math.ceil(n_lanes / math.ceil(n_lanes / chunk)))  # the least padding
-    (value, tangent, result, n_steps), _, _ = map_chunks(
+    value, tangent, result, n_steps = map_chunks(
         lambda r: _directional_batch(base, names, computed, surrogates, options, r),
         jnp.asarray, rows, per_chunk, progress=progress,
-    )
+    ).outputs
     shape = (n_points, n, xi.size)
     result = np.asarray(result).astype(int).reshape(shape)
     lane_ok = result == result_code("successful")
@@ -548,13 +548,13 @@ def gradients(
     if smoothing is not None:
         return _smoothed(base, names, metrics, single, values, smoothing, surrogates, options, chunk, progress)
     computed = _computed_metrics(base, metrics, options.adjoint)
-    out, _, _ = map_chunks(
+    out = map_chunks(
         lambda ps: _batched(base, names, computed, surrogates, options, ps),
         jnp.asarray,
         values,
         int(min(chunk, values.shape[0])),
         progress=progress,
-    )
+    ).outputs
     return _finish(metrics, computed, single, names, values, *out, options.adjoint, float(base.epsilon))
 
 
