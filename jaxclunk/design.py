@@ -78,7 +78,7 @@ def optimise(
     at the smoothing width `epsilon` of the gradients (`sensitivity.GRADIENT_EPSILON`)."""
     base = _at_epsilon(base, epsilon)
     names, lo, hi = check_parameter_bounds(base, bounds)
-    check_request(base, _one_metric(metric), names)
+    check_request(base, _one_metric(metric), names, surrogates)
     if not isinstance(max_iterations, (int, np.integer)) or max_iterations < 1:
         raise ValueError(f"design: max_iterations must be a positive integer, got {max_iterations!r}")
     if start is not None:

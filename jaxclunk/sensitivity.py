@@ -51,7 +51,6 @@ from .simulate import SurrogateRates, _solve, mesh_names
 from .smoothing import Estimate, Smoothing, estimate
 from .solver import SolverOptions, result_code, result_name
 from .surrogates import Surrogates
-from .surrogates import metric_names as surrogate_metric_names
 
 MODES = ("reverse", "forward")
 
@@ -84,11 +83,12 @@ NON_DIFFERENTIABLE = {
 }
 
 
-def metric_names(scenario: Scenario) -> tuple[str, ...]:
-    """The differentiable surrogate metrics of `scenario`: per lash element
-    `<mesh>.time_in_clearance` [s], `.onsets` [-], `.impact_energy` [J],
-    `.peak_impact_velocity` [m/s], and the vehicle's `vehicle.jerk_lp` [m/s³]."""
-    return surrogate_metric_names(mesh_names(scenario))
+def metric_names(scenario: Scenario, surrogates: Surrogates | None = None) -> tuple[str, ...]:
+    """The differentiable surrogate metrics of `scenario` (with `surrogates`, default
+    `Surrogates()`): per lash element `<mesh>.time_in_clearance` [s], `.onsets` [-],
+    `.impact_energy` [J], `.peak_impact_velocity` [m/s], `.first_reengagement_time` [s],
+    `_velocity` [m/s] and `_energy` [J], and the vehicle's `vehicle.jerk_lp` [m/s³]."""
+    return (Surrogates() if surrogates is None else surrogates).metric_names(mesh_names(scenario))
 
 
 def _leaf_positions(scenario: Scenario, names) -> list[int]:
@@ -120,11 +120,11 @@ def default_parameters(scenario: Scenario) -> tuple[str, ...]:
     return tuple(out)
 
 
-def check_request(scenario: Scenario, metric, parameters) -> tuple[tuple[str, ...], np.ndarray]:
+def check_request(scenario: Scenario, metric, parameters, surrogates=None) -> tuple[tuple[str, ...], np.ndarray]:
     """Validate a gradient request before anything is traced: the metric (a name or a
     sequence of names) is a surrogate, every parameter is a known, scalar,
     differentiable parameter, listed once. Returns (names, values at the scenario's point)."""
-    known = metric_names(scenario)
+    known = metric_names(scenario, surrogates)
     for m in _metrics_arg(metric)[0]:
         if m not in known:
             raise ValueError(f"sensitivity: unknown metric {m!r}; differentiable metrics: {', '.join(known)}")
@@ -235,10 +235,10 @@ def _batched(scenario, names, metrics, surrogates, options, ps):
     return jax.vmap(lambda p: _jacobian(scenario, names, metrics, surrogates, options, p))(ps)
 
 
-def _computed_metrics(scenario, metrics, mode) -> tuple[str, ...]:
+def _computed_metrics(scenario, metrics, mode, surrogates) -> tuple[str, ...]:
     """Forward mode costs the same for any number of outputs: it computes every metric
     (one compiled program serves them all); reverse mode only those asked for."""
-    return metric_names(scenario) if mode == "forward" else tuple(metrics)
+    return metric_names(scenario, surrogates) if mode == "forward" else tuple(metrics)
 
 
 def _metrics_arg(metric) -> tuple[tuple[str, ...], bool]:
@@ -452,7 +452,7 @@ def _smoothed(base, names, metrics, single, points, smoothing, surrogates, optio
     directions = np.broadcast_to(np.eye(n)[None, :, None, :], lanes.shape)
     rows = np.concatenate([lanes, directions], axis=-1).reshape(-1, 2 * n)
     batched_scenario(base, names, rows[:, :n])  # every jittered point validated (knot order, signs)
-    computed = metric_names(base)
+    computed = metric_names(base, surrogates)
     n_lanes = rows.shape[0]
     per_chunk = int(math.ceil(n_lanes / math.ceil(n_lanes / chunk)))  # the least padding
     value, tangent, result, n_steps = map_chunks(
@@ -504,14 +504,14 @@ def gradient(
     (`jaxclunk.smoothing`), `chunk` lanes per batch; None: the pointwise derivative."""
     scenario = _at_epsilon(scenario, epsilon)
     parameters = default_parameters(scenario) if parameters is None else parameters
-    names, p0 = check_request(scenario, metric, parameters)
+    surrogates = Surrogates() if surrogates is None else surrogates
+    names, p0 = check_request(scenario, metric, parameters, surrogates)
     metrics, single = _metrics_arg(metric)
     options = _options(options, mode, smoothing)
-    surrogates = Surrogates() if surrogates is None else surrogates
     if smoothing is not None:
         _check_chunk(chunk)
         return _smoothed(scenario, names, metrics, single, p0[None], smoothing, surrogates, options, chunk, progress)
-    computed = _computed_metrics(scenario, metrics, options.adjoint)
+    computed = _computed_metrics(scenario, metrics, options.adjoint, surrogates)
     out = _single(scenario, names, computed, surrogates, options, jnp.asarray(p0))
     return _finish(metrics, computed, single, names, p0[None], *(np.asarray(a)[None] for a in out), options.adjoint,
                    float(scenario.epsilon))
@@ -536,7 +536,8 @@ def gradients(
     `chunk` points (pointwise) or lanes (smoothed) per compiled vmap batch. Every point
     is validated (e.g. knot order) before anything is solved."""
     base = _at_epsilon(base, epsilon)
-    names, _ = check_request(base, metric, parameters)
+    surrogates = Surrogates() if surrogates is None else surrogates
+    names, _ = check_request(base, metric, parameters, surrogates)
     metrics, single = _metrics_arg(metric)
     values = np.asarray(values, dtype=float)
     if values.ndim != 2 or values.shape[1] != len(names) or values.shape[0] < 1:
@@ -544,10 +545,9 @@ def gradients(
     _check_chunk(chunk)
     batched_scenario(base, names, values)  # every point validated at once (knot order, signs)
     options = _options(options, mode, smoothing)
-    surrogates = Surrogates() if surrogates is None else surrogates
     if smoothing is not None:
         return _smoothed(base, names, metrics, single, values, smoothing, surrogates, options, chunk, progress)
-    computed = _computed_metrics(base, metrics, options.adjoint)
+    computed = _computed_metrics(base, metrics, options.adjoint, surrogates)
     out = map_chunks(
         lambda ps: _batched(base, names, computed, surrogates, options, ps),
         jnp.asarray,

@@ -86,9 +86,16 @@ def metric_unit(name: str) -> str:
     return METRIC_UNITS.get(name.rsplit(".", 1)[-1], "")
 
 
-def metric_names(mesh_names) -> tuple[str, ...]:
-    """The keys of `Surrogates.finalise` for these lash elements, in its order."""
-    return tuple(f"{m}.{n}" for m in mesh_names for n in SURROGATE_NAMES) + VEHICLE_METRICS
+#: The accumulators and metrics of the first re-engagement (`Surrogates.first_reengagement`).
+FIRST_STATES = 4
+FIRST_METRICS = 3
+
+
+def metric_names(mesh_names, first_reengagement: bool = True) -> tuple[str, ...]:
+    """The keys of `Surrogates.finalise` for these lash elements, in its order (without
+    the `first_reengagement_*` ones when `first_reengagement` is False)."""
+    names = SURROGATE_NAMES if first_reengagement else SURROGATE_NAMES[:-FIRST_METRICS]
+    return tuple(f"{m}.{n}" for m in mesh_names for n in names) + VEHICLE_METRICS
 
 
 class Surrogates(eqx.Module):
@@ -97,7 +104,8 @@ class Surrogates(eqx.Module):
     time-in-clearance indicator, `exponent` p [-], `velocity_scale` v_s [m/s],
     `jerk_scale` j_s [m/s³]; of the first re-engagement the band width `first_width`
     w_f [m], the arming depth `arm_depth` d_a [m] and time `arm_time` τ_a [s], and the
-    weight decay `first_decay` λ [-]."""
+    weight decay `first_decay` λ [-]; `first_reengagement` False leaves those states out
+    (a static choice: another state vector, another compiled program)."""
 
     width: ArrayLike = 5e-6
     clearance_width: ArrayLike = 1e-6
@@ -109,6 +117,7 @@ class Surrogates(eqx.Module):
     arm_depth: ArrayLike = 1e-6
     arm_time: ArrayLike = 1e-3
     first_decay: ArrayLike = 16.0
+    first_reengagement: bool = eqx.field(static=True, default=True)
 
     def __check_init__(self):
         for name in ("width", "clearance_width", "exponent", "velocity_scale", "jerk_scale", "first_width",
@@ -116,14 +125,22 @@ class Surrogates(eqx.Module):
             check_positive(f"surrogates: {name}", getattr(self, name))
         check_nonnegative("surrogates: clearance_offset", self.clearance_offset)
 
+    @property
+    def per_mesh(self) -> int:
+        """Accumulators per lash element."""
+        return len(PER_MESH) - (0 if self.first_reengagement else FIRST_STATES)
+
+    def metric_names(self, mesh_names) -> tuple[str, ...]:
+        return metric_names(mesh_names, self.first_reengagement)
+
     def n_states(self, n_lash: int) -> int:
-        return len(PER_MESH) * n_lash + len(VEHICLE)
+        return self.per_mesh * n_lash + len(VEHICLE)
 
     def atol(self, n_lash: int):
         """Absolute tolerances of the accumulators: time [s], onsets [-], energy [J],
         velocity moment [-], armed time [s], first gate [-], its velocity [m/s] and time [s]
         moments per lash element, then the jerk moment [-]."""
-        per = jnp.array([1e-4, 1e-1, 1e-5, 1e-1, 1e-4, 1e-4, 1e-6, 1e-6])
+        per = jnp.array([1e-4, 1e-1, 1e-5, 1e-1, 1e-4, 1e-4, 1e-6, 1e-6])[: self.per_mesh]
         return jnp.concatenate([jnp.tile(per, n_lash), jnp.array([1e-1])])
 
     def rates(self, t, lash, m_eff, x, xd, jerk, acc):
@@ -138,7 +155,10 @@ class Surrogates(eqx.Module):
         energy = 0.5 * m_eff * xd**2 * flux
         vel = (jnp.abs(xd) / self.velocity_scale) ** self.exponent * flux
         wf = self.first_width
-        own = acc[: len(PER_MESH) * lash.shape[0]].reshape(lash.shape[0], len(PER_MESH))
+        if not self.first_reengagement:
+            per = jnp.stack([gap, flux, energy, vel], axis=-1).reshape(-1)
+            return jnp.concatenate([per, jnp.atleast_1d((jnp.abs(jerk) / self.jerk_scale) ** self.exponent)])
+        own = acc[: self.per_mesh * lash.shape[0]].reshape(lash.shape[0], self.per_mesh)
         armed = -jnp.expm1(-own[:, 4] / self.arm_time)
         deep = 1.0 - contact_indicator(x, lash - 2.0 * self.arm_depth, self.arm_depth / 20.0)
         weight = (1.0 - own[:, 5]) * armed * _closing_flux(x, xd, lash, wf)
@@ -151,18 +171,19 @@ class Surrogates(eqx.Module):
         """Metric values from the accumulated integrals (`m_eff` [kg] per lash element);
         the first re-engagement time is NaN where there was none (its velocity 0)."""
         n = len(mesh_names)
-        per = acc[: len(PER_MESH) * n].reshape(n, len(PER_MESH))
+        per = acc[: self.per_mesh * n].reshape(n, self.per_mesh)
         values = []
         for i in range(n):
-            weight = per[i, 5] / self.first_decay  # W = H/λ
-            seen = per[i, 5] > 1e-3  # a first re-engagement happened
-            safe = jnp.where(seen, weight, 1.0)
-            v1 = jnp.where(seen, per[i, 6] / safe, 0.0)
-            values += [per[i, 0], per[i, 1], per[i, 2], self.velocity_scale * _root(per[i, 3], self.exponent),
-                       jnp.where(seen, per[i, 7] / safe, jnp.nan), v1, 0.5 * m_eff[i] * v1**2]
-        q = acc[len(PER_MESH) * n]
+            values += [per[i, 0], per[i, 1], per[i, 2], self.velocity_scale * _root(per[i, 3], self.exponent)]
+            if self.first_reengagement:
+                weight = per[i, 5] / self.first_decay  # W = H/λ
+                seen = per[i, 5] > 1e-3  # a first re-engagement happened
+                safe = jnp.where(seen, weight, 1.0)
+                v1 = jnp.where(seen, per[i, 6] / safe, 0.0)
+                values += [jnp.where(seen, per[i, 7] / safe, jnp.nan), v1, 0.5 * m_eff[i] * v1**2]
+        q = acc[self.per_mesh * n]
         values.append(self.jerk_scale * _root(q / duration, self.exponent))
-        return dict(zip(metric_names(mesh_names), values))
+        return dict(zip(self.metric_names(mesh_names), values))
 
 
 def _closing_flux(x, xd, lash, w):
