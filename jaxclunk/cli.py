@@ -144,21 +144,27 @@ def _print_metrics(metrics: dict, title: str) -> None:
 
 
 def _cmd_simulate(args) -> int:
+    """Clunk metrics of the hill crest. Smoothed law (default): one solve with `--solver`
+    (default Rodas5P) at `SolverOptions()` × `--tolerance-scale`, its |x| = δ/2 crossings
+    located on the dense output (`jaxclunk.crossings`), the online surrogates accumulated
+    in the same solve (unless `--no-surrogates`). `--exact`: the event-driven reference
+    (`jaxclunk.reference.REFERENCE_OPTIONS`). Solver, method and tolerances are printed in
+    `metrics["solver"]`."""
     import numpy as np
 
     from .metrics import measure
-    from .simulate import simulate
 
     scenario = _scenario_from_args(args)
     law = "exact" if args.exact else "smoothed"
-    sol, metrics = measure(scenario, law, sample_dt=args.sample_dt)
-    if not args.exact and not args.no_surrogates:
+    if args.exact:
+        sol, metrics = measure(scenario, law, sample_dt=args.sample_dt)
+    else:
         from .solver import SolverOptions
+        from .surrogates import Surrogates
 
-        sim = simulate(scenario, options=SolverOptions(solver=args.solver).scaled(args.tolerance_scale))
-        metrics["surrogates"] = {k: float(v) for k, v in sim.surrogates.items()}
-        metrics["solver"]["surrogate_result"] = int(sim.result)
-        metrics["solver"]["surrogate_steps"] = int(sim.n_steps)
+        options = SolverOptions(solver=args.solver).scaled(args.tolerance_scale)
+        sol, metrics = measure(scenario, law, options=options, sample_dt=args.sample_dt,
+                               surrogates=None if args.no_surrogates else Surrogates())
     if args.out:
         from .plotting import write_simulation_figures
 
@@ -344,9 +350,9 @@ def _build_parser() -> _Parser:
     p.add_argument("--out", default=None, help="directory for figures")
     p.add_argument("--json", action="store_true", help="print JSON metrics")
     p.add_argument("--sample-dt", type=_positive_float, default=1e-4, help="dense sample interval [s]")
-    p.add_argument("--no-surrogates", action="store_true", help="skip the online surrogate solve")
+    p.add_argument("--no-surrogates", action="store_true", help="leave the online surrogates out of the solve")
     p.add_argument("--tolerance-scale", type=_positive_float, default=1.0,
-                   help="scale every tolerance of the surrogate solve (1e-3: the gradients' tolerances)")
+                   help="scale every tolerance of the smoothed solve (1e-3: the gradients' tolerances)")
     p.add_argument("--t1", type=_positive_float, default=5.0, help="end of the horizon [s] (default 5)")
     _add_solver_argument(p)
     p.set_defaults(func=_cmd_simulate)

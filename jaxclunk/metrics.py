@@ -89,13 +89,52 @@ def clunk_metrics(scenario: Scenario, sol: EventSolution, burst_gap: float = BUR
     return {"meshes": meshes, "vehicle": vehicle, "solver": solver}
 
 
-def measure(scenario: Scenario, law: str = "exact", *, options=None, sample_dt: float = 1e-4):
-    """Solve `scenario` event-driven with `law` and compute its clunk metrics.
+METHODS = ("crossings", "events")
+
+
+def measure(scenario: Scenario, law: str = "exact", *, options=None, sample_dt: float = 1e-4, method=None,
+            surrogates=None):
+    """Solve `scenario` with `law` and compute its clunk metrics: (EventSolution, metrics dict).
 
     The one entry point the CLI, the studies, the notebooks and the tests use to get
-    spec §7 metrics: returns (EventSolution, metrics dict).
+    spec §7 metrics. `method`: "events", the event-driven loop of
+    `jaxclunk.reference.event_driven_solve` (one restarted solve per contact change; the
+    only method for the exact law), or "crossings", one solve of the smoothed model with
+    its |x| = δ/2 crossings located on the dense output afterwards
+    (`jaxclunk.crossings.crossing_solve`; the default for the smoothed law). `options`:
+    solver and tolerances (default `jaxclunk.reference.REFERENCE_OPTIONS`), stated in
+    `metrics["solver"]` with the method. `surrogates` (a `jaxclunk.surrogates.Surrogates`,
+    crossings only): accumulate the online surrogates in the same solve, reported as
+    `metrics["surrogates"]`.
     """
-    from .reference import event_driven_solve
+    from .reference import REFERENCE_OPTIONS, event_driven_solve
 
-    sol = event_driven_solve(scenario, law, options=options, sample_dt=sample_dt)
-    return sol, clunk_metrics(scenario, sol)
+    if law not in ("exact", "smoothed"):
+        raise ValueError(f"measure: law must be 'exact' or 'smoothed', got {law!r}")
+    method = ("crossings" if law == "smoothed" else "events") if method is None else method
+    if method not in METHODS:
+        raise ValueError(f"measure: method must be one of {METHODS}, got {method!r}")
+    if method == "crossings" and law != "smoothed":
+        raise ValueError("measure: method 'crossings' locates contact changes of the smoothed law only; "
+                         "the exact law needs method='events'")
+    if surrogates is not None and method != "crossings":
+        raise ValueError("measure: surrogates are accumulated by method 'crossings' only")
+    options = REFERENCE_OPTIONS if options is None else options
+    if method == "crossings":
+        from .crossings import crossing_solve
+        from .simulate import SurrogateRates
+
+        extra = None if surrogates is None else SurrogateRates(scenario, surrogates)
+        sol = crossing_solve(scenario, options=options, sample_dt=sample_dt, extra=extra)
+    else:
+        sol = event_driven_solve(scenario, law, options=options, sample_dt=sample_dt)
+    metrics = clunk_metrics(scenario, sol)
+    metrics["solver"].update(
+        method=method,
+        solver=options.solver,
+        **{name: float(getattr(options, name)) for name in ("rtol", "atol_angle", "atol_speed", "atol_position")},
+        **sol.info,
+    )
+    if surrogates is not None:
+        metrics["surrogates"] = {k: float(v) for k, v in extra.metrics(scenario, jnp.asarray(sol.y1)).items()}
+    return sol, metrics

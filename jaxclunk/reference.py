@@ -80,10 +80,17 @@ class EventSolution:
     law: str
     mesh_names: tuple
     root_find_failures: int = 0
+    y1: np.ndarray | None = None  # final state, base + accumulators (`jaxclunk.crossings`)
+    info: dict = dataclasses.field(default_factory=dict)  # method-specific diagnostics
 
     @property
     def ok(self) -> bool:
         return self.result == "successful"
+
+
+def sample_grid(t0: float, t1: float, sample_dt: float) -> np.ndarray:
+    """The dense sample times [s]: t0, t0 + sample_dt, ... up to and including t1."""
+    return np.arange(t0, t1 + 0.5 * sample_dt, sample_dt).clip(t0, t1)
 
 
 def _lash_force(scenario: Scenario, law: str, modes):
@@ -211,7 +218,7 @@ def event_driven_solve(
     m = scenario.model
     names = mesh_names(scenario)
     t0, t1 = float(scenario.t0), float(scenario.t1)
-    grid = jnp.asarray(np.arange(t0, t1 + 0.5 * sample_dt, sample_dt).clip(t0, t1))
+    grid = jnp.asarray(sample_grid(t0, t1, sample_dt))
     if law == "exact":
         y, _ = quasi_static_state(scenario)
     else:

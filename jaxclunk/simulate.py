@@ -174,11 +174,23 @@ def _dynamics_jacobian(t, y_d, scenario):
     return vector_field_jacobian(scenario, t, y_d, smoothed_lash_force(scenario))
 
 
-@eqx.filter_jit
-def _solve(scenario: Scenario, extra, options: SolverOptions, ts):
-    """One smoothed solve of the base state plus the accumulators `extra` (an object
-    with `atol` and `rates(scenario, t, y, dy, aux)`, started at zero and under error
-    control); saved at `ts` (if given) and at t1."""
+class NoAccumulators(eqx.Module):
+    """`extra` with no states, for `_solve` and `smoothed_problem`: the dynamics alone."""
+
+    atol: Array = eqx.field(default_factory=lambda: jnp.zeros(0))
+
+    def metrics(self, scenario: Scenario, y1) -> dict:
+        return {}
+
+    def rates(self, scenario, t, y, dy, aux):
+        return jnp.zeros(0, dtype=dy.dtype)
+
+
+def smoothed_problem(scenario: Scenario, extra, options: SolverOptions):
+    """(term, solver, step-size controller, y0) of the smoothed solve of the base state
+    plus the accumulators `extra` (an object with `atol` and `rates(scenario, t, y, dy,
+    aux)`, started at zero and under error control); the term's args are the scenario.
+    What `_solve` integrates, and what `jaxclunk.crossings` re-takes steps of."""
     m = scenario.model
     y0, _ = quasi_static_state(scenario, smoothed_lash_force(scenario))
     y0 = jnp.concatenate([y0, jnp.zeros_like(extra.atol)])
@@ -186,21 +198,36 @@ def _solve(scenario: Scenario, extra, options: SolverOptions, ts):
     def field(t, y, sc):
         return augmented_field(sc, extra, t, y)
 
-    saveat = diffrax.SaveAt(t1=True) if ts is None else diffrax.SaveAt(ts=ts, t1=True)
-    sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(field),
-        options.make_solver(stage_matrix(scenario, extra)),
+    solver = options.make_solver(stage_matrix(scenario, extra))
+    controller = options.controller(options.atol_vector(m.n_dofs, extra.atol))
+    return diffrax.ODETerm(field), solver, controller, y0
+
+
+def _diffeqsolve(scenario: Scenario, extra, options: SolverOptions, saveat: diffrax.SaveAt):
+    """`diffrax.diffeqsolve` of `smoothed_problem` over [t0, t1] with `saveat` (inside a jit)."""
+    term, solver, controller, y0 = smoothed_problem(scenario, extra, options)
+    return diffrax.diffeqsolve(
+        term,
+        solver,
         t0=scenario.t0,
         t1=scenario.t1,
         dt0=None,  # the controller's first step: options.dt0
         y0=y0,
         args=scenario,
         saveat=saveat,
-        stepsize_controller=options.controller(options.atol_vector(m.n_dofs, extra.atol)),
+        stepsize_controller=controller,
         max_steps=options.max_steps,
         adjoint=options.make_adjoint(),
         throw=False,
     )
+
+
+@eqx.filter_jit
+def _solve(scenario: Scenario, extra, options: SolverOptions, ts):
+    """One smoothed solve of the base state plus the accumulators `extra` (see
+    `smoothed_problem`); saved at `ts` (if given) and at t1."""
+    saveat = diffrax.SaveAt(t1=True) if ts is None else diffrax.SaveAt(ts=ts, t1=True)
+    sol = _diffeqsolve(scenario, extra, options, saveat)
     return sol.ys, sol.result._value, sol.stats["num_steps"], sol.stats["num_rejected_steps"]
 
 
