@@ -47,12 +47,14 @@ import jax.numpy as jnp
 import numpy as np
 from diffrax._root_finder import use_stepsize_tol
 
+from ._exported import cached_program
 from .contact import GAP, NEG_CONTACT, POS_CONTACT
 from .dynamics import deformations, split_state
-from .reference import REFERENCE_OPTIONS, EventSolution, Transition, _initial_modes, sample_grid
+from .reference import REFERENCE_OPTIONS, EventSolution, Transition, sample_grid
 from .scenario import Scenario
 from .simulate import NoAccumulators, _diffeqsolve, lash_properties, mesh_names, smoothed_problem
 from .solver import SolverOptions, result_name
+from .surrogates import metric_names
 
 #: Parts of a step in which dx/dt is checked for a sign change (an extremum of x).
 PIECES = 4
@@ -138,16 +140,27 @@ def _base_state(t, y, scenario):
     return y[: 2 * scenario.model.n_dofs + 2]
 
 
+def _geometric_modes(x, half):
+    """The smoothed law's contact modes at lash deformations x: POS_CONTACT where
+    x > δ/2, NEG_CONTACT where x < −δ/2, GAP otherwise."""
+    return jnp.where(x > half, POS_CONTACT, jnp.where(x < -half, NEG_CONTACT, GAP))
+
+
+@cached_program
 @eqx.filter_jit
 def _solve_steps(scenario: Scenario, extra, options: SolverOptions):
-    """The smoothed solve, saving the base state at t0 and after every accepted step and
-    the whole state (with the accumulators) at t1."""
+    """The smoothed solve, saving the base state at t0 and after every accepted step:
+    (step times, step states, modes at t0, `extra.metrics` at t1, result code, steps,
+    accepted steps)."""
     saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(t0=True, steps=True, fn=_base_state), diffrax.SubSaveAt(t1=True)])
     sol = _diffeqsolve(scenario, extra, options, saveat)
-    return (sol.ts[0], sol.ys[0], sol.ys[1][0], sol.result._value, sol.stats["num_steps"],
-            sol.stats["num_accepted_steps"])
+    x0 = _lash_state(scenario, sol.ys[0][0])[: len(scenario.model.lash_elements)]
+    modes0 = _geometric_modes(x0, 0.5 * lash_properties(scenario)[0])
+    return (sol.ts[0], sol.ys[0], modes0, extra.metrics(scenario, sol.ys[1][0]), sol.result._value,
+            sol.stats["num_steps"], sol.stats["num_accepted_steps"])
 
 
+@cached_program
 @eqx.filter_jit
 def _retake_steps(scenario: Scenario, options: SolverOptions, t_start, t_end, y_start, y_end, sample_step, sample_t):
     """Steps k re-taken from the base states (t_start[k], y_start[k]) to t_end[k]: their
@@ -183,7 +196,8 @@ def _retake_steps(scenario: Scenario, options: SolverOptions, t_start, t_end, y_
         interp = interpolant(data, t0, t1)
 
         def one(j):
-            ends = [jnp.stack([s * z[j] - half[j] > 0 for s in (1.0, -1.0)]) for z in (z0, z1)]
+            ends = [jnp.stack([_geometric_modes(z[j], half[j]) == mode for mode in (POS_CONTACT, NEG_CONTACT)])
+                    for z in (z0, z1)]
             times, onset = flank_crossings(lambda t: interp.evaluate(t)[j], t0, t1, half[j], *ends)
             xd = jax.vmap(lambda t: interp.evaluate(t)[n_lash + j])(jnp.nan_to_num(times).reshape(-1))
             return times, onset, xd.reshape(times.shape)
@@ -214,6 +228,13 @@ def _bucket(n: int) -> int:
     return size
 
 
+def _in_order(values: dict, names) -> dict:
+    """`values` as floats, keys in the order of `names` first (a program's output dict
+    comes back with its keys sorted)."""
+    rank = {name: i for i, name in enumerate(names)}
+    return {k: float(values[k]) for k in sorted(values, key=lambda k: (rank.get(k, len(rank)), k))}
+
+
 def _mode_change(flank: int, onset: bool) -> tuple[int, int]:
     contact = POS_CONTACT if flank == 0 else NEG_CONTACT
     return (GAP, contact) if onset else (contact, GAP)
@@ -233,8 +254,9 @@ def crossing_solve(
     `options`: solver and tolerances of the solve (default
     `jaxclunk.reference.REFERENCE_OPTIONS`, as the event-driven loop); `sample_dt` [s]:
     interval of the dense samples; `extra`: accumulators integrated with the state under
-    error control (e.g. `jaxclunk.simulate.SurrogateRates`: one solve gives the metrics
-    and the online surrogates), their final values in the solution's `y1`. Diagnostics in
+    error control, with `metrics(scenario, y1)` of the final state (e.g.
+    `jaxclunk.simulate.SurrogateRates`: one solve gives the clunk metrics and the online
+    surrogates), reported as the solution's `surrogates`. Diagnostics in
     `info`: `double_crossings` (grazing contacts within one step), `interpolant_mismatch`,
     `mode_inconsistencies` (a crossing that does not follow from the previous mode: 0
     unless a crossing was missed), `n_accepted`.
@@ -251,12 +273,12 @@ def crossing_solve(
     t0, t1 = float(scenario.t0), float(scenario.t1)
     grid = sample_grid(t0, t1, sample_dt)
 
-    step_ts, step_ys, y1, code, n_steps, n_accepted = _solve_steps(scenario, extra, options)
+    step_ts, step_ys, modes, accumulated, code, n_steps, n_accepted = _solve_steps(scenario, extra, options)
     n = int(n_accepted)
     step_ts = np.asarray(step_ts)[: n + 1]
     step_ys = np.asarray(step_ys)[: n + 1]
     t_last = float(step_ts[-1])
-    modes = _initial_modes(scenario, "smoothed", jnp.asarray(step_ys[0, :n_base]))
+    modes = [int(v) for v in np.asarray(modes)]
 
     n_lash = len(names)
     transitions: list[Transition] = []
@@ -308,6 +330,6 @@ def crossing_solve(
         n_steps=int(n_steps),
         law="smoothed",
         mesh_names=names,
-        y1=np.asarray(y1),
+        surrogates=_in_order(accumulated, metric_names(names)) if accumulated else None,
         info=info,
     )

@@ -136,5 +136,5 @@ def measure(scenario: Scenario, law: str = "exact", *, options=None, sample_dt: 
         **sol.info,
     )
     if surrogates is not None:
-        metrics["surrogates"] = {k: float(v) for k, v in extra.metrics(scenario, jnp.asarray(sol.y1)).items()}
+        metrics["surrogates"] = sol.surrogates
     return sol, metrics

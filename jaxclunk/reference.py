@@ -80,7 +80,7 @@ class EventSolution:
     law: str
     mesh_names: tuple
     root_find_failures: int = 0
-    y1: np.ndarray | None = None  # final state, base + accumulators (`jaxclunk.crossings`)
+    surrogates: dict | None = None  # online metrics accumulated in the same solve (`jaxclunk.crossings`)
     info: dict = dataclasses.field(default_factory=dict)  # method-specific diagnostics
 
     @property
