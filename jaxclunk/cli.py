@@ -143,12 +143,22 @@ def _print_metrics(metrics: dict, title: str) -> None:
     print(f"solver: {metrics['solver']}")
 
 
+#: `simulate`'s default tolerance scale for its one smoothed solve: `SolverOptions()` × 0.1
+#: (Rodas5P, rtol 1e-7). At × 1 the pre-rattle metrics (first separations, first
+#: re-engagements) already match the event-driven reference (Kvaerno5 at × 0.01), but the
+#: totals of the chaotic rattle after the brake release did not (final-drive impact energy
+#: +22 %, transmission onsets 55 against 68); at × 0.1 they lie within the reference's own
+#: spread when its tolerances are halved, for ~1 s more (benchmarks/README.md, issue 10).
+SIMULATE_TOLERANCE_SCALE = 0.1
+
+
 def _cmd_simulate(args) -> int:
     """Clunk metrics of the hill crest. Smoothed law (default): one solve with `--solver`
-    (default Rodas5P) at `SolverOptions()` × `--tolerance-scale`, its |x| = δ/2 crossings
-    located on the dense output (`jaxclunk.crossings`), the online surrogates accumulated
-    in the same solve (unless `--no-surrogates`). `--exact`: the event-driven reference
-    (`jaxclunk.reference.REFERENCE_OPTIONS`). Solver, method and tolerances are printed in
+    (default Rodas5P) at `SolverOptions()` × `--tolerance-scale` (default
+    `SIMULATE_TOLERANCE_SCALE`), its |x| = δ/2 crossings located on the dense output
+    (`jaxclunk.crossings`), the online surrogates accumulated in the same solve (unless
+    `--no-surrogates`). `--exact`: the event-driven reference
+    (`jaxclunk.reference.REFERENCE_OPTIONS`). Method, solver and tolerances are stated in
     `metrics["solver"]`."""
     import numpy as np
 
@@ -351,8 +361,9 @@ def _build_parser() -> _Parser:
     p.add_argument("--json", action="store_true", help="print JSON metrics")
     p.add_argument("--sample-dt", type=_positive_float, default=1e-4, help="dense sample interval [s]")
     p.add_argument("--no-surrogates", action="store_true", help="leave the online surrogates out of the solve")
-    p.add_argument("--tolerance-scale", type=_positive_float, default=1.0,
-                   help="scale every tolerance of the smoothed solve (1e-3: the gradients' tolerances)")
+    p.add_argument("--tolerance-scale", type=_positive_float, default=SIMULATE_TOLERANCE_SCALE,
+                   help=f"scale every tolerance of the smoothed solve against SolverOptions() (default "
+                        f"{SIMULATE_TOLERANCE_SCALE:g}; 1e-3: the gradients' tolerances)")
     p.add_argument("--t1", type=_positive_float, default=5.0, help="end of the horizon [s] (default 5)")
     _add_solver_argument(p)
     p.set_defaults(func=_cmd_simulate)

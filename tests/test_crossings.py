@@ -5,6 +5,8 @@ exported programs (jaxclunk._exported); `measure`'s method and surrogate argumen
 The agreement with the event-driven loop on the short crest is in test_transient.py,
 beside that loop's fixtures."""
 
+import json
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -173,3 +175,44 @@ def test_exported_programs_off_with_the_cache(monkeypatch, tmp_path):
     assert _exported.program_directory() is None
     out = _exported.cached_program(_toy)(jnp.arange(3.0), jnp.asarray(1.0), 1)
     assert float(out[1]) == 3.0 and _exported._loaded == {}
+
+
+# --- jaxclunk simulate --json -----------------------------------------------------------------
+def _simulate_json(capsys, *argv):
+    from jaxclunk.cli import main
+
+    code = main(["simulate", "--json", "--t1", "0.05", *argv])
+    assert code == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_simulate_json_states_its_solve(capsys):
+    """One smoothed solve whose method, solver and tolerances are in metrics['solver'];
+    --tolerance-scale scales `SolverOptions()`, by SIMULATE_TOLERANCE_SCALE by default."""
+    from jaxclunk.cli import SIMULATE_TOLERANCE_SCALE
+
+    for argv, scale in ((["--tolerance-scale", "0.5"], 0.5), ([], SIMULATE_TOLERANCE_SCALE)):
+        out = _simulate_json(capsys, "--no-surrogates", *argv)
+        s = out["solver"]
+        assert (s["method"], s["solver"], s["n_segments"], s["result"]) == ("crossings", "rodas5p", 1, "successful")
+        assert s["rtol"] == pytest.approx(1e-6 * scale, rel=1e-12)
+        assert s["atol_angle"] == pytest.approx(1e-9 * scale, rel=1e-12)
+        assert "surrogates" not in out
+        for mesh in out["meshes"].values():  # 50 ms into the crest both stay on the drive flank
+            assert mesh["n_impacts"] == 0 and mesh["first_separation"] is None
+            assert mesh["time_in_clearance"] == 0.0
+
+
+def test_simulate_json_surrogates_come_from_the_same_solve(capsys):
+    """The 'surrogates' block is `simulate`'s at the same options: the metrics' solve
+    carries the accumulators (same steps, same values)."""
+    from jaxclunk.simulate import simulate
+    from jaxclunk.solver import SolverOptions
+
+    out = _simulate_json(capsys, "--tolerance-scale", "0.5")
+    sim = simulate(hill_crest(t1=0.05), options=SolverOptions().scaled(0.5))
+    assert out["solver"]["n_steps"] == int(sim.n_steps)
+    assert list(out["surrogates"]) == list(sim.surrogates)
+    for name, value in sim.surrogates.items():
+        assert out["surrogates"][name] == pytest.approx(float(value), rel=1e-12, abs=1e-300), name
+    assert out["surrogates"]["vehicle.jerk_lp"] > 0

@@ -15,6 +15,7 @@ import pytest
 
 import jaxclunk  # noqa: F401
 from jaxclunk.contact import GAP, POS_CLIPPED, POS_CONTACT
+from jaxclunk.crossings import crossing_solve
 from jaxclunk.metrics import clunk_metrics
 from jaxclunk.reference import event_driven_solve
 from jaxclunk.scenario import get_parameter, hill_crest, set_parameters
@@ -195,6 +196,61 @@ def test_short_manoeuvre_smoothed_matches_exact(short_exact, short_smoothed, mes
     velocity within 10 %, at the default ε."""
     _compare_events(short_exact[1], short_smoothed[DEFAULT_EPS][1], mesh)
     _compare_peak(short_exact[1], short_smoothed[DEFAULT_EPS][1], mesh)
+
+
+# --- one solve with crossings located afterwards (jaxclunk.crossings) vs the event loop ---------
+@pytest.fixture(scope="module")
+def short_crossings():
+    """The short manoeuvre, smoothed, default ε, in one solve at the event loop's options
+    (`REFERENCE_OPTIONS`) and samples."""
+    s = scenario(short=True)
+    sol = crossing_solve(s, sample_dt=float(s.t1 - s.t0) / N_SAMPLES)
+    assert sol.ok, sol.result
+    return sol, clunk_metrics(s, sol)
+
+
+def test_crossings_match_event_driven_transitions(short_smoothed, short_crossings):
+    """Every contact change one for one (58 on the short crest), same meshes and modes.
+
+    The two differ only by their step sequences (the event loop restarts at each change),
+    i.e. by the solver's error. The first separations, before any impact, agree to
+    < 1e-9 s and 1e-5 relative in ẋ (measured 2.9e-10 s, 5e-7); through the bursts the
+    difference grows with the bounces, to 8.4e-8 s and 1.4e-5 m/s — the size of the event
+    loop's own change when its tolerances are halved (6.3e-8 s, 1.4e-5 m/s; the one-solve
+    result moves by 1.0e-8 s, 1.1e-6 m/s). Bounds: 2.5x and 3.5x those measurements."""
+    events, crossings = short_smoothed[DEFAULT_EPS][0], short_crossings[0]
+    assert crossings.info["mode_inconsistencies"] == 0
+    assert crossings.info["interpolant_mismatch"] < 1e-2  # re-taken steps end where the solve's did
+    kinds = [(tr.mesh, tr.before, tr.after) for tr in crossings.transitions]
+    assert kinds == [(tr.mesh, tr.before, tr.after) for tr in events.transitions]
+    assert len(kinds) >= 40
+    dt = np.array([abs(a.t - b.t) for a, b in zip(crossings.transitions, events.transitions)])
+    dv = np.array([abs(a.velocity - b.velocity) for a, b in zip(crossings.transitions, events.transitions)])
+    first = [min(i for i, tr in enumerate(events.transitions) if tr.mesh == mesh) for mesh in MESHES]
+    assert all(events.transitions[i].is_separation for i in first)
+    assert np.max(dt[first]) < 1e-9
+    assert np.max(dv[first] / np.abs([events.transitions[i].velocity for i in first])) < 1e-5
+    assert np.max(dt) < 2e-7
+    assert np.max(dv) < 5e-5
+
+
+@pytest.mark.parametrize("mesh", MESHES)
+def test_crossings_match_event_driven_metrics(short_smoothed, short_crossings, mesh):
+    """The spec §7 metrics of both: counts equal; velocities, energy, clearance time and
+    the sampled peaks within a few times the differences above (measured: peak impact
+    velocity 6e-5, energy 1.2e-4, time in clearance 6.6e-6, peak contact force 1.8e-4,
+    peak jerk 1.3e-7 relative)."""
+    a, b = short_crossings[1], short_smoothed[DEFAULT_EPS][1]
+    ma, mb = a["meshes"][mesh], b["meshes"][mesh]
+    assert (ma["n_impacts"], ma["n_events"]) == (mb["n_impacts"], mb["n_events"])
+    assert ma["first_separation"] == pytest.approx(mb["first_separation"], abs=1e-9)
+    assert ma["peak_impact_velocity"] == pytest.approx(mb["peak_impact_velocity"], rel=3e-4)
+    assert ma["impact_energy"] == pytest.approx(mb["impact_energy"], rel=5e-4)
+    assert ma["time_in_clearance"] == pytest.approx(mb["time_in_clearance"], rel=3e-5)
+    assert ma["peak_contact_force"] == pytest.approx(mb["peak_contact_force"], rel=1e-3)
+    assert a["vehicle"]["peak_jerk"] == pytest.approx(b["vehicle"]["peak_jerk"], rel=1e-5)
+    for ea, eb in zip(ma["events"], mb["events"]):
+        assert ea["t"] == pytest.approx(eb["t"], abs=2e-7)
 
 
 # --- convergence in ε -------------------------------------------------------------------------
