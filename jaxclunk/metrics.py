@@ -119,7 +119,14 @@ def measure(scenario: Scenario, law: str = "exact", *, options=None, sample_dt: 
                          "the exact law needs method='events'")
     if surrogates is not None and method != "crossings":
         raise ValueError("measure: surrogates are accumulated by method 'crossings' only")
+    from .solver import SolverOptions
+    from .surrogates import Surrogates
+
+    if surrogates is not None and not isinstance(surrogates, Surrogates):
+        raise ValueError(f"measure: surrogates must be a Surrogates, got {type(surrogates).__name__}")
     options = REFERENCE_OPTIONS if options is None else options
+    if not isinstance(options, SolverOptions):
+        raise ValueError(f"measure: options must be a SolverOptions, got {type(options).__name__}")
     if method == "crossings":
         from .crossings import crossing_solve
         from .simulate import SurrogateRates

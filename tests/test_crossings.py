@@ -119,6 +119,8 @@ def test_bucket(n):
         ({"law": "smoothed", "method": "dense"}, "method must be one of"),
         ({"law": "exact", "method": "crossings"}, "exact law needs method='events'"),
         ({"law": "smoothed", "method": "events", "surrogates": object()}, "surrogates are accumulated"),
+        ({"law": "smoothed", "surrogates": object()}, "surrogates must be a Surrogates"),
+        ({"law": "exact", "options": "kvaerno5"}, "options must be a SolverOptions"),
     ],
 )
 def test_measure_rejects_bad_arguments(kwargs, needle):
