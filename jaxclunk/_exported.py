@@ -15,7 +15,8 @@ non-array leaf (its repr; a function by its qualified name) and every array's sh
 dtype: non-array leaves are compiled in, as by `equinox.filter_jit`. Called with
 tracers (inside jit, vmap or grad), with the cache off, or where the program cannot be
 exported or JAX's serialization is missing (it needs the `flatbuffers` package), the
-function runs as it is.
+function runs as it is. Each source change writes new entries (0.2–0.4 MB each) beside the
+old: delete the directory to reclaim the space.
 """
 
 from __future__ import annotations

@@ -11,12 +11,14 @@ of `jaxclunk.reference` restarts one solve per contact change). Instead:
 
 1. One `diffeqsolve` of `simulate.smoothed_problem` — the term, solver, controller and
    tolerances of `simulate`, with its accumulators, so that one solve also gives the
-   online surrogates — saves the whole state at t0 and after every accepted step.
+   online surrogates — saves the base state at t0 and after every accepted step (the
+   accumulators only at t1).
 2. Every accepted step is taken again from its saved start, with the same solver over the
-   same [t₀, t₁] (all steps at once, `jax.vmap`). A step is a function of (t₀, t₁, y₀),
-   so this rebuilds the solve's own dense interpolant on it; `interpolant_mismatch`
-   reports the largest deviation of a re-taken end state from the saved one, in units of
-   the error tolerance (atol + rtol |y|).
+   same [t₀, t₁], on the dynamics alone (all steps at once, `jax.vmap`; the accumulators
+   never feed back, see `_retake_steps`). A step is a function of (t₀, t₁, y₀), so this
+   rebuilds the solve's own dense interpolant on it; `interpolant_mismatch` reports the
+   largest deviation of a re-taken end state from the saved one, in units of the error
+   tolerance (atol + rtol |y|).
 3. The dense output is linear in the states it is built from, so it is projected onto
    the lash deformations (x, ẋ) first. On each step and lash element `flank_crossings`
    splits x(t) at its extrema (roots of dx/dt of the interpolant, bracketed by the sign
