@@ -216,5 +216,8 @@ def test_simulate_json_surrogates_come_from_the_same_solve(capsys):
     assert out["solver"]["n_steps"] == int(sim.n_steps)
     assert list(out["surrogates"]) == list(sim.surrogates)
     for name, value in sim.surrogates.items():
+        if not np.isfinite(value):  # undefined (no re-engagement within the horizon): null in the JSON
+            assert out["surrogates"][name] is None, name
+            continue
         assert out["surrogates"][name] == pytest.approx(float(value), rel=1e-12, abs=1e-300), name
     assert out["surrogates"]["vehicle.jerk_lp"] > 0
