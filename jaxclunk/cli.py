@@ -146,23 +146,38 @@ def _print_metrics(metrics: dict, title: str) -> None:
     print(f"solver: {metrics['solver']}")
 
 
+#: `simulate`'s default tolerance scale for its one smoothed solve: `SolverOptions()` × 0.1
+#: (Rodas5P, rtol 1e-7). At × 1 the pre-rattle metrics (first separations, first
+#: re-engagements) already match the event-driven reference (Kvaerno5 at × 0.01), but the
+#: totals of the chaotic rattle after the brake release did not (final-drive impact energy
+#: +22 %, transmission onsets 55 against 68); at × 0.1 they lie within the reference's own
+#: spread when its tolerances are halved, for ~1 s more (benchmarks/README.md, issue 10).
+SIMULATE_TOLERANCE_SCALE = 0.1
+
+
 def _cmd_simulate(args) -> int:
+    """Clunk metrics of the hill crest. Smoothed law (default): one solve with `--solver`
+    (default Rodas5P) at `SolverOptions()` × `--tolerance-scale` (default
+    `SIMULATE_TOLERANCE_SCALE`), its |x| = δ/2 crossings located on the dense output
+    (`jaxclunk.crossings`), the online surrogates accumulated in the same solve (unless
+    `--no-surrogates`). `--exact`: the event-driven reference
+    (`jaxclunk.reference.REFERENCE_OPTIONS`). Method, solver and tolerances are stated in
+    `metrics["solver"]`."""
     import numpy as np
 
     from .metrics import measure
-    from .simulate import simulate
 
     scenario = _scenario_from_args(args)
     law = "exact" if args.exact else "smoothed"
-    sol, metrics = measure(scenario, law, sample_dt=args.sample_dt)
-    if not args.exact and not args.no_surrogates:
+    if args.exact:
+        sol, metrics = measure(scenario, law, sample_dt=args.sample_dt)
+    else:
         from .solver import SolverOptions
+        from .surrogates import Surrogates
 
-        sim = simulate(scenario, options=SolverOptions(solver=args.solver).scaled(args.tolerance_scale))
-        # None where a surrogate is undefined (no re-engagement: no first_reengagement_time)
-        metrics["surrogates"] = {k: float(v) if np.isfinite(v) else None for k, v in sim.surrogates.items()}
-        metrics["solver"]["surrogate_result"] = int(sim.result)
-        metrics["solver"]["surrogate_steps"] = int(sim.n_steps)
+        options = SolverOptions(solver=args.solver).scaled(args.tolerance_scale)
+        sol, metrics = measure(scenario, law, options=options, sample_dt=args.sample_dt,
+                               surrogates=None if args.no_surrogates else Surrogates())
     if args.out:
         from .plotting import write_simulation_figures
 
@@ -391,9 +406,10 @@ def _build_parser() -> _Parser:
     p.add_argument("--out", default=None, help="directory for figures")
     p.add_argument("--json", action="store_true", help="print JSON metrics")
     p.add_argument("--sample-dt", type=_positive_float, default=1e-4, help="dense sample interval [s]")
-    p.add_argument("--no-surrogates", action="store_true", help="skip the online surrogate solve")
-    p.add_argument("--tolerance-scale", type=_positive_float, default=1.0,
-                   help="scale every tolerance of the surrogate solve (1e-3: the gradients' tolerances)")
+    p.add_argument("--no-surrogates", action="store_true", help="leave the online surrogates out of the solve")
+    p.add_argument("--tolerance-scale", type=_positive_float, default=SIMULATE_TOLERANCE_SCALE,
+                   help=f"scale every tolerance of the smoothed solve against SolverOptions() (default "
+                        f"{SIMULATE_TOLERANCE_SCALE:g}; 1e-3: the gradients' tolerances)")
     p.add_argument("--t1", type=_positive_float, default=5.0, help="end of the horizon [s] (default 5)")
     _add_solver_argument(p)
     p.set_defaults(func=_cmd_simulate)
