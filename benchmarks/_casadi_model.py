@@ -287,7 +287,7 @@ class CasadiModel:
             sp_ = sigmoid((xi - a) / wid)
             sn = sigmoid((-xi - a) / wid)
             flux = ca.fmax((sp_ * (1 - sp_) - sn * (1 - sn)) * xdi / wid, 0.0)
-            # first re-engagement: armed time, first gate, its velocity and time moments
+            # first re-engagement: armed time, first onsets, weight and its velocity and time moments
             wf = float(sg.first_width)
             af = half - 4.0 * wf
             spf, snf = sigmoid((xi - af) / wf), sigmoid((-xi - af) / wf)
@@ -297,9 +297,10 @@ class CasadiModel:
             ad = half - float(sg.arm_depth)
             wa = float(sg.arm_depth) / 20.0
             deep = 1.0 - (sigmoid((xi - ad) / wa) + sigmoid((-xi - ad) / wa))
-            weight = (1.0 - y[own + 5]) * armed * flux_f
+            first_flux = armed * flux_f
+            weight = ca.exp(-float(sg.first_decay) * y[own + 5]) * first_flux
             rates += [gap, flux, 0.5 * meff * xdi**2 * flux, (ca.fabs(xdi) / vs) ** pexp * flux,
-                      deep, float(sg.first_decay) * weight, ca.fabs(xdi) * weight, t * weight]
+                      deep, first_flux, weight, ca.fabs(xdi) * weight, t * weight]
         rates.append((ca.fabs(jerk) / js) ** pexp)
         self.rhs_expr = ca.vertcat(dy, *rates)
         self.rhs = ca.Function("rhs", [t, y, p], [self.rhs_expr])

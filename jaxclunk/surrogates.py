@@ -20,25 +20,24 @@ reversal, which comes before any rattle and so is a smooth function of the param
                         (time spent deeper than d_a in the gap: 0 while the flanks are loaded,
                         w_a = d_a/20 so that it is 2e-9 there; its derivative plays no part,
                         A is 1 long before the teeth arrive)
-    first gate          H = 1 − e^{−λ N₁},  N₁ = ∫ A ṡ_f⁺ dt (the armed onsets), integrated as
-                        Ḣ = λ (1 − H) A ṡ_f⁺,  with ṡ_f⁺ the closing flux of a narrow band
+    first onsets        N₁ = ∫ A ṡ_f⁺ dt,  with ṡ_f⁺ the closing flux of a narrow band
                         (width w_f = 50 nm, at δ/2 − 4 w_f)
-    first moments       V = ∫ |ẋ| (1 − H) A ṡ_f⁺ dt,   Θ = ∫ t (1 − H) A ṡ_f⁺ dt,
-                        whose weight integrates to W = H/λ
+    first weight        W  = ∫ A e^{−λ N₁} ṡ_f⁺ dt,   V = ∫ |ẋ| A e^{−λ N₁} ṡ_f⁺ dt,
+                        Θ = ∫ t A e^{−λ N₁} ṡ_f⁺ dt
     first re-engagement velocity v₁ = V/W [m/s], time t₁ = Θ/W [s], energy ½ m_eff v₁² [J]:
 
-the weight (1 − H) = e^{−λN₁} keeps the first armed crossing (N₁ from 0 to 1) and leaves
-the next ones e^{−λ} smaller (λ = 16: 1e-7). Written through the gate H, every later
-crossing moves these states by e^{−λ} of their scale, far below their tolerances, so
-they do not make the step-size controller resolve the 50 nm band at each bounce of the
-rattle (a count N₁ itself, growing by 1 per crossing, did: it moved the other metrics'
-pointwise derivatives by up to 3 %). The band reads ẋ 0.3 µm before the flank: at 3 mm/s
+the weight e^{−λN₁} keeps the first armed crossing (N₁ from 0 to 1) and leaves the next
+ones e^{−λ} smaller (λ = 8: 3e-4). The band reads ẋ 0.3 µm before the flank: at 3 mm/s
 (the transmission at D = 0.5) the teeth take 0.1 ms there, and a band 1.2 µm out read
 15 % low, free flight still accelerating them (carrying ẋ to the flank at the present ẍ
 did worse: ẍ carries the shafts' kHz ringing). The price of the narrow band is its
 derivative: crossed in about a µs, within steps, the derivative of the discrete solve
-converges slowly in the tolerances (tests/test_smoothing.py). The rates of H, V, Θ
-depend on other accumulators (A, H): a one-way chain, no accumulator feeds the dynamics.
+converges slowly in the tolerances (tests/test_smoothing.py). N₁ keeps counting through
+the rattle, so its error control resolves the band at every bounce, which changes the
+steps of the whole solve (`first_reengagement=False` leaves these states out; a gate
+H = 1 − e^{−λN₁} integrated in place of N₁ avoided that, but its derivative came out 6x
+off). The rates of N₁, W, V, Θ depend on other accumulators (A, N₁): a one-way chain, no
+accumulator feeds the dynamics.
 
 and for the vehicle the jerk moment Q = ∫ (|j|/j_s)^p dt, with j = r_w d³θ_wheel/dt³,
 reported as the L^p mean j_s (Q/T)^{1/p} [m/s³]. Each closing crossing of the band
@@ -67,7 +66,7 @@ from ._validation import check_nonnegative, check_positive
 from .contact import contact_indicator
 
 PER_MESH = ("time_in_clearance", "onsets", "impact_energy", "velocity_moment",
-            "armed_time", "first_gate", "first_velocity", "first_time")
+            "armed_time", "first_onsets", "first_weight", "first_velocity", "first_time")
 VEHICLE = ("jerk_moment",)
 #: Metric names `finalise` reports per lash element (`<mesh>.<name>`) and for the vehicle.
 SURROGATE_NAMES = ("time_in_clearance", "onsets", "impact_energy", "peak_impact_velocity",
@@ -87,7 +86,7 @@ def metric_unit(name: str) -> str:
 
 
 #: The accumulators and metrics of the first re-engagement (`Surrogates.first_reengagement`).
-FIRST_STATES = 4
+FIRST_STATES = 5
 FIRST_METRICS = 3
 
 
@@ -116,7 +115,7 @@ class Surrogates(eqx.Module):
     first_width: ArrayLike = 5e-8
     arm_depth: ArrayLike = 1e-6
     arm_time: ArrayLike = 1e-3
-    first_decay: ArrayLike = 16.0
+    first_decay: ArrayLike = 8.0
     first_reengagement: bool = eqx.field(static=True, default=True)
 
     def __check_init__(self):
@@ -138,9 +137,9 @@ class Surrogates(eqx.Module):
 
     def atol(self, n_lash: int):
         """Absolute tolerances of the accumulators: time [s], onsets [-], energy [J],
-        velocity moment [-], armed time [s], first gate [-], its velocity [m/s] and time [s]
-        moments per lash element, then the jerk moment [-]."""
-        per = jnp.array([1e-4, 1e-1, 1e-5, 1e-1, 1e-4, 1e-4, 1e-6, 1e-6])[: self.per_mesh]
+        velocity moment [-], armed time [s], first onsets [-], first weight [-], its
+        velocity [m/s] and time [s] moments per lash element, then the jerk moment [-]."""
+        per = jnp.array([1e-4, 1e-1, 1e-5, 1e-1, 1e-4, 1e-2, 1e-4, 1e-6, 1e-4])[: self.per_mesh]
         return jnp.concatenate([jnp.tile(per, n_lash), jnp.array([1e-1])])
 
     def rates(self, t, lash, m_eff, x, xd, jerk, acc):
@@ -161,9 +160,10 @@ class Surrogates(eqx.Module):
         own = acc[: self.per_mesh * lash.shape[0]].reshape(lash.shape[0], self.per_mesh)
         armed = -jnp.expm1(-own[:, 4] / self.arm_time)
         deep = 1.0 - contact_indicator(x, lash - 2.0 * self.arm_depth, self.arm_depth / 20.0)
-        weight = (1.0 - own[:, 5]) * armed * _closing_flux(x, xd, lash, wf)
-        per = jnp.stack([gap, flux, energy, vel, deep, self.first_decay * weight, jnp.abs(xd) * weight,
-                         t * weight], axis=-1).reshape(-1)
+        first_flux = armed * _closing_flux(x, xd, lash, wf)
+        weight = jnp.exp(-self.first_decay * own[:, 5]) * first_flux
+        per = jnp.stack([gap, flux, energy, vel, deep, first_flux, weight, jnp.abs(xd) * weight, t * weight],
+                        axis=-1).reshape(-1)
         jm = (jnp.abs(jerk) / self.jerk_scale) ** self.exponent
         return jnp.concatenate([per, jnp.atleast_1d(jm)])
 
@@ -176,11 +176,11 @@ class Surrogates(eqx.Module):
         for i in range(n):
             values += [per[i, 0], per[i, 1], per[i, 2], self.velocity_scale * _root(per[i, 3], self.exponent)]
             if self.first_reengagement:
-                weight = per[i, 5] / self.first_decay  # W = H/λ
-                seen = per[i, 5] > 1e-3  # a first re-engagement happened
+                weight = per[i, 6]
+                seen = weight > 1e-3 / self.first_decay  # a first re-engagement happened
                 safe = jnp.where(seen, weight, 1.0)
-                v1 = jnp.where(seen, per[i, 6] / safe, 0.0)
-                values += [jnp.where(seen, per[i, 7] / safe, jnp.nan), v1, 0.5 * m_eff[i] * v1**2]
+                v1 = jnp.where(seen, per[i, 7] / safe, 0.0)
+                values += [jnp.where(seen, per[i, 8] / safe, jnp.nan), v1, 0.5 * m_eff[i] * v1**2]
         q = acc[self.per_mesh * n]
         values.append(self.jerk_scale * _root(q / duration, self.exponent))
         return dict(zip(self.metric_names(mesh_names), values))

@@ -81,8 +81,8 @@ def level():
 
 #: The surrogates of the pointwise-gradient checks: without the first re-engagement's
 #: accumulators, with which the pointwise derivatives of the other metrics moved by up to
-#: 10 % (final-drive impact energy vs drag; 1.2 % with their tolerances at 1e3, so mostly
-#: through the steps their error control adds at the first re-engagement): the derivative
+#: 4 % (final-drive impact energy vs drag; still 1.2 % with their tolerances at 1e3, so
+#: mostly through the steps their error control adds at every bounce): the derivative
 #: of the discrete solve at GRADIENT_OPTIONS is converged for a step sequence, not beyond
 #: ~1e-2 across sequences. The smoothed sensitivities are the default for that reason;
 #: tests/test_smoothing.py checks the first re-engagement's own derivative.
