@@ -190,3 +190,45 @@ def test_new_studies_reject_bad_arguments():
                        ("drag_vs_axle_damping", ["--drags", "nan"])):
         with pytest.raises(SystemExit):
             _load(name).main(argv)
+
+
+def test_roughness_study(tmp_path):
+    # issue 11: --quick scans turbine drag at D = 2 on the shortened crest (11 points at ±1 % and
+    # ±10 %, ±2σ acceptance scan, horizons 0.81 / 0.86 / 1 s), no exact scan
+    rows, md = _run_quick("roughness", tmp_path, ("scan_final_drive.first_reengagement_velocity",
+                                                  "scan_transmission.impact_energy", "roughness_vs_t1"))
+    by = {r["metric"]: r for r in rows}
+    assert {r["parameter"] for r in rows} == {"turbine_drag"} and len(by) == 15
+    assert {r["class"] for r in rows} <= {"smooth", "rough", "chaotic", "flat", "constant"}
+    assert _finite_cells(rows, skip=("dq_0.01",)) > 200
+    # the first re-engagement comes before any bounce: smooth, and the ±1 % scan slope, the
+    # difference quotient at 1e-3 and the smoothed sensitivity agree (≈ −0.12 m/s per N m s/rad)
+    fd = by["final_drive.first_reengagement_velocity"]
+    assert fd["class"] == "smooth" and float(fd["R_1pct"]) < 0.1
+    slope = float(fd["slope_1pct"])
+    assert -0.2 < slope < -0.05
+    assert abs(float(fd["dq_0.001"]) - slope) < 0.05 * abs(slope)
+    assert abs(float(fd["smoothed"]) - slope) < 3 * float(fd["smoothed_se"]) + 0.1 * abs(slope)
+    # the acceptance check (reduced: one parameter): 4 metrics x 2 meshes, each with its verdict
+    acc = _rows(tmp_path / "acceptance.csv")
+    assert len(acc) == 8 and {r["passes"] for r in acc} <= {"yes", "NO"}
+    assert _finite_cells(acc) > 100
+    for r in acc:
+        tol = 2 * math.hypot(float(r["smoothed_se"]), float(r["scan_slope_se"])) + 0.1 * abs(float(r["scan_slope"]))
+        assert math.isclose(float(r["tolerance"]), tol, rel_tol=1e-9)
+        assert (r["passes"] == "yes") == (abs(float(r["smoothed"]) - float(r["scan_slope"])) <= tol)
+    assert next(r for r in acc if r["metric"] == "final_drive.first_reengagement_velocity")["passes"] == "yes"
+    # when the chaos starts: before the final drive re-engages (t1 = 0.81 s) its impact energy is
+    # smooth in the drag; with the rattle in the horizon (1 s) it is not
+    hz = {(float(r["t1"]), r["metric"]): r for r in _rows(tmp_path / "horizon.csv")}
+    assert {t for t, _ in hz} == {0.81, 0.86, 1.0}
+    assert float(hz[(0.81, "final_drive.impact_energy")]["R_1pct"]) < 0.3
+    assert float(hz[(1.0, "final_drive.impact_energy")]["R_1pct"]) > 0.6
+    assert "## Acceptance" in md and "solves" in md
+
+
+def test_roughness_rejects_bad_arguments():
+    roughness = _load("roughness")
+    for argv in (["--points", "2"], ["--params", "nonsense"], ["--drags", "-2"]):
+        with pytest.raises(SystemExit):
+            roughness.main(argv)
