@@ -336,7 +336,7 @@ class Sensitivity:
 
     def ranked(self, point: int = 0) -> list[dict]:
         """Rows {parameter, value, gradient, elasticity, and with a smoothing
-        standard_error, elasticity_error, pointwise, chaotic} of one point, most
+        standard_error, elasticity_error, pointwise, chaotic, significant} of one point, most
         influential first (by |elasticity|, parameters with undefined elasticity last)."""
         e = self.elasticity[point]
         rows = []
@@ -346,7 +346,8 @@ class Sensitivity:
             if self.smoothing is not None:
                 row.update(standard_error=float(self.standard_error[point, i]),
                            elasticity_error=float(self.elasticity_error[point, i]),
-                           pointwise=float(self.pointwise[point, i]), chaotic=bool(self.chaotic[point, i]))
+                           pointwise=float(self.pointwise[point, i]), chaotic=bool(self.chaotic[point, i]),
+                           significant=bool(self.significant[point, i]))
             rows.append(row)
         return sorted(rows, key=lambda r: -abs(r["elasticity"]) if np.isfinite(r["elasticity"]) else np.inf)
 
@@ -367,7 +368,7 @@ class Sensitivity:
             line = f"{k:>4}  {r['parameter']:<34} {r['value']:>12.5g} {r['gradient']:>13.5g} {r['elasticity']:>11.4g}"
             if self.smoothing is not None:
                 flag = " chaotic" if r["chaotic"] else ""
-                sig = "" if abs(r["gradient"]) > 2 * r["standard_error"] else " (sign not significant)"
+                sig = "" if r["significant"] else " (sign not significant)"
                 line += f"  ±{r['elasticity_error']:<8.3g} {r['pointwise']:>11.4g}{flag}{sig}"
             lines.append(line)
         return "\n".join(lines)
