@@ -52,12 +52,15 @@ def smoothed_flank_force(z, rate, k, eps):
 
 
 def smoothed_lash_force(x, xdot, k, c, lash, eps):
-    """Smoothed backlash force F(x, ẋ) [N] (module docstring)."""
+    """Smoothed backlash force F(x, ẋ) [N] (module docstring), element-wise over arrays.
+    Both flanks are one stacked evaluation of `smoothed_flank_force`: one of each
+    transcendental instead of two (each is a kernel of its own on the CPU)."""
     half = 0.5 * lash
     rate = c * xdot / (k * eps)
-    pos = smoothed_flank_force((x - half) / eps, rate, k, eps)
-    neg = smoothed_flank_force((-x - half) / eps, -rate, k, eps)
-    return pos - neg
+    z = jnp.stack(jnp.broadcast_arrays((x - half) / eps, (-x - half) / eps))
+    r = jnp.stack(jnp.broadcast_arrays(rate, -rate))
+    flanks = smoothed_flank_force(z, r, k, eps)
+    return flanks[0] - flanks[1]
 
 
 def contact_indicator(x, lash, eps):

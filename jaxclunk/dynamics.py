@@ -2,6 +2,10 @@
 
 Only the force of the lash elements differs between the two (`lash_force` argument);
 everything else (element forces, excitations, coordinates, initial state) is here once.
+`lash_force(x, ẋ)` takes the deformations and rates of all lash elements at once (arrays
+in `model.lash_elements` order, m and m/s) and returns their forces [N]: one vectorised
+evaluation of the contact law per field call, not one per element (on the CPU every
+separate transcendental is a kernel of its own; see `jaxclunk._runtime`).
 
 Coordinates. Absolute angles grow to ~1000 rad while the metrics hinge on µm mesh
 deflections, so the state is written in twist coordinates: with ρ the rigid-body mode
@@ -63,12 +67,23 @@ def linear_forces(model, x, xd):
     return model.stiffness_vector() * x + model.damping_vector() * xd
 
 
+def lash_parameters(model):
+    """(stiffness k [N/m], damping c [N s/m], total clearance δ [m]) of the lash
+    elements, arrays in `model.lash_elements` order."""
+    elements = [model.elements[i] for i in model.lash_elements]
+    if not elements:
+        return (jnp.zeros(0),) * 3
+    return tuple(jnp.stack([jnp.asarray(getattr(e, f), dtype=float) for e in elements])
+                 for f in ("stiffness", "damping", "lash"))
+
+
 def element_forces(model, x, xd, lash_force: Callable):
-    """Element forces with `lash_force(i_lash, element, x, ẋ)` for each lash element."""
+    """Element forces: k x + c ẋ, with the lash elements' entries `lash_force(x, ẋ)`."""
     F = linear_forces(model, x, xd)
-    for j, i in enumerate(model.lash_elements):
-        F = F.at[i].set(lash_force(j, model.elements[i], x[i], xd[i]))
-    return F
+    if not model.lash_elements:
+        return F
+    idx = jnp.array(model.lash_elements)
+    return F.at[idx].set(lash_force(x[idx], xd[idx]))
 
 
 def engine_torque(scenario: Scenario, t, angle, speed, mean_speed, *, harmonics=True):
@@ -169,8 +184,10 @@ def quasi_static_state(scenario: Scenario, lash_force: Callable | None = None, n
         F = element_forces(m, x, xd, force_fn)
         return J * rho * z[-1] + B.T @ F - tau
 
-    def drive_flank(j, element, x_i, xd_i):
-        return element.stiffness * (x_i - 0.5 * element.lash)
+    k_lash, _, lash = lash_parameters(m)
+
+    def drive_flank(x_l, xd_l):
+        return k_lash * (x_l - 0.5 * lash)
 
     z0 = jnp.zeros(n)
     Jac = jax.jacfwd(residual)(z0, drive_flank)
@@ -210,9 +227,13 @@ def vector_field_jacobian(scenario: Scenario, t, y, lash_force: Callable):
     Jinv = 1.0 / m.inertia_vector()
     # element force partials
     F_x, F_xd = m.stiffness_vector(), m.damping_vector()
-    for j, i in enumerate(m.lash_elements):
-        fx, fxd = jax.grad(lambda a, v: lash_force(j, m.elements[i], a, v), argnums=(0, 1))(x[i], xd[i])
-        F_x, F_xd = F_x.at[i].set(fx), F_xd.at[i].set(fxd)
+    if m.lash_elements:  # the law acts element by element: its Jacobian is diagonal
+        idx = jnp.array(m.lash_elements)
+        x_l, xd_l = x[idx], xd[idx]
+        ones, zeros = jnp.ones_like(x_l), jnp.zeros_like(x_l)
+        fx = jax.jvp(lash_force, (x_l, xd_l), (ones, zeros))[1]
+        fxd = jax.jvp(lash_force, (x_l, xd_l), (zeros, ones))[1]
+        F_x, F_xd = F_x.at[idx].set(fx), F_xd.at[idx].set(fxd)
     BZ = B.at[:, r].set(0.0)
     # scalar sources of the external torques
     T_t, T_th, T_om, T_wb = jax.grad(

@@ -17,6 +17,29 @@ GRAVITY = 9.81  # m/s²
 RAD_S_TO_RPM = 60.0 / (2.0 * np.pi)
 
 
+def knot_interval(knots, x):
+    """Index i of the knot interval [k_i, k_{i+1}) holding x, clipped to 0 … n − 2, for a
+    short non-decreasing `knots` table: the count of knots ≤ x, as one vectorised compare
+    (`jnp.searchsorted(method="compare_all")`). jnp's default bisection is a while loop
+    of its own, a few kernels per level: inside a solver loop on the CPU that cost about a
+    quarter of the field (6.9 µs per crest field evaluation against 5.3 µs)."""
+    i = jnp.searchsorted(knots, x, side="right", method="compare_all") - 1
+    return jnp.clip(i, 0, jnp.shape(knots)[0] - 2)
+
+
+def interp(x, xp, fp):
+    """Piecewise-linear y(x) through the knots (xp_i, fp_i), held at fp_0 before xp_0 and
+    at fp_{n−1} after the last knot, as `jnp.interp` (a zero-width interval gives its left
+    value, without a 0/0), with the interval found by `knot_interval`."""
+    i = knot_interval(xp, x)
+    x0, x1, f0, f1 = xp[i], xp[i + 1], fp[i], fp[i + 1]
+    dx = x1 - x0
+    flat = dx <= 0.0
+    slope = jnp.where(flat, 0.0, (f1 - f0) / jnp.where(flat, 1.0, dx))
+    f = jnp.where(x >= x1, f1, f0 + slope * (x - x0))
+    return jnp.where(x < xp[0], fp[0], f)
+
+
 class PiecewiseLinear(eqx.Module):
     """y(t) linear between knots (t_i, y_i), held constant before the first and after the
     last knot. `times` [s] non-decreasing and ≥ 0, `values` in the signal's unit."""
@@ -38,7 +61,7 @@ class PiecewiseLinear(eqx.Module):
         return self.times, self.values
 
     def __call__(self, t):
-        return jnp.interp(t, self.times, self.values)
+        return interp(t, self.times, self.values)
 
 
 class ThrottleProfile(eqx.Module):
@@ -64,7 +87,7 @@ class ThrottleProfile(eqx.Module):
 
     def __call__(self, t):
         times, values = self.knots()
-        return jnp.interp(t, times, values)
+        return interp(t, times, values)
 
 
 class BrakeProfile(eqx.Module):
@@ -118,7 +141,7 @@ class BrakeProfile(eqx.Module):
 
     def __call__(self, t):
         times, values = self.knots()
-        return jnp.interp(t, times, values)
+        return interp(t, times, values)
 
 
 class EngineMap(eqx.Module):
@@ -170,8 +193,8 @@ class EngineMap(eqx.Module):
     def __call__(self, throttle, speed_rad_s):
         thr = jnp.clip(throttle, self.throttle[0], self.throttle[-1])
         rpm = jnp.clip(speed_rad_s * RAD_S_TO_RPM, self.speed_rpm[0], self.speed_rpm[-1])
-        i = jnp.clip(jnp.searchsorted(self.throttle, thr, side="right") - 1, 0, self.throttle.size - 2)
-        j = jnp.clip(jnp.searchsorted(self.speed_rpm, rpm, side="right") - 1, 0, self.speed_rpm.size - 2)
+        i = knot_interval(self.throttle, thr)
+        j = knot_interval(self.speed_rpm, rpm)
         u = (thr - self.throttle[i]) / (self.throttle[i + 1] - self.throttle[i])
         v = (rpm - self.speed_rpm[j]) / (self.speed_rpm[j + 1] - self.speed_rpm[j])
         T = self.torque

@@ -30,7 +30,7 @@ import optimistix as optx
 
 from . import contact
 from .contact import GAP, NEG_CLIPPED, NEG_CONTACT, POS_CLIPPED, POS_CONTACT
-from .dynamics import deformations, quasi_static_state, split_state, vector_field
+from .dynamics import deformations, lash_parameters, quasi_static_state, split_state, vector_field
 from .scenario import Scenario
 from .simulate import mesh_names, smoothed_lash_force
 from .solver import SolverOptions, result_code, result_name
@@ -95,11 +95,10 @@ def sample_grid(t0: float, t1: float, sample_dt: float) -> np.ndarray:
 
 def _lash_force(scenario: Scenario, law: str, modes):
     if law == "exact":
+        k, c, lash = lash_parameters(scenario.model)
 
-        def force(j, element, x, xd):
-            return contact.exact_lash_force(
-                x, xd, element.stiffness, element.damping, element.lash, modes[j]
-            )
+        def force(x, xd):
+            return contact.exact_lash_force(x, xd, k, c, lash, modes)
 
         return force
     return smoothed_lash_force(scenario)

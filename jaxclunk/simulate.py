@@ -22,6 +22,7 @@ from .dynamics import (
     N_EXTRA,
     absolute,
     brake_torque,
+    lash_parameters,
     engine_torque,
     road_torque,
     quasi_static_state,
@@ -55,12 +56,12 @@ class Simulation(eqx.Module):
 
 
 def smoothed_lash_force(scenario: Scenario):
-    """`lash_force(j, element, x, ẋ)` of the smoothed law at the scenario's ε."""
+    """`lash_force(x, ẋ)` of the smoothed law at the scenario's ε, over all lash elements
+    at once (see `jaxclunk.dynamics`)."""
+    k, c, lash = lash_parameters(scenario.model)
 
-    def force(j, element, x, xd):
-        return contact.smoothed_lash_force(
-            x, xd, element.stiffness, element.damping, element.lash, scenario.epsilon
-        )
+    def force(x, xd):
+        return contact.smoothed_lash_force(x, xd, k, c, lash, scenario.epsilon)
 
     return force
 
@@ -104,15 +105,18 @@ def wheel_jerk(scenario: Scenario, t, y, dy, acc, lash_force):
     q0, qd0 = q.at[m.reference].set(0.0), qd.at[m.reference].set(0.0)
     k, c = m.stiffness_vector(), m.damping_vector()
     lash = {i: j for j, i in enumerate(m.lash_elements)}
+    at_wheel = [e for e, nodes in enumerate(m.node_index) if w in nodes]
+    lash_rates = None
+    if any(e in lash for e in at_wheel):  # Ḟ of every lash element, one jvp of the law
+        idx = jnp.array(m.lash_elements)
+        B_l = B[idx]
+        _, lash_rates = jax.jvp(lash_force, (B_l @ q0, B_l @ qd0), (B_l @ qd0, B_l @ acc))
     force_rate = 0.0
-    for e, nodes in enumerate(m.node_index):
-        if w not in nodes:
-            continue
-        x, xd, xdd = B[e] @ q0, B[e] @ qd0, B[e] @ acc
+    for e in at_wheel:
         if e in lash:
-            _, f_dot = jax.jvp(lambda a, v: lash_force(lash[e], m.elements[e], a, v), (x, xd), (xd, xdd))
+            f_dot = lash_rates[lash[e]]
         else:
-            f_dot = k[e] * xd + c[e] * xdd
+            f_dot = k[e] * (B[e] @ qd0) + c[e] * (B[e] @ acc)
         force_rate = force_rate + B[e, w] * f_dot
     _, tau_rate = jax.jvp(lambda p: road_torque(scenario, p), (pos,), (s_dot,))
     if w == m.dof_index(scenario.engine_node):

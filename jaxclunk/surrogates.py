@@ -63,7 +63,6 @@ import jax.numpy as jnp
 from jaxtyping import ArrayLike
 
 from ._validation import check_nonnegative, check_positive
-from .contact import contact_indicator
 
 PER_MESH = ("time_in_clearance", "onsets", "impact_energy", "velocity_moment",
             "armed_time", "first_onsets", "first_weight", "first_velocity", "first_time")
@@ -147,25 +146,28 @@ class Surrogates(eqx.Module):
         the lash elements) with clearances `lash` and effective masses `m_eff`, and the
         accumulators `acc` so far (the first re-engagement's weights read them). The
         indicators have widths of their own, not the contact law's: see the module."""
-        w = self.width
         wc = self.clearance_width
-        gap = 1.0 - contact_indicator(x, lash - 2.0 * self.clearance_offset * wc, wc)
-        flux = _closing_flux(x, xd, lash, w)
+        half = 0.5 * lash
+        # the bands (position a inside the flank, width), evaluated as one stack
+        bands = [(half - self.clearance_offset * wc, wc), (half - 4.0 * self.width, self.width)]
+        if self.first_reengagement:
+            bands += [(half - self.arm_depth, self.arm_depth / 20.0), (half - 4.0 * self.first_width, self.first_width)]
+        indicator, closing = _bands(x, xd, bands)
+        gap = 1.0 - indicator[0]
+        flux = closing[1]
         energy = 0.5 * m_eff * xd**2 * flux
         vel = (jnp.abs(xd) / self.velocity_scale) ** self.exponent * flux
-        wf = self.first_width
+        jm = jnp.atleast_1d((jnp.abs(jerk) / self.jerk_scale) ** self.exponent)
         if not self.first_reengagement:
-            per = jnp.stack([gap, flux, energy, vel], axis=-1).reshape(-1)
-            return jnp.concatenate([per, jnp.atleast_1d((jnp.abs(jerk) / self.jerk_scale) ** self.exponent)])
+            return jnp.concatenate([jnp.stack([gap, flux, energy, vel], axis=-1).reshape(-1), jm])
         own = acc[: self.per_mesh * lash.shape[0]].reshape(lash.shape[0], self.per_mesh)
         armed = -jnp.expm1(-own[:, 4] / self.arm_time)
-        deep = 1.0 - contact_indicator(x, lash - 2.0 * self.arm_depth, self.arm_depth / 20.0)
-        first_flux = armed * _closing_flux(x, xd, lash, wf)
+        deep = 1.0 - indicator[2]
+        first_flux = armed * closing[3]
         weight = jnp.exp(-self.first_decay * own[:, 5]) * first_flux
         per = jnp.stack([gap, flux, energy, vel, deep, first_flux, weight, jnp.abs(xd) * weight, t * weight],
                         axis=-1).reshape(-1)
-        jm = (jnp.abs(jerk) / self.jerk_scale) ** self.exponent
-        return jnp.concatenate([per, jnp.atleast_1d(jm)])
+        return jnp.concatenate([per, jm])
 
     def finalise(self, acc, mesh_names, duration, m_eff) -> dict:
         """Metric values from the accumulated integrals (`m_eff` [kg] per lash element);
@@ -186,12 +188,16 @@ class Surrogates(eqx.Module):
         return dict(zip(self.metric_names(mesh_names), values))
 
 
-def _closing_flux(x, xd, lash, w):
-    """ṡ⁺ = max(ds/dt, 0) [1/s] of the band s = σ((x − a)/w) + σ((−x − a)/w), a = δ/2 − 4w."""
-    a = 0.5 * lash - 4.0 * w
-    sp_ = jax.nn.sigmoid((x - a) / w)
-    sn = jax.nn.sigmoid((-x - a) / w)
-    return jnp.maximum((sp_ * (1 - sp_) - sn * (1 - sn)) * xd / w, 0.0)
+def _bands(x, xd, bands):
+    """For bands (a_k, w_k): the indicators s_k = σ((x − a_k)/w_k) + σ((−x − a_k)/w_k) and
+    their closing fluxes ṡ_k⁺ = max(ds_k/dt, 0) [1/s], arrays (band, lash element), from
+    one stacked sigmoid (one kernel on the CPU instead of two per band)."""
+    a = jnp.stack([jnp.broadcast_to(a_k, jnp.shape(x)) for a_k, _ in bands])
+    w = jnp.stack([jnp.broadcast_to(w_k, jnp.shape(x)) for _, w_k in bands])
+    sg = jax.nn.sigmoid(jnp.stack([(x - a) / w, (-x - a) / w]))
+    indicator = sg[0] + sg[1]
+    closing = jnp.maximum((sg[0] * (1 - sg[0]) - sg[1] * (1 - sg[1])) * xd / w, 0.0)
+    return indicator, closing
 
 
 def _root(value, p):

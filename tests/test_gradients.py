@@ -95,6 +95,34 @@ def tight(scenario):
     return gradient(scenario, metric_names(scenario, POINTWISE), NAMES, smoothing=None, surrogates=POINTWISE)
 
 
+#: Rounding-level perturbations of the design, relative changes of turbine drag: to an
+#: engineer the same design, to the solve another step sequence.
+ROUNDING = (1e-11, 1e-10, 3e-10, 1e-9, 3e-9)
+
+
+@pytest.fixture(scope="module")
+def rounding(scenario, tight):
+    """(mean, standard error) over the design and its `ROUNDING` perturbations of every
+    metric's pointwise gradient. On this crest (which ends inside the first clunk bursts)
+    the pointwise derivative moves at rounding level: measured 2026-12-15 over these six
+    points, its range was 0.03-1 % of the mean for most pairs, 2-10 % for the final
+    drive's metrics and everything vs brake release time, 48 % for the jerk vs brake release
+    time (left out below). Which value a single point draws depends on the last bits of the
+    arithmetic (a rewrite of the contact law with the same values to 2e-14 moved the
+    final-drive impact energy's derivative vs drag from 0.5 % to 5.5 % off its finite
+    difference), so the checks compare the mean, within its standard error."""
+    runs = [tight]
+    for d in ROUNDING:
+        sc = set_parameter(scenario, "turbine_drag", float(get_parameter(scenario, "turbine_drag")) * (1 + d))
+        runs.append(gradient(sc, metric_names(scenario, POINTWISE), NAMES, smoothing=None, surrogates=POINTWISE))
+    out = {}
+    for m in METRICS:
+        assert all(r[m].ok.all() for r in runs)
+        g = np.array([r[m].gradient[0] for r in runs])
+        out[m] = (g.mean(axis=0), g.std(axis=0, ddof=1) / np.sqrt(len(runs)))
+    return out
+
+
 @pytest.fixture(scope="module")
 def central_differences(scenario, level):
     """(m(p + h) − m(p − h)) / 2h for every parameter, both step sizes and every metric:
@@ -118,35 +146,38 @@ def central_differences(scenario, level):
 
 
 @pytest.mark.parametrize("metric", METRICS)
-def test_gradient_matches_central_differences(tight, central_differences, level, metric):
-    """|∂m/∂p − FD| ≤ 1e-3 |FD| + 2 |FD(h₁) − FD(h₂)|: 1e-3 relative, widened only by the
-    finite difference's own uncertainty, estimated by changing its step. A wrong gradient fails this: the first time-in-clearance surrogate
+def test_gradient_matches_central_differences(tight, rounding, central_differences, level, metric):
+    """|mean ∂m/∂p − FD| ≤ 1e-3 |FD| + 2 |FD(h₁) − FD(h₂)| + 2 s.e.: 1e-3 relative, widened
+    by the finite difference's own uncertainty, estimated by changing its step, and by the
+    standard error of the mean pointwise derivative over rounding-level perturbations
+    (`rounding`). A wrong gradient fails this: the first time-in-clearance surrogate
     (an ε-wide indicator the steps did not resolve) was off by 20–50 % with difference
     quotients steady to 1 % in h."""
     sens = tight[metric]
     assert sens.ok.all() and np.isfinite(sens.metric_value[0]) and sens.metric_value[0] > 0
+    mean, se = rounding[metric]
     checked = 0
     for i, name in enumerate(NAMES):
         if (metric, name) in FLAT_OR_ILL_CONDITIONED:
             continue
         fd1, fd2 = (fd[metric] for fd in central_differences[name])
-        g = sens.gradient[0, i]
         rel = 1e-2 if (metric, name) in CHAOS_SENSITIVE else level[1]
-        assert abs(g - fd1) <= rel * abs(fd1) + 2 * abs(fd1 - fd2), (metric, name, g, fd1, fd2)
+        assert abs(mean[i] - fd1) <= rel * abs(fd1) + 2 * abs(fd1 - fd2) + 2 * se[i], (
+            metric, name, mean[i], se[i], fd1, fd2)
         checked += 1
     assert checked >= 2
 
 
-def test_impact_energy_gradient_without_widening(tight, central_differences, level):
-    """The headline metric against the relative criterion alone (×1.5): the transmission's
-    impact energy vs lash, drag, brake release time and driveshaft stiffness (measured at
-    the strict level: 3e-5, 2e-4, 1.2e-3, 4e-5; brake release time at 1e-2, see
-    `CHAOS_SENSITIVE`)."""
-    sens = tight["transmission.impact_energy"]
+def test_impact_energy_gradient_without_widening(rounding, central_differences, level):
+    """The headline metric against the relative criterion (×1.5) and the rounding-level
+    standard error alone, without the finite difference's spread: the transmission's
+    impact energy vs lash, drag, brake release time and driveshaft stiffness (brake
+    release time at 1e-2, see `CHAOS_SENSITIVE`)."""
+    mean, se = rounding["transmission.impact_energy"]
     for i, name in enumerate(NAMES):
         fd = central_differences[name][0]["transmission.impact_energy"]
         rel = 1e-2 if ("transmission.impact_energy", name) in CHAOS_SENSITIVE else 1.5 * level[1]
-        assert abs(sens.gradient[0, i] - fd) <= rel * abs(fd), (name, sens.gradient[0, i], fd)
+        assert abs(mean[i] - fd) <= rel * abs(fd) + 2 * se[i], (name, mean[i], se[i], fd)
 
 
 @pytest.mark.slow  # 4–5 min: a second tangent solve at half the gradient tolerances

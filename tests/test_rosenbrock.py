@@ -223,21 +223,27 @@ def test_short_crest_rodas5p_at_default_tolerances_matches_converged_kvaerno5():
     """The crest model through its release and first clunk bursts (short crest to 0.85 s):
     Rodas5P with the structural stage matrix at the default tolerances gives every
     surrogate within 2.5e-3 of Kvaerno5 at tolerances x0.01, where Kvaerno5 at the
-    defaults is up to 1.9 % off (transmission impact energy). Measured: ≤ 1.9e-3
-    (transmission impact energy; 7e-4 at tolerances x0.5), ≤ 6e-4 before the first
-    re-engagement's 10 accumulators joined the state: the controller's RMS error norm
-    over more components lets each one err a little more."""
-    from jaxclunk.scenario import short_hill_crest
+    defaults is up to 1.9 % off (transmission impact energy). The bursts make the rattle
+    totals move at rounding level (measured over the design and five drag changes of
+    1e-11 to 3e-9: Rodas5P's transmission impact energy from -2.5e-3 to +4.2e-3 off, the
+    other metrics within 1.1e-3), so the check is on the mean error over those six
+    points; every single point within 5e-3."""
+    from jaxclunk.scenario import set_parameter, short_hill_crest
     from jaxclunk.simulate import simulate
 
     s = short_hill_crest(t1=0.85)
     ref = simulate(s, options=SolverOptions(solver="kvaerno5").scaled(0.01))
-    got = simulate(s, options=SolverOptions(solver="rodas5p"))
-    assert bool(ref.ok) and bool(got.ok)
-    for name, value in got.surrogates.items():
-        expected = float(ref.surrogates[name])
-        assert abs(float(value) - expected) <= 2.5e-3 * abs(expected), (name, float(value), expected)
-    assert int(got.n_steps) < int(ref.n_steps)
+    assert bool(ref.ok)
+    errors, steps = [], []
+    for d in (0.0, 1e-11, 1e-10, 3e-10, 1e-9, 3e-9):
+        got = simulate(set_parameter(s, "turbine_drag", 2.0 * (1 + d)), options=SolverOptions(solver="rodas5p"))
+        assert bool(got.ok)
+        errors.append({k: float(v) / float(ref.surrogates[k]) - 1.0 for k, v in got.surrogates.items()})
+        steps.append(int(got.n_steps))
+    for name in errors[0]:
+        e = np.array([row[name] for row in errors])
+        assert abs(e.mean()) <= 2.5e-3 and np.abs(e).max() <= 5e-3, (name, e)
+    assert max(steps) < int(ref.n_steps)
 
 
 def test_simulate_rejects_unordered_save_times():

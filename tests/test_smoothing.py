@@ -104,25 +104,37 @@ FIRST = "final_drive.first_reengagement_velocity"
 
 
 def test_first_reengagement_derivative_matches_central_differences(crest):
-    """The first re-engagement comes before the rattle: its pointwise derivative (forward
-    mode through Rodas5P at tolerances x1e-3) against central differences at 1 % steps
-    with the same solver, w.r.t. turbine drag. Measured: final drive −0.1172 against
-    −0.1187 (1.3 %), transmission 0.02298 against 0.02198 (4.5 %; at tolerances x1e-2
-    1.0 % and 7.9 %): the derivative through the 50 nm band converges slowly in the
-    tolerances (surrogates.py), short of the issue's 1e-2."""
+    """The first re-engagement comes before the rattle; its value is smooth in the drag,
+    its pointwise derivative not everywhere. Against central differences at 1 % steps
+    with the same solver (Rodas5P at tolerances x1e-3), w.r.t. turbine drag:
+
+    - transmission: the pointwise derivative (forward mode), 0.02295 against 0.02198
+      (4.4 %; over drag changes of 1e-10 to 1e-8 it stays within 0.0228-0.0232);
+    - final drive: the pointwise derivative is rough at rounding level (measured at drag
+      changes of 0, 1e-10, 3e-10, 1e-9, 3e-9, 1e-8: -0.166, -0.105, -0.157, -0.078,
+      -0.057, -0.473 against -0.119): the 50 nm band is crossed in 0.2 µs, inside a step,
+      and the derivative of the discrete solve follows where the steps fall. The
+      sensitivity at a declared scale (the default smoothing, 1 %, K = 16) is checked
+      instead, within two standard errors plus 10 %."""
     from jaxclunk.batch import Variants, sweep
     from jaxclunk.sensitivity import SMOOTHED_OPTIONS, gradient
 
     options = SMOOTHED_OPTIONS.scaled(1e-3)
-    metrics = {FIRST: 2e-2, "transmission.first_reengagement_velocity": 6e-2}
-    g = gradient(crest, list(metrics), ["turbine_drag"], smoothing=None, options=options)
     res = sweep(crest, Variants(("turbine_drag",), np.array([[2.0 * 0.99], [2.0 * 1.01]])), options=options)
     assert np.all(res.ok)
-    for m, rel in metrics.items():
-        assert bool(g[m].ok[0]) and g[m].metric_value[0] > 0.01
+
+    def cd(m):
         lo, hi = res.metrics[m]
-        cd = (hi - lo) / (0.02 * 2.0)
-        assert g[m].gradient[0, 0] == pytest.approx(cd, rel=rel), (m, g[m].gradient[0, 0], cd)
+        return (hi - lo) / (0.02 * 2.0)
+
+    trans = "transmission.first_reengagement_velocity"
+    g = gradient(crest, [trans], ["turbine_drag"], smoothing=None, options=options)
+    assert bool(g[trans].ok[0]) and g[trans].metric_value[0] > 0.01
+    assert g[trans].gradient[0, 0] == pytest.approx(cd(trans), rel=6e-2), (g[trans].gradient[0, 0], cd(trans))
+    sm = gradient(crest, FIRST, ["turbine_drag"])
+    assert bool(sm.ok[0]) and sm.metric_value[0] > 0.1
+    assert abs(sm.gradient[0, 0] - cd(FIRST)) <= 2 * sm.standard_error[0, 0] + 0.1 * abs(cd(FIRST)), (
+        sm.gradient[0, 0], sm.standard_error[0, 0], cd(FIRST))
 
 
 def test_smoothed_standard_errors_are_honest_on_the_crest(crest):

@@ -1,0 +1,79 @@
+"""XLA's CPU runtime set up for programs made of many tiny kernels.
+
+XLA's CPU client runs the kernels (thunks) of a compiled program on an intra-op thread
+pool as wide as the CPUs the process may use, handing independent kernels to other
+threads. jaxclunk's programs are loops of very small kernels (a Rodas5P step of the
+crest is ~500 of them, ~0.1 µs of arithmetic each), for which the hand-over costs more
+than it saves. One full-crest solve (Rodas5P, one lane, 2-core machine, warm): 1.22 s wall
+and 1.68 CPU-seconds with the pool, 0.60 s and 0.60 CPU-seconds with the kernels run in
+order on the calling thread; a 128-lane sweep over two XLA host devices: 14.0 s at
+176 % CPU with the pool, 10.9 s at 183 % without it. Batches use both cores through the
+host devices (`jaxclunk.batch`) or worker processes (`jaxclunk.distributed`), not
+through the pool.
+
+XLA sizes that pool from the process's CPU affinity when the CPU client is created.
+`install()` (run on `import jaxclunk`) wraps JAX's CPU backend factory so that the client
+is created with the affinity narrowed to one CPU, then gives every thread its original
+mask back: the pool has one thread, and everything else keeps all CPUs. It changes
+nothing when the client already exists (JAX was used before jaxclunk was imported), on
+a platform without `sched_setaffinity`, on a one-CPU process, or for other backends (a
+GPU client is created as before). `JAXCLUNK_XLA_CPU_POOL=default` leaves XLA's pool
+alone. The hook uses JAX's backend registry (`jax._src.xla_bridge`), which is not public
+API: if it is not there, nothing happens.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+
+ENV = "JAXCLUNK_XLA_CPU_POOL"
+
+
+def _restore_affinity(mask) -> None:
+    """Give every thread of this process the CPU mask `mask`."""
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            os.sched_setaffinity(int(tid), mask)
+        except (OSError, ValueError):  # a thread that has exited meanwhile
+            pass
+
+
+def _single_thread_pool(factory):
+    def create(*args, **kwargs):
+        mask = os.sched_getaffinity(0)
+        if len(mask) <= 1:
+            return factory(*args, **kwargs)
+        os.sched_setaffinity(0, {min(mask)})
+        try:
+            return factory(*args, **kwargs)
+        finally:
+            _restore_affinity(mask)
+
+    create.jaxclunk_single_thread_pool = True
+    return create
+
+
+def install() -> bool:
+    """Make the CPU client, when JAX creates it, run kernels in order on the calling
+    thread (module docstring). True if the hook is in place."""
+    if os.environ.get(ENV, "single") == "default":
+        return False
+    if not (hasattr(os, "sched_setaffinity") and os.path.isdir("/proc/self/task")):
+        return False
+    try:
+        from jax._src import xla_bridge
+    except ImportError:
+        return False
+    factories = getattr(xla_bridge, "_backend_factories", None)
+    backends = getattr(xla_bridge, "_backends", None)
+    if not isinstance(factories, dict) or "cpu" not in factories or backends:
+        return False
+    registration = factories["cpu"]
+    if getattr(registration.factory, "jaxclunk_single_thread_pool", False):
+        return True
+    try:
+        factories["cpu"] = dataclasses.replace(registration, factory=_single_thread_pool(registration.factory))
+    except (TypeError, ValueError):
+        return False
+    return True

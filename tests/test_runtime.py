@@ -1,0 +1,43 @@
+"""`jaxclunk._runtime`: the CPU client runs a program's kernels on the calling thread,
+and the process keeps every CPU."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+SCRIPT = r"""
+import os
+mask = os.sched_getaffinity(0)
+import jaxclunk, jax, jax.numpy as jnp
+from jaxclunk import _runtime
+from jax._src import xla_bridge
+print("hooked", getattr(xla_bridge._backend_factories["cpu"].factory, "jaxclunk_single_thread_pool", False))
+jax.devices()
+masks = {os.sched_getaffinity(int(t)) == mask for t in os.listdir("/proc/self/task")}
+print("masks_restored", masks == {True})
+print("y", float(jax.jit(lambda x: jnp.sum(jnp.sin(x)))(jnp.linspace(0.0, 1.0, 8))))
+print("threads", len(os.listdir("/proc/self/task")))
+"""
+
+
+def _run(env_extra):
+    env = {**os.environ, **env_extra}
+    proc = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return dict(line.split() for line in proc.stdout.splitlines() if line.count(" ") == 1)
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_getaffinity") or len(os.sched_getaffinity(0)) < 2,
+                    reason="needs a Linux process allowed on at least 2 CPUs")
+def test_kernels_run_on_the_calling_thread_and_every_thread_keeps_all_cpus():
+    out = _run({})
+    assert out["hooked"] == "True"
+    assert out["masks_restored"] == "True"
+    off = _run({"JAXCLUNK_XLA_CPU_POOL": "default"})
+    assert off["hooked"] == "False"
+    assert off["masks_restored"] == "True"
+    assert out["y"] == off["y"]
+    # XLA's intra-op pool was created one thread wide: fewer threads than with its own pool
+    assert int(out["threads"]) < int(off["threads"])
