@@ -6,10 +6,15 @@ threads. jaxclunk's programs are loops of very small kernels (a Rodas5P step of 
 crest is ~500 of them, ~0.1 µs of arithmetic each), for which the hand-over costs more
 than it saves. One full-crest solve (Rodas5P, one lane, 2-core machine, warm): 1.22 s wall
 and 1.68 CPU-seconds with the pool, 0.60 s and 0.60 CPU-seconds with the kernels run in
-order on the calling thread; a 128-lane sweep over two XLA host devices: 14.0 s at
-176 % CPU with the pool, 10.9 s at 183 % without it. Batches use both cores through the
-host devices (`jaxclunk.batch`) or worker processes (`jaxclunk.distributed`), not
-through the pool.
+order on the calling thread. Batches use both cores through XLA host devices
+(`jaxclunk.batch`) or worker processes (`jaxclunk.distributed`), not through the pool.
+
+Only a process with one CPU device gets the narrow pool. With two host devices the
+measurements went the other way: one lane took 1.38 s at 178 % CPU with it against 1.04 s
+without, and a 1024-variant two-device sweep ran several times slower (with 50 % of the
+CPU time in the kernel); why was not found. So a client asked for more than one CPU
+device (`jax_num_cpu_devices`, or `--xla_force_host_platform_device_count` in XLA_FLAGS)
+keeps XLA's pool.
 
 XLA sizes that pool from the process's CPU affinity when the CPU client is created.
 `install()` (run on `import jaxclunk`) wraps JAX's CPU backend factory so that the client
@@ -26,6 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import re
 
 ENV = "JAXCLUNK_XLA_CPU_POOL"
 
@@ -39,10 +45,21 @@ def _restore_affinity(mask) -> None:
             pass
 
 
+def requested_cpu_devices() -> int:
+    """The number of CPU devices the client will be created with (1 unless asked)."""
+    import jax
+
+    n = int(getattr(jax.config, "jax_num_cpu_devices", -1) or -1)
+    if n < 1:
+        match = re.search(r"--xla_force_host_platform_device_count=(\d+)", os.environ.get("XLA_FLAGS", ""))
+        n = int(match.group(1)) if match else 1
+    return n
+
+
 def _single_thread_pool(factory):
     def create(*args, **kwargs):
         mask = os.sched_getaffinity(0)
-        if len(mask) <= 1:
+        if len(mask) <= 1 or requested_cpu_devices() > 1:
             return factory(*args, **kwargs)
         os.sched_setaffinity(0, {min(mask)})
         try:

@@ -77,13 +77,22 @@ def lash_parameters(model):
                  for f in ("stiffness", "damping", "lash"))
 
 
+def at_lash(model, v):
+    """The entries of a per-element array `v` (leading axis) at the lash elements."""
+    return v[jnp.array(model.lash_elements)]
+
+
+def with_lash(model, v, values):
+    """`v` with its lash-element entries replaced by `values`."""
+    return v.at[jnp.array(model.lash_elements)].set(values)
+
+
 def element_forces(model, x, xd, lash_force: Callable):
     """Element forces: k x + c ẋ, with the lash elements' entries `lash_force(x, ẋ)`."""
     F = linear_forces(model, x, xd)
     if not model.lash_elements:
         return F
-    idx = jnp.array(model.lash_elements)
-    return F.at[idx].set(lash_force(x[idx], xd[idx]))
+    return with_lash(model, F, lash_force(at_lash(model, x), at_lash(model, xd)))
 
 
 def engine_torque(scenario: Scenario, t, angle, speed, mean_speed, *, harmonics=True):
@@ -228,12 +237,11 @@ def vector_field_jacobian(scenario: Scenario, t, y, lash_force: Callable):
     # element force partials
     F_x, F_xd = m.stiffness_vector(), m.damping_vector()
     if m.lash_elements:  # the law acts element by element: its Jacobian is diagonal
-        idx = jnp.array(m.lash_elements)
-        x_l, xd_l = x[idx], xd[idx]
+        x_l, xd_l = at_lash(m, x), at_lash(m, xd)
         ones, zeros = jnp.ones_like(x_l), jnp.zeros_like(x_l)
         fx = jax.jvp(lash_force, (x_l, xd_l), (ones, zeros))[1]
         fxd = jax.jvp(lash_force, (x_l, xd_l), (zeros, ones))[1]
-        F_x, F_xd = F_x.at[idx].set(fx), F_xd.at[idx].set(fxd)
+        F_x, F_xd = with_lash(m, F_x, fx), with_lash(m, F_xd, fxd)
     BZ = B.at[:, r].set(0.0)
     # scalar sources of the external torques
     T_t, T_th, T_om, T_wb = jax.grad(

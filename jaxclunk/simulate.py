@@ -21,6 +21,7 @@ from ._validation import is_concrete
 from .dynamics import (
     N_EXTRA,
     absolute,
+    at_lash,
     brake_torque,
     lash_parameters,
     engine_torque,
@@ -108,8 +109,7 @@ def wheel_jerk(scenario: Scenario, t, y, dy, acc, lash_force):
     at_wheel = [e for e, nodes in enumerate(m.node_index) if w in nodes]
     lash_rates = None
     if any(e in lash for e in at_wheel):  # Ḟ of every lash element, one jvp of the law
-        idx = jnp.array(m.lash_elements)
-        B_l = B[idx]
+        B_l = at_lash(m, B)
         _, lash_rates = jax.jvp(lash_force, (B_l @ q0, B_l @ qd0), (B_l @ qd0, B_l @ acc))
     force_rate = 0.0
     for e in at_wheel:
@@ -156,8 +156,7 @@ class SurrogateRates(eqx.Module):
         jerk = wheel_jerk(scenario, t, y, dy, acc, smoothed_lash_force(scenario))
         lash, meff = lash_properties(scenario)
         m = scenario.model
-        idx = jnp.array(m.lash_elements)
-        return self.surrogates.rates(t, lash, meff, x[idx], xd[idx], jerk, y[2 * m.n_dofs + 2:])
+        return self.surrogates.rates(t, lash, meff, at_lash(m, x), at_lash(m, xd), jerk, y[2 * m.n_dofs + 2:])
 
 
 def augmented_field(scenario: Scenario, extra, t, y):

@@ -41,3 +41,14 @@ def test_kernels_run_on_the_calling_thread_and_every_thread_keeps_all_cpus():
     assert out["y"] == off["y"]
     # XLA's intra-op pool was created one thread wide: fewer threads than with its own pool
     assert int(out["threads"]) < int(off["threads"])
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_getaffinity") or len(os.sched_getaffinity(0)) < 2,
+                    reason="needs a Linux process allowed on at least 2 CPUs")
+def test_a_client_with_two_cpu_devices_keeps_xlas_pool():
+    """Two host devices ran slower with the narrow pool (`jaxclunk._runtime`): left alone."""
+    flags = {"XLA_FLAGS": (os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2").strip()}
+    two = _run(flags)
+    two_default = _run({**flags, "JAXCLUNK_XLA_CPU_POOL": "default"})
+    assert two["masks_restored"] == "True"
+    assert int(two["threads"]) == int(two_default["threads"])
