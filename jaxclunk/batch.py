@@ -228,8 +228,17 @@ def _in_axes(scenario: Scenario, names):
 
 @eqx.filter_jit
 def _solve_chunk(scenario: Scenario, names: tuple, surrogates: Surrogates, options: SolverOptions):
-    in_axes = _in_axes(scenario, names)
-    return jax.vmap(lambda sc: _solve(sc, SurrogateRates(sc, surrogates), options, None), in_axes=(in_axes,))(scenario)
+    def solve(sc):
+        return _solve(sc, SurrogateRates(sc, surrogates), options, None)
+
+    accs = [accessor(scenario, n) for n in names]
+    if accs and jnp.shape(accs[0](scenario))[0] == 1:
+        # one lane: solved unbatched. A vmapped while loop selects every carried value
+        # between its old and new state at every step, which for one lane is pure
+        # overhead (full crest: 0.67 s against 0.54 s unbatched).
+        one = eqx.tree_at(lambda t: [a(t) for a in accs], scenario, [a(scenario)[0] for a in accs])
+        return jax.tree_util.tree_map(lambda x: x[None], solve(one))
+    return jax.vmap(solve, in_axes=(_in_axes(scenario, names),))(scenario)
 
 
 def sweep(

@@ -1,0 +1,119 @@
+"""Where a Rodas5P step's time goes: µs per lane per call of each piece of the crest's solve.
+
+    python benchmarks/pieces.py [--lanes 1,256] [--iterations 2000] [--out pieces.json]
+
+Each piece runs `--iterations` times inside one jitted `fori_loop` (its input nudged by its
+own output every iteration, so nothing is hoisted), `jax.vmap`-ed over `--lanes` copies
+of the full-crest state at t = 4.5 s (in the rattle), compiled first, then timed as the
+best of 3 calls with `block_until_ready`:
+
+- `vector_field`: the dynamics alone (22 states), `jaxclunk.dynamics.vector_field`;
+- `augmented_field`: dynamics + the surrogate rates (the field the solve integrates);
+- `jacobian`: `vector_field_jacobian`, the structural Jacobian of the dynamics rows;
+- `factor`: the stage matrix's factorisation (reduced 12×12 matrix, Gauss–Jordan inverse);
+- `step`: one whole Rodas5P step (8 stages) of the augmented state.
+
+With one lane the numbers are XLA's per-kernel overhead (a step is a few hundred kernels);
+with many, the arithmetic. `jaxclunk._runtime` decides how the CPU client runs the
+kernels; `JAXCLUNK_XLA_CPU_POOL=default` measures XLA's own thread pool for comparison.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+
+import jaxclunk  # noqa: F401  (float64, runtime set-up)
+from jaxclunk.dynamics import vector_field, vector_field_jacobian
+from jaxclunk.scenario import hill_crest
+from jaxclunk.simulate import SurrogateRates, augmented_field, simulate, smoothed_lash_force, smoothed_problem
+from jaxclunk.solver import SolverOptions
+from jaxclunk.surrogates import Surrogates
+
+
+def state_in_the_rattle(scenario):
+    """The augmented state at t = 4.5 s of the crest (surrogates zeroed)."""
+    sim = simulate(scenario, ts=jax.numpy.array([4.5]))
+    return jnp.asarray(sim.ys[0])
+
+
+def pieces(scenario, extra):
+    term, solver, _, _ = smoothed_problem(scenario, extra, SolverOptions())
+    n_base = 2 * scenario.model.n_dofs + 2
+    force = smoothed_lash_force(scenario)
+    t = jnp.asarray(4.5)
+
+    def field(y):
+        return vector_field(scenario, t, y[:n_base], force)[0]
+
+    def augmented(y):
+        return augmented_field(scenario, extra, t, y)
+
+    def jacobian(y):
+        jac, f_t = vector_field_jacobian(scenario, t, y[:n_base], force)
+        return jac[:, 0] + f_t
+
+    def factor(y):
+        (inv, *_), f_t = solver.stage_matrix.factor(lambda t_, y_: term.vf(t_, y_, scenario), t, y, 1e5, scenario)
+        return inv[:, 0]
+
+    def step(y):
+        return solver.step(term, t, t + 1e-6, y, scenario, None, False)[0]
+
+    return {"vector_field": field, "augmented_field": augmented, "jacobian": jacobian, "factor": factor,
+            "step": step}
+
+
+def time_piece(fn, y0, lanes: int, iterations: int) -> float:
+    """µs per lane per call."""
+    y = jnp.tile(y0, (lanes, 1))
+
+    @jax.jit
+    def loop(y):
+        def body(i, y):
+            out = jax.vmap(fn)(y)
+            return y + 1e-30 * jnp.sum(out, axis=-1, keepdims=True)
+        return jax.lax.fori_loop(0, iterations, body, y)
+
+    loop(y).block_until_ready()
+    best = float("inf")
+    for _ in range(3):
+        t0 = time.perf_counter()
+        loop(y).block_until_ready()
+        best = min(best, time.perf_counter() - t0)
+    return best / iterations / lanes * 1e6
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--lanes", default="1,256")
+    ap.add_argument("--iterations", type=int, default=2000)
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args(argv)
+    lanes = [int(v) for v in args.lanes.split(",")]
+    if any(n < 1 for n in lanes) or args.iterations < 1:
+        ap.error("--lanes and --iterations must be positive")
+    scenario = hill_crest()
+    extra = SurrogateRates(scenario, Surrogates())
+    y0 = state_in_the_rattle(scenario)
+    table = {}
+    print(f"XLA CPU pool: {os.environ.get('JAXCLUNK_XLA_CPU_POOL', 'single')}; µs per lane per call")
+    print(f"{'piece':18s}" + "".join(f"{n:>12d}" for n in lanes))
+    for name, fn in pieces(scenario, extra).items():
+        table[name] = {n: time_piece(fn, y0, n, args.iterations) for n in lanes}
+        print(f"{name:18s}" + "".join(f"{table[name][n]:12.2f}" for n in lanes), flush=True)
+    if args.out:
+        with open(args.out, "w") as fh:
+            json.dump({"lanes": lanes, "us_per_lane_call": table,
+                       "pool": os.environ.get("JAXCLUNK_XLA_CPU_POOL", "single")}, fh, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
