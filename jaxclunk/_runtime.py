@@ -11,10 +11,9 @@ order on the calling thread. Batches use both cores through XLA host devices
 
 Only a process with one CPU device gets the narrow pool. With two host devices the
 measurements went the other way: one lane took 1.38 s at 178 % CPU with it against 1.04 s
-without, and a 1024-variant two-device sweep ran several times slower (with 50 % of the
-CPU time in the kernel); why was not found. So a client asked for more than one CPU
-device (`jax_num_cpu_devices`, or `--xla_force_host_platform_device_count` in XLA_FLAGS)
-keeps XLA's pool.
+without, and a 256-variant crest sweep over both devices 27.6 s against 25.5 s (warm). So a
+client asked for more than one CPU device (`jax_num_cpu_devices`, or
+`--xla_force_host_platform_device_count` in XLA_FLAGS) keeps XLA's pool.
 
 XLA sizes that pool from the process's CPU affinity when the CPU client is created.
 `install()` (run on `import jaxclunk`) wraps JAX's CPU backend factory so that the client

@@ -235,7 +235,7 @@ def _solve_chunk(scenario: Scenario, names: tuple, surrogates: Surrogates, optio
     if accs and jnp.shape(accs[0](scenario))[0] == 1:
         # one lane: solved unbatched. A vmapped while loop selects every carried value
         # between its old and new state at every step, which for one lane is pure
-        # overhead (full crest: 0.67 s against 0.54 s unbatched).
+        # overhead (full crest: 0.671 s against 0.556 s unbatched).
         one = eqx.tree_at(lambda t: [a(t) for a in accs], scenario, [a(scenario)[0] for a in accs])
         return jax.tree_util.tree_map(lambda x: x[None], solve(one))
     return jax.vmap(solve, in_axes=(_in_axes(scenario, names),))(scenario)

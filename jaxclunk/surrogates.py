@@ -63,6 +63,7 @@ import jax.numpy as jnp
 from jaxtyping import ArrayLike
 
 from ._validation import check_nonnegative, check_positive
+from .contact import contact_indicator, contact_indicator_rate
 
 PER_MESH = ("time_in_clearance", "onsets", "impact_energy", "velocity_moment",
             "armed_time", "first_onsets", "first_weight", "first_velocity", "first_time")
@@ -190,13 +191,13 @@ class Surrogates(eqx.Module):
 
 def _bands(x, xd, bands):
     """For bands (a_k, w_k): the indicators s_k = σ((x − a_k)/w_k) + σ((−x − a_k)/w_k) and
-    their closing fluxes ṡ_k⁺ = max(ds_k/dt, 0) [1/s], arrays (band, lash element), from
-    one stacked sigmoid (one kernel on the CPU instead of two per band)."""
+    their closing fluxes ṡ_k⁺ = max(ds_k/dt, 0) [1/s], arrays (band, lash element): the
+    contact indicator of a clearance 2 a_k and width w_k and its rate, all bands in one
+    stacked evaluation (one kernel per transcendental on the CPU instead of one per band)."""
     a = jnp.stack([jnp.broadcast_to(a_k, jnp.shape(x)) for a_k, _ in bands])
     w = jnp.stack([jnp.broadcast_to(w_k, jnp.shape(x)) for _, w_k in bands])
-    sg = jax.nn.sigmoid(jnp.stack([(x - a) / w, (-x - a) / w]))
-    indicator = sg[0] + sg[1]
-    closing = jnp.maximum((sg[0] * (1 - sg[0]) - sg[1] * (1 - sg[1])) * xd / w, 0.0)
+    indicator = contact_indicator(x, 2.0 * a, w)
+    closing = jnp.maximum(contact_indicator_rate(x, xd, 2.0 * a, w), 0.0)
     return indicator, closing
 
 
