@@ -77,7 +77,8 @@ def compare(runs: dict, middle: int) -> list[dict]:
         row = {"metric": name}
         for label, run in runs.items():
             values = run["metrics"][name]
-            row[label] = {"point": float(values[middle]), "mean": mean_se(values)[0], "se": mean_se(values)[1]}
+            mean, se = mean_se(values)
+            row[label] = {"point": float(values[middle]), "mean": mean, "se": se}
         d, c, f = row[DEFAULT], row[COARSE], row[FINE]
         lo, hi = sorted((c["point"], f["point"]))
         row["pointwise_within"] = bool(lo <= d["point"] <= hi) if np.isfinite([lo, hi, d["point"]]).all() else None

@@ -4,7 +4,7 @@
 
 Each piece runs `--iterations` times inside one jitted `fori_loop` (its input nudged by its
 own output every iteration, so nothing is hoisted), `jax.vmap`-ed over `--lanes` copies
-of the full-crest state at t = 4.5 s (in the rattle), compiled first, then timed as the
+of the full-crest augmented state at t = 4.5 s (in the rattle), compiled first, then timed as the
 best of 3 calls with `block_until_ready`:
 
 - `vector_field`: the dynamics alone (22 states), `jaxclunk.dynamics.vector_field`;
@@ -38,7 +38,7 @@ from jaxclunk.surrogates import Surrogates
 
 
 def state_in_the_rattle(scenario):
-    """The augmented state at t = 4.5 s of the crest (surrogates zeroed)."""
+    """The augmented state (dynamics and the accumulators so far) at t = 4.5 s of the crest."""
     sim = simulate(scenario, ts=jax.numpy.array([4.5]))
     return jnp.asarray(sim.ys[0])
 

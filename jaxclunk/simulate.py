@@ -78,13 +78,8 @@ def lash_properties(scenario: Scenario):
     """(lash δ, effective mass m_eff) arrays over the lash elements."""
     m = scenario.model
     J = m.inertia_vector()
-    lash, meff = [], []
-    for i in m.lash_elements:
-        e = m.elements[i]
-        a, b = m.node_index[i]
-        lash.append(e.lash)
-        meff.append(e.effective_mass(J[a], J[b]))
-    return jnp.stack(lash), jnp.stack(meff)
+    meff = [m.elements[i].effective_mass(J[m.node_index[i][0]], J[m.node_index[i][1]]) for i in m.lash_elements]
+    return lash_parameters(m)[2], jnp.stack(meff)
 
 
 def wheel_jerk(scenario: Scenario, t, y, dy, acc, lash_force):
