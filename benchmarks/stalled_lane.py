@@ -1,13 +1,19 @@
-"""Reproduce the lane that stalls in a two-device Rodas5P batch (benchmarks/README.md, issue 10).
+"""The two-device Rodas5P batch in which a lane used to stall (benchmarks/README.md, issue 10).
 
-    python benchmarks/stalled_lane.py       # ~2 min idle (11 min under load)
+    python benchmarks/stalled_lane.py       # ~1 min idle
 
 The 256 lowest-drag variants of batch.py's 1024-variant grid (lash 1-3 mm x drag 0.5, 0.786 x
 release 4.30-4.70 s), as batch.py's first chunk, over two XLA host devices, with max_steps
-60000 and the state saved every 5 ms after 4.3 s. Measured 2026-12-15 (git fee986f): lane 158
-(lash 1.286 mm, drag 0.786, release 4.673 s) ends max_steps_reached with 51,375 of 60,000
-steps rejected; its last finite save is t = 4.755 s. The same variant solved alone takes
-14.9k steps. Uses jaxclunk.batch's private helpers to get the saved states.
+60000 and the state saved every 5 ms after 4.3 s. Prints every lane that did not succeed.
+
+Until 2026-12-15 (git 2748baa) lane 158 (lash 1.286 mm, drag 0.786, release 4.673 s) ended
+max_steps_reached, 51,375 of 60,000 steps rejected, stuck at t = 4.75295 s (135.6 s for the
+batch). The cause: one step's stages drove the final drive's first-onset accumulator N1 to
+-147, its weight exp(-8 N1) overflowed, the candidate held inf, and diffrax's PID controller
+scaled the (inf) error by max(|y0|, |y1|) = inf: inf/inf = NaN, a NaN step size, and every
+later step of that lane was rejected. `jaxclunk.solver.FirstStepPIDController` now rejects a
+non-finite candidate with its smallest factor (and ends a lane whose step no longer advances
+t with dt_min_reached): no lane fails, 55.4 s.
 """
 
 import os

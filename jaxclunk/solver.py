@@ -22,6 +22,7 @@ import dataclasses
 import diffrax
 import equinox as eqx
 import jax.numpy as jnp
+import jax.tree_util as jtu
 import numpy as np
 from jaxtyping import Array
 
@@ -76,12 +77,18 @@ def result_name(code) -> str:
 
 
 class FirstStepPIDController(diffrax.PIDController):
-    """diffrax's PID controller with the first step `first_step` [s] as its own field.
+    """diffrax's PID controller with the first step `first_step` [s] as its own field,
+    which rejects a non-finite candidate and stops a lane whose step has vanished.
 
     `diffeqsolve(..., dt0=None)` then starts with that step, exactly as with
     `dt0=first_step`, but without diffrax's check (t1 − t0)·dt0 ≥ 0, which on traced
     times is a host callback: JAX keeps a program with a host callback out of its
-    persistent compilation cache. (t1 > t0 and dt0 > 0 are validated before tracing.)"""
+    persistent compilation cache. (t1 > t0 and dt0 > 0 are validated before tracing.)
+
+    Failed steps (see `adapt_step_size`): a candidate y₁ with an inf or NaN component is
+    rejected with the smallest factor, and a lane whose next step no longer advances t
+    (t + h == t in floating point) ends with `dt_min_reached` instead of running on to
+    `max_steps` and holding up its batch."""
 
     first_step: float | None = None
 
@@ -89,6 +96,20 @@ class FirstStepPIDController(diffrax.PIDController):
         if dt0 is None and self.first_step is not None:
             dt0 = jnp.asarray(self.first_step, dtype=jnp.result_type(t0, float))
         return super().init(terms, t0, t1, y0, dt0, args, func, error_order)
+
+    def adapt_step_size(self, t0, t1, y0, y1_candidate, args, y_error, error_order, controller_state):
+        """diffrax's PID update, with a non-finite candidate taken as y₁ = y₀ and an
+        infinite error. (diffrax maps a NaN error to inf but scales it by max(|y₀|, |y₁|):
+        an inf in y₁ gave inf/inf = NaN, a NaN step size, and every later step of that lane
+        was rejected, 391k of them in one lane of a 1024-variant sweep, issue 10.)"""
+        finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(leaf)) for leaf in jtu.tree_leaves(y1_candidate)]))
+        y1_candidate = jtu.tree_map(lambda a, b: jnp.where(finite, b, a), y0, y1_candidate)
+        y_error = jtu.tree_map(lambda e: jnp.where(finite, e, jnp.inf), y_error)
+        keep, next_t0, next_t1, made_jump, state, result = super().adapt_step_size(
+            t0, t1, y0, y1_candidate, args, y_error, error_order, controller_state)
+        vanished = ~(next_t1 > next_t0)  # also catches a NaN step
+        result = diffrax.RESULTS.where(vanished, diffrax.RESULTS.dt_min_reached, result)
+        return keep, next_t0, next_t1, made_jump, state, result
 
 
 def _tolerance(value):

@@ -10,7 +10,7 @@ import pytest
 
 import jaxclunk  # noqa: F401  (float64)
 from jaxclunk.rosenbrock import RODAS4, RODAS5P, Rodas4, Rodas5P
-from jaxclunk.solver import SolverOptions, result_code
+from jaxclunk.solver import FirstStepPIDController, SolverOptions, result_code
 from jaxclunk.stage_matrix import DenseStageMatrix, SecondOrderStageMatrix
 
 SOLVERS = [(Rodas5P, 5), (Rodas4, 4)]
@@ -217,6 +217,49 @@ def test_failing_member_reported_rest_complete():
     ref = diffrax.diffeqsolve(diffrax.ODETerm(f), diffrax.Kvaerno5(), 0.0, 1.0, 1e-3, jnp.array([1.0]), args=2.0,
                               stepsize_controller=diffrax.PIDController(rtol=1e-10, atol=1e-12)).ys[-1, 0]
     assert abs(float(y1[0]) - float(ref)) < 1e-5
+
+
+def test_controller_rejects_an_infinite_candidate_and_keeps_a_finite_step():
+    """A candidate with an inf component (an accumulator's rate overflowed in a stage) is
+    rejected with the PID's smallest factor, 0.2: diffrax's own controller divided inf by
+    inf there and returned a NaN step, after which the lane never advanced (issue 10)."""
+    ctrl = FirstStepPIDController(rtol=1e-6, atol=1e-8, pcoeff=0.3, icoeff=0.4)
+    y0 = jnp.array([1.0, 2.0])
+    state = (jnp.asarray(1.0), jnp.asarray(1.0), jnp.asarray(False))
+    for bad in (jnp.inf, jnp.nan):
+        y1 = jnp.array([1.0, bad])
+        keep, t0, t1, _, _, result = ctrl.adapt_step_size(0.5, 0.6, y0, y1, None, y1 - y0, 6, state)
+        assert not bool(keep)
+        assert float(t0) == 0.5
+        assert abs(float(t1 - t0) - 0.2 * 0.1) < 1e-15
+        assert int(result._value) == result_code("successful")
+    plain = diffrax.PIDController(rtol=1e-6, atol=1e-8, pcoeff=0.3, icoeff=0.4)
+    _, t0, t1, *_ = plain.adapt_step_size(0.5, 0.6, y0, jnp.array([1.0, jnp.inf]), None,
+                                           jnp.array([0.0, jnp.inf]), 6, state)
+    assert np.isnan(float(t1 - t0))  # the failure this controller guards against
+
+
+def test_lane_whose_field_overflows_stops_early_the_rest_complete():
+    """z' = inf after t = a: no step can get past it. The lane ends with
+    dt_min_reached once its step no longer advances t, in a few hundred steps, not at
+    max_steps (with diffrax's controller the first infinite candidate made the step NaN
+    and the lane ran to max_steps). The other lanes complete with z = ∫ cos = sin(1)."""
+
+    def f(t, y, a):
+        wall = t > a
+        return jnp.stack([-10.0 * (y[0] - jnp.cos(t)), jnp.where(wall, jnp.inf, jnp.cos(t))])
+
+    def solve(a):
+        ctrl = FirstStepPIDController(rtol=1e-8, atol=1e-10, pcoeff=0.3, icoeff=0.4, first_step=1e-2)
+        sol = diffrax.diffeqsolve(diffrax.ODETerm(f), Rodas5P(), 0.0, 1.0, None, jnp.array([1.0, 0.0]), args=a,
+                                  stepsize_controller=ctrl, max_steps=5000, throw=False)
+        return sol.ys[-1], sol.result._value, sol.stats["num_steps"]
+
+    y1, result, steps = jax.jit(jax.vmap(solve))(jnp.array([2.0, 0.5, 3.0]))
+    assert list(np.asarray(result)) == [result_code("successful"), result_code("dt_min_reached"),
+                                        result_code("successful")]
+    assert int(steps[1]) < 1000
+    np.testing.assert_allclose(np.asarray(y1)[[0, 2], 1], np.sin(1.0), rtol=1e-6)
 
 
 def test_short_crest_rodas5p_at_default_tolerances_matches_converged_kvaerno5():
