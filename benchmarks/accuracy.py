@@ -37,6 +37,8 @@ import math
 import sys
 import time
 
+import _checkout  # noqa: F401  (this checkout's jaxclunk first on sys.path)
+
 import numpy as np
 
 import jaxclunk  # noqa: F401  (float64, runtime set-up)

@@ -53,6 +53,8 @@ import sys
 import tempfile
 import time
 
+import _checkout  # noqa: F401  (this checkout's jaxclunk first on sys.path)
+
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))

@@ -80,6 +80,8 @@ import sys
 import tempfile
 import time
 
+import _checkout  # noqa: F401  (this checkout's jaxclunk first on sys.path)
+
 import casadi as ca
 import numpy as np
 

@@ -20,6 +20,8 @@ import subprocess
 import sys
 import time
 
+import _checkout  # noqa: F401  (this checkout's jaxclunk first on sys.path)
+
 PARAMETERS = (
     "lash_transmission",
     "lash_final_drive",

@@ -26,6 +26,8 @@ import os
 import sys
 import time
 
+import _checkout  # noqa: F401  (this checkout's jaxclunk first on sys.path)
+
 import jax
 import jax.numpy as jnp
 

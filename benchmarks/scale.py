@@ -26,8 +26,9 @@ import sys
 import tempfile
 import time
 
+import _checkout  # noqa: F401  (this checkout's jaxclunk first on sys.path)
+
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.dirname(HERE))  # this checkout's jaxclunk
 
 
 def _dir_size(path) -> int:

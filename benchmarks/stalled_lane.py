@@ -18,6 +18,8 @@ t with dt_min_reached): no lane fails, 55.4 s.
 
 import os
 import time
+
+import _checkout  # noqa: F401  (this checkout's jaxclunk first on sys.path)
 os.environ["XLA_FLAGS"] = os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2"
 import numpy as np
 import jaxclunk, jax, jax.numpy as jnp

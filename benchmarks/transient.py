@@ -28,6 +28,8 @@ import statistics
 import sys
 import time
 
+import _checkout  # noqa: F401  (this checkout's jaxclunk first on sys.path)
+
 import jax
 import numpy as np
 

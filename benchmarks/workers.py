@@ -31,9 +31,10 @@ import subprocess
 import sys
 import time
 
+import _checkout  # noqa: F401  (this checkout's jaxclunk first on sys.path)
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-sys.path.insert(1, os.path.dirname(HERE))  # this checkout's jaxclunk
 
 
 def _tree_cpu() -> float:
