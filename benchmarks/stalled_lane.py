@@ -25,7 +25,7 @@ import numpy as np
 import jaxclunk, jax, jax.numpy as jnp
 import equinox as eqx
 from jaxclunk.scenario import hill_crest
-from jaxclunk.batch import Variants, _in_axes, _shard, batched_scenario
+from jaxclunk.batch import Variants, _in_axes, _mesh, _shard, batched_scenario
 from jaxclunk.simulate import _solve, SurrogateRates
 from jaxclunk.surrogates import Surrogates
 from jaxclunk.solver import SolverOptions
@@ -35,7 +35,7 @@ order = np.argsort(v.values[:, 1], kind="stable")
 vals = v.values[order]
 names = v.names
 base = hill_crest()
-sc = _shard(batched_scenario(base, names, vals), names, jax.devices()[:2])
+sc = _shard(batched_scenario(base, names, vals), names, _mesh(jax.devices()[:2]))
 opts = SolverOptions(max_steps=60000)
 ts = jnp.linspace(4.3, 5.0, 141)
 @eqx.filter_jit

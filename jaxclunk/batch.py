@@ -8,8 +8,11 @@ metrics only (online surrogates, no dense trajectories). Chunks are padded to on
 shape, so the function compiles once. With several XLA host devices
 (`jax.config.update("jax_num_cpu_devices", 2)` right after importing JAX, or
 `XLA_FLAGS=--xla_force_host_platform_device_count=2`; `jaxclunk sweep --devices`) each
-chunk is split across them: a Rosenbrock solver (fixed work per step) then uses both
-cores (256 crest variants with Rodas5P: 43 s against 76 s on one device); Tsit5 gained
+chunk is split across them, each device running the loop over its own lanes
+(`jax.shard_map`: 256 crest variants in 30.4 s against 33.7 s for the XLA-partitioned
+vmap, which iterates every device until the chunk's slowest lane is done): a Rosenbrock
+solver (fixed work per step) then uses both cores (256 crest variants with Rodas5P: 43 s
+against 76 s on one device, before the shard_map); Tsit5 gained
 1.47x; with Kvaerno5 the nested Newton loops stalled, so sweeps with the other solvers
 stay on the first device unless `devices` says otherwise. Whole
 chunks per device do not help as things stand: `eqx.filter_jit` blocks until each call
@@ -227,7 +230,26 @@ def _in_axes(scenario: Scenario, names):
 
 
 @eqx.filter_jit
-def _solve_chunk(scenario: Scenario, names: tuple, surrogates: Surrogates, options: SolverOptions):
+def _solve_chunk(scenario: Scenario, names: tuple, surrogates: Surrogates, options: SolverOptions, mesh=None):
+    """Solve the lanes of `scenario` (its `names` leaves batched). With a `mesh` of several
+    devices (axis "variants"), each device solves its share of the lanes in a loop of its
+    own (`jax.shard_map`): a device stops when its own lanes are done, and the devices never
+    meet inside the solve. (A vmapped loop partitioned by XLA instead runs on every device
+    until the slowest lane of the chunk is done, and agrees on that at every iteration.)"""
+    if mesh is None or mesh.size == 1:
+        return _solve_lanes(scenario, names, surrogates, options)
+    from jax.sharding import PartitionSpec
+
+    dynamic, static = eqx.partition(scenario, eqx.is_array)
+    batched = {id(a(scenario)) for a in (accessor(scenario, n) for n in names)}
+    specs = jax.tree_util.tree_map(
+        lambda x: PartitionSpec("variants") if id(x) in batched else PartitionSpec(), dynamic)
+    local = lambda dyn: _solve_lanes(eqx.combine(dyn, static), names, surrogates, options)
+    return jax.shard_map(local, mesh=mesh, in_specs=(specs,), out_specs=PartitionSpec("variants"),
+                         check_vma=False)(dynamic)
+
+
+def _solve_lanes(scenario: Scenario, names: tuple, surrogates: Surrogates, options: SolverOptions):
     def solve(sc):
         return _solve(sc, SurrogateRates(sc, surrogates), options, None)
 
@@ -315,12 +337,14 @@ def sweep(
         if store.complete is not None:
             return store.complete
 
+    mesh = _mesh(devices) if n_dev > 1 else None
+
     def build(rows):
         scen = batched_scenario(base, names, rows)
-        return _shard(scen, names, devices) if n_dev > 1 else scen
+        return _shard(scen, names, mesh) if n_dev > 1 else scen
 
     run = map_chunks(
-        lambda scen: _solve_chunk(scen, names, surrogates, options),
+        lambda scen: _solve_chunk(scen, names, surrogates, options, mesh),
         build,
         variants.values[order],
         chunk,
@@ -518,10 +542,17 @@ def map_chunks(solve, build, values, chunk: int, *, progress=False, keep=None, c
     return ChunkRun(outputs, wall, tuple(timings), failed, errors, len(done))
 
 
-def _shard(scenario: Scenario, names, devices):
-    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+def _mesh(devices):
+    """The one-axis device mesh ("variants") a chunk's lanes are split over."""
+    from jax.sharding import Mesh
 
-    mesh = Mesh(np.array(devices), ("variants",))
+    return Mesh(np.array(devices), ("variants",))
+
+
+def _shard(scenario: Scenario, names, mesh):
+    """The scenario with its batched leaves (`names`) placed lane-wise over `mesh`."""
+    from jax.sharding import NamedSharding, PartitionSpec
+
     batched = NamedSharding(mesh, PartitionSpec("variants"))
     accs = [accessor(scenario, n) for n in names]
     return eqx.tree_at(
