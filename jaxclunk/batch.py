@@ -328,6 +328,8 @@ def sweep(
     batched_scenario(base, names, variants.values)
     order = (np.argsort(variants.values[:, names.index(sort_by)], kind="stable") if sort_by is not None
              else np.arange(n))
+    if sort_by is not None and n_dev > 1:
+        order = _deal(order, chunk, n_dev)
     store = None
     if out is not None:
         from .store import ChunkStore
@@ -540,6 +542,15 @@ def map_chunks(solve, build, values, chunk: int, *, progress=False, keep=None, c
                     for a in template]
     outputs = tuple(np.concatenate(a) for a in zip(*(parts[c] for c in range(n_chunks))))
     return ChunkRun(outputs, wall, tuple(timings), failed, errors, len(done))
+
+
+def _deal(order, chunk: int, n_dev: int):
+    """`order` with each chunk's rows dealt round-robin to the `n_dev` devices (device d
+    gets rows d, d + n_dev, ... of the chunk): in a chunk sorted by cost each device then
+    gets an equal mix, instead of the first device the cheapest half and the last one the
+    dearest, which the first would wait for."""
+    blocks = [order[i : i + chunk] for i in range(0, len(order), chunk)]
+    return np.concatenate([np.concatenate([b[d::n_dev] for d in range(n_dev)]) for b in blocks])
 
 
 def _mesh(devices):
