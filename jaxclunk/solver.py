@@ -4,8 +4,8 @@ Default: Rodas5P (`jaxclunk.rosenbrock`), an L-stable, stiffly accurate Rosenbro
 no Newton iterations, one Jacobian and one small factorisation per step, so the lanes of
 a batch do equal work. On the short crest at the default tolerances it lies within
 6e-4 of Kvaerno5 at 100x tighter ones (Kvaerno5 at the defaults: 1.9 % off), and a
-1024-variant crest sweep cost 0.09 s per variant (benchmarks/README.md; before a lane of a
-batch began to stall after the release, see there). Kvaerno5 (an
+1024-variant crest sweep costs about 0.1 s per variant on two cores (benchmarks/README.md).
+Kvaerno5 (an
 L-stable ESDIRK method) stays selectable and is what the event-driven reference
 (`jaxclunk.reference.REFERENCE_OPTIONS`) and the gradients
 (`jaxclunk.sensitivity.GRADIENT_OPTIONS`) use, where they were verified. BDF-type
