@@ -5,13 +5,15 @@ before the flank, a = δ/2 − 4w (in free flight, where ẋ is the approach vel
 
     s_m(x) = σ((x − a)/w) + σ((−x − a)/w),     ṡ_m⁺ = max(ds_m/dt, 0)  (closing flux),
 
+(ṡ_p⁺ the same with the wider `peak_width` w_p, for the velocity moment),
+
 the accumulators are
 
     time_in_clearance   T_c = ∫ (1 − s_c(x)) dt,  s_c(x) = σ((x − a_c)/w_c) + σ((−x − a_c)/w_c),
                         a_c = δ/2 − 2 w_c, w_c = `clearance_width` (1 µm)
     onsets              N   = ∫ ṡ_m⁺ dt
     impact_energy       E   = ∫ ½ m_eff ẋ² ṡ_m⁺ dt                        [J]
-    impact velocity     P   = ∫ (|ẋ|/v_s)^p ṡ_m⁺ dt,  peak ≈ v_s P^{1/p}   [m/s]
+    impact velocity     P   = ∫ (|ẋ|/v_s)^p ṡ_p⁺ dt,  peak ≈ v_s P^{1/p}   [m/s]
 
 the first re-engagement after the first separation (`first_*`; the clunk of the first torque
 reversal, which comes before any rattle and so is a smooth function of the parameters):
@@ -44,6 +46,23 @@ reported as the L^p mean j_s (Q/T)^{1/p} [m/s³]. Each closing crossing of the b
 contributes ∫ ṡ_m⁺ dt = 1, so N counts onsets, E sums ½ m_eff v² at onset and v_s P^{1/p}
 is the p-norm of the onset velocities: as w → 0 these tend to the exact count, energy
 and (p → ∞) peak; T_c tends to the exact time in clearance as w_c → 0.
+
+The onset band sits 4w = 0.4 µm before the flank (w = 0.1 µm): the rattle after a
+re-engagement is mostly bounces that separate by a few µm or less, and a band deeper in
+the gap never sees them. With the earlier w = 5 µm (20 µm deep) the crest's totals were
+counts of the deep bounces only: over 41 drags in 2(1 ± 10 %) (ε = 10 nm) the transmission's
+impact energy averaged 0.152 J and the final drive's 0.391 J, against 0.377 ± 0.018 and
+0.763 ± 0.063 J from the exact reference at the same drags (onsets 10.5 and 15.2 against
+57.1 and 41.2). At w = 0.25 / 0.1 / 0.05 µm: 0.359 / 0.364 / 0.378 J and 0.713 / 0.740 /
+0.738 J, converging, for 2 % more steps. The peak velocity keeps the wide band (w_p =
+5 µm): the p-norm sums every counted impact, and counting the many slow micro-bounces
+inflated it by their number^{1/p} (0.257 against the exact peak's 0.234 m/s at w = 0.1 µm;
+0.233 at 5 µm); the peak comes from the deep bounces. The price of the narrow onset band:
+it is crossed within a step, so the pointwise derivative of the discrete solve is less
+converged (short crest, transmission impact energy vs drag: 1.8 % off central differences,
+within 1e-3 at 5 µm; the pointwise-gradient tests run at `width=5e-6`), and the onset count
+includes micro-bounces that move at rounding level. On the full crest these totals are
+chaotic anyway: their sensitivities are the smoothed ones (`jaxclunk.smoothing`).
 
 The widths trade fidelity against gradient quality. An indicator as sharp as the
 contact law (ε = 1–10 nm) is crossed in a fraction of a µs, far inside one step: the
@@ -98,15 +117,17 @@ def metric_names(mesh_names, first_reengagement: bool = True) -> tuple[str, ...]
 
 
 class Surrogates(eqx.Module):
-    """Smoothing of the online metrics: `width` w [m] of the onset band,
-    `clearance_width` w_c [m] and `clearance_offset` (a_c = δ/2 − offset·w_c) of the
+    """Smoothing of the online metrics: `width` w [m] of the onset band (onsets,
+    impact energy, the vehicle jerk aside), `peak_width` w_p [m] of the band the peak
+    velocity's moment reads, `clearance_width` w_c [m] and `clearance_offset` (a_c = δ/2 − offset·w_c) of the
     time-in-clearance indicator, `exponent` p [-], `velocity_scale` v_s [m/s],
     `jerk_scale` j_s [m/s³]; of the first re-engagement the band width `first_width`
     w_f [m], the arming depth `arm_depth` d_a [m] and time `arm_time` τ_a [s], and the
     weight decay `first_decay` λ [-]; `first_reengagement` False leaves those states out
     (a static choice: another state vector, another compiled program)."""
 
-    width: ArrayLike = 5e-6
+    width: ArrayLike = 1e-7
+    peak_width: ArrayLike = 5e-6
     clearance_width: ArrayLike = 1e-6
     clearance_offset: ArrayLike = 2.0
     exponent: ArrayLike = 8.0
@@ -119,7 +140,7 @@ class Surrogates(eqx.Module):
     first_reengagement: bool = eqx.field(static=True, default=True)
 
     def __check_init__(self):
-        for name in ("width", "clearance_width", "exponent", "velocity_scale", "jerk_scale", "first_width",
+        for name in ("width", "peak_width", "clearance_width", "exponent", "velocity_scale", "jerk_scale", "first_width",
                      "arm_depth", "arm_time", "first_decay"):
             check_positive(f"surrogates: {name}", getattr(self, name))
         check_nonnegative("surrogates: clearance_offset", self.clearance_offset)
@@ -150,21 +171,22 @@ class Surrogates(eqx.Module):
         wc = self.clearance_width
         half = 0.5 * lash
         # the bands (position a inside the flank, width), evaluated as one stack
-        bands = [(half - self.clearance_offset * wc, wc), (half - 4.0 * self.width, self.width)]
+        bands = [(half - self.clearance_offset * wc, wc), (half - 4.0 * self.width, self.width),
+                 (half - 4.0 * self.peak_width, self.peak_width)]
         if self.first_reengagement:
             bands += [(half - self.arm_depth, self.arm_depth / 20.0), (half - 4.0 * self.first_width, self.first_width)]
         indicator, closing = _bands(x, xd, bands)
         gap = 1.0 - indicator[0]
         flux = closing[1]
         energy = 0.5 * m_eff * xd**2 * flux
-        vel = (jnp.abs(xd) / self.velocity_scale) ** self.exponent * flux
+        vel = (jnp.abs(xd) / self.velocity_scale) ** self.exponent * closing[2]
         jm = jnp.atleast_1d((jnp.abs(jerk) / self.jerk_scale) ** self.exponent)
         if not self.first_reengagement:
             return jnp.concatenate([jnp.stack([gap, flux, energy, vel], axis=-1).reshape(-1), jm])
         own = acc[: self.per_mesh * lash.shape[0]].reshape(lash.shape[0], self.per_mesh)
         armed = -jnp.expm1(-own[:, 4] / self.arm_time)
-        deep = 1.0 - indicator[2]
-        first_flux = armed * closing[3]
+        deep = 1.0 - indicator[3]
+        first_flux = armed * closing[4]
         weight = jnp.exp(-self.first_decay * own[:, 5]) * first_flux
         per = jnp.stack([gap, flux, energy, vel, deep, first_flux, weight, jnp.abs(xd) * weight, t * weight],
                         axis=-1).reshape(-1)

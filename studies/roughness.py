@@ -26,8 +26,8 @@ On the hill crest (D = 2 and 0.5 N m s/rad) this study:
    |g − s| ≤ 2 √(SE_g² + SE_s²) + 0.1 |s|, for impact energy, peak impact velocity and the
    first re-engagement velocity and energy of both meshes against turbine drag, both
    lashes and the brake release time;
-4. compares the mean of the impact-energy surrogate over the drag scan with the mean of
-   the exact metric (issue 11, item 5: measured only);
+4. compares the mean of the impact-energy surrogate over the ±10 % drag scan with the mean
+   of the exact metric over the same points (issue 11, item 5: within 10 %);
 5. with `--ranking`, the top-5 ranking of transmission impact energy over every default
    parameter for two seeds; always, the cost of the 8-parameter smoothed sensitivity in
    warm `simulate` solves.
@@ -878,7 +878,8 @@ def parser():
     p.add_argument("--t1-params", nargs="+", default=None, choices=PARAMS,
                    help="parameters of the horizon-cut scans (default turbine_drag lash_transmission)")
     p.add_argument("--exact-points", type=_count, default=None,
-                   help="exact solves of the turbine-drag scan over ±10 %% (default 11, 0 with --quick; ~30 s each)")
+                   help="exact solves of the turbine-drag scan over ±10 %% (default 41, the scan's own points; 0 with "
+                        "--quick; ~8 s each)")
     p.add_argument("--ranking", action="store_true",
                    help="also the top-5 ranking over every default parameter for seeds 0 and 1 (58 x 17 lanes each)")
     p.add_argument("--replot", action="store_true",
@@ -892,7 +893,7 @@ def main(argv: list[str] | None = None) -> int:
     args = common.resolve(parser().parse_args(argv), drags=((common.HIGH_DRAG, common.LOW_DRAG), (common.HIGH_DRAG,)),
                           params=(PARAMS, ("turbine_drag",)), points=(41, 11), t1_cuts=(T1_CUTS, QUICK_T1_CUTS),
                           t1_params=(("turbine_drag", "lash_transmission"), ("turbine_drag",)),
-                          exact_points=(11, 0))
+                          exact_points=(41, 0))
     if args.points < 5:
         parser().error("--points must be at least 5")
     if args.chunk == 0:

@@ -85,8 +85,12 @@ def level():
 #: mostly through the steps their error control adds at every bounce): the derivative
 #: of the discrete solve at GRADIENT_OPTIONS is converged for a step sequence, not beyond
 #: ~1e-2 across sequences. The smoothed sensitivities are the default for that reason;
-#: tests/test_smoothing.py checks the first re-engagement's own derivative.
-POINTWISE = Surrogates(first_reengagement=False)
+#: tests/test_smoothing.py checks the first re-engagement's own derivative. And with the
+#: onset band of the earlier default, 5 µm (20 µm deep in the gap), which the steps resolve:
+#: at the default 0.1 µm band (0.4 µm deep, where the bounces are counted as the exact law
+#: counts them) it is crossed within a step, and the transmission's impact energy vs drag
+#: came out −0.594 ± 0.003 against central differences of −0.583 (1.8 %).
+POINTWISE = Surrogates(width=5e-6, first_reengagement=False)
 
 
 @pytest.fixture(scope="module")

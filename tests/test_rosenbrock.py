@@ -270,16 +270,21 @@ def test_short_crest_rodas5p_at_default_tolerances_matches_converged_kvaerno5():
     totals move at rounding level (measured over the design and five drag changes of
     1e-11 to 3e-9: Rodas5P's transmission impact energy from -2.5e-3 to +4.2e-3 off, the
     other metrics within 1.1e-3), so the check is on the mean error over those six
-    points; every single point within 5e-3."""
+    points; every single point within 5e-3. With the 5 µm onset band (the earlier default):
+    the default 0.1 µm band also counts the micro-bounces, whose number moves by ±1.7 % at
+    rounding level, more than one reference solve can check to 2.5e-3."""
     from jaxclunk.scenario import set_parameter, short_hill_crest
     from jaxclunk.simulate import simulate
+    from jaxclunk.surrogates import Surrogates
 
     s = short_hill_crest(t1=0.85)
-    ref = simulate(s, options=SolverOptions(solver="kvaerno5").scaled(0.01))
+    wide = Surrogates(width=5e-6)
+    ref = simulate(s, options=SolverOptions(solver="kvaerno5").scaled(0.01), surrogates=wide)
     assert bool(ref.ok)
     errors, steps = [], []
     for d in (0.0, 1e-11, 1e-10, 3e-10, 1e-9, 3e-9):
-        got = simulate(set_parameter(s, "turbine_drag", 2.0 * (1 + d)), options=SolverOptions(solver="rodas5p"))
+        got = simulate(set_parameter(s, "turbine_drag", 2.0 * (1 + d)), options=SolverOptions(solver="rodas5p"),
+                       surrogates=wide)
         assert bool(got.ok)
         errors.append({k: float(v) / float(ref.surrogates[k]) - 1.0 for k, v in got.surrogates.items()})
         steps.append(int(got.n_steps))
