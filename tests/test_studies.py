@@ -219,10 +219,12 @@ def test_roughness_study(tmp_path):
         assert (r["passes"] == "yes") == (abs(float(r["smoothed"]) - float(r["scan_slope"])) <= tol)
     assert next(r for r in acc if r["metric"] == "final_drive.first_reengagement_velocity")["passes"] == "yes"
     # when the chaos starts: before the final drive re-engages (t1 = 0.81 s) its impact energy is
-    # smooth in the drag; with the rattle in the horizon (1 s) it is not
+    # smooth in the drag (constant: no bounce has reached the band 0.4 µm before the flank);
+    # with the rattle in the horizon (1 s) it is not
     hz = {(float(r["t1"]), r["metric"]): r for r in _rows(tmp_path / "horizon.csv")}
     assert {t for t, _ in hz} == {0.81, 0.86, 1.0}
-    assert float(hz[(0.81, "final_drive.impact_energy")]["R_1pct"]) < 0.3
+    early = hz[(0.81, "final_drive.impact_energy")]
+    assert early["class"] == "constant" or float(early["R_1pct"]) < 0.3, early
     assert float(hz[(1.0, "final_drive.impact_energy")]["R_1pct"]) > 0.6
     assert "## Acceptance" in md and "solves" in md
 
