@@ -54,7 +54,8 @@ counts of the deep bounces only: over 41 drags in 2(1 ± 10 %) (ε = 10 nm) the 
 impact energy averaged 0.152 J and the final drive's 0.391 J, against 0.377 ± 0.018 and
 0.763 ± 0.063 J from the exact reference at the same drags (onsets 10.5 and 15.2 against
 57.1 and 41.2). At w = 0.25 / 0.1 / 0.05 µm: 0.359 / 0.364 / 0.378 J and 0.713 / 0.740 /
-0.738 J, converging, for 2 % more steps. The peak velocity keeps the wide band (w_p =
+0.738 J, converging, for 2 % more steps; the defaults as they are (w = 0.1 µm, w_p = 5 µm):
+0.361 and 0.743 J, onsets 45.4 and 39.4. The peak velocity keeps the wide band (w_p =
 5 µm): the p-norm sums every counted impact, and counting the many slow micro-bounces
 inflated it by their number^{1/p} (0.257 against the exact peak's 0.234 m/s at w = 0.1 µm;
 0.233 at 5 µm); the peak comes from the deep bounces. The price of the narrow onset band:
@@ -117,9 +118,9 @@ def metric_names(mesh_names, first_reengagement: bool = True) -> tuple[str, ...]
 
 
 class Surrogates(eqx.Module):
-    """Smoothing of the online metrics: `width` w [m] of the onset band (onsets,
-    impact energy, the vehicle jerk aside), `peak_width` w_p [m] of the band the peak
-    velocity's moment reads, `clearance_width` w_c [m] and `clearance_offset` (a_c = δ/2 − offset·w_c) of the
+    """Smoothing of the online metrics: `width` w [m] of the onset band (onsets and
+    impact energy), `peak_width` w_p [m] of the band the peak velocity's moment reads,
+    `clearance_width` w_c [m] and `clearance_offset` (a_c = δ/2 − offset·w_c) of the
     time-in-clearance indicator, `exponent` p [-], `velocity_scale` v_s [m/s],
     `jerk_scale` j_s [m/s³]; of the first re-engagement the band width `first_width`
     w_f [m], the arming depth `arm_depth` d_a [m] and time `arm_time` τ_a [s], and the
