@@ -8,7 +8,10 @@ u evenly spaced in ±`--rel` (the middle one is D itself), all surrogate metrics
 0–5 s crest (`jaxclunk.batch.sweep`):
 
 - `rodas5p`: the default (`SolverOptions()`), `rodas5p x0.1`: the CLI's `simulate` tolerances;
-- `kvaerno5`: `SolverOptions(solver="kvaerno5")`, `kvaerno5 x0.5`: its tolerances halved.
+- `kvaerno5`: `SolverOptions(solver="kvaerno5")`, `kvaerno5 x0.5`: its tolerances halved;
+  with `--configs ...,kvaerno5 x0.25` also a quarter of them, for a control: the same
+  pointwise test applied to Kvaerno5 x0.5 between Kvaerno5 and Kvaerno5 x0.25 (single
+  solves at D on 2026-12-15: 8/15 at D = 2, 10/15 at D = 0.5; Rodas5P 1/15 and 4/15).
 
 Two checks per metric:
 
@@ -51,8 +54,10 @@ CONFIGS = {
     "rodas5p x0.1": SolverOptions().scaled(0.1),
     "kvaerno5": SolverOptions(solver="kvaerno5"),
     "kvaerno5 x0.5": SolverOptions(solver="kvaerno5").scaled(0.5),
+    "kvaerno5 x0.25": SolverOptions(solver="kvaerno5").scaled(0.25),
 }
-DEFAULT, COARSE, FINE = "rodas5p", "kvaerno5", "kvaerno5 x0.5"
+DEFAULT, COARSE, FINE, FINER = "rodas5p", "kvaerno5", "kvaerno5 x0.5", "kvaerno5 x0.25"
+DEFAULT_CONFIGS = ("rodas5p", "rodas5p x0.1", "kvaerno5", "kvaerno5 x0.5")
 
 
 def scan(drag: float, points: int, rel: float, options: SolverOptions):
@@ -91,6 +96,9 @@ def compare(runs: dict, middle: int) -> list[dict]:
         row["scan_within"] = (bool(lo - widen <= d["mean"] <= hi + widen)
                               if np.isfinite([lo, hi, d["mean"], widen]).all() else None)
         row["scan_interval"] = [lo - widen, hi + widen]
+        if FINER in row:  # the control: Kvaerno5 x0.5 between Kvaerno5 and Kvaerno5 x0.25
+            lo, hi = sorted((c["point"], row[FINER]["point"]))
+            row["control_within"] = bool(lo <= f["point"] <= hi)
         rows.append(row)
     return rows
 
@@ -107,6 +115,9 @@ def table(drag: float, rows: list[dict]) -> str:
     n_scan = sum(r["scan_within"] is True for r in rows)
     out.append(f"  pointwise within: {n_point}/{len(rows)}; pointwise closer: {n_closer}/{len(rows)}; "
                f"scan within: {n_scan}/{len(rows)}")
+    if rows and "control_within" in rows[0]:
+        out.append(f"  control, the same pointwise test for Kvaerno5 x0.5 between Kvaerno5 and Kvaerno5 x0.25: "
+                   f"{sum(r['control_within'] for r in rows)}/{len(rows)}")
     return "\n".join(out)
 
 
@@ -115,7 +126,8 @@ def main(argv=None) -> int:
     ap.add_argument("--drags", default="2.0,0.5")
     ap.add_argument("--points", type=int, default=41)
     ap.add_argument("--rel", type=float, default=0.01)
-    ap.add_argument("--configs", default=",".join(CONFIGS))
+    ap.add_argument("--configs", default=",".join(DEFAULT_CONFIGS),
+                    help=f"from {list(CONFIGS)}; add {FINER!r} for the control of the pointwise test")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
     if args.points < 3 or args.points % 2 == 0:
