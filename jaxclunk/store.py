@@ -36,7 +36,7 @@ _FIELDS = {
     "grid_shape": "grid shape",
     "variants": "variant values",
     "chunk": "chunk size",
-    "order": "solving order (--sort-by)",
+    "order": "solving order (--sort-by; sorted chunks are dealt to the devices, so also --devices)",
     "scenario": "scenario",
     "solver": "solver",
     "options": "solver options",
