@@ -212,3 +212,22 @@ def test_edited_knot_profile_revalidated_by_name(knot_scenario, part):
     s = eqx.tree_at(lambda s: getattr(s, part).times, knot_scenario, jnp.array(unsorted))
     with pytest.raises(ValueError, match=rf"^{part}: knot times"):
         s.validate()
+
+
+# --- surrogate settings ----------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["width", "peak_width", "clearance_width", "exponent", "velocity_scale",
+                                  "jerk_scale", "first_width", "arm_depth", "arm_time", "first_decay"])
+@pytest.mark.parametrize("bad", [0.0, -1e-7, float("nan"), float("inf")])
+def test_surrogate_widths_and_scales_must_be_positive(name, bad):
+    from jaxclunk.surrogates import Surrogates
+
+    with pytest.raises(ValueError, match=rf"surrogates: {name} must be positive and finite"):
+        Surrogates(**{name: bad})
+
+
+def test_surrogate_clearance_offset_must_be_nonnegative():
+    from jaxclunk.surrogates import Surrogates
+
+    with pytest.raises(ValueError, match=r"surrogates: clearance_offset"):
+        Surrogates(clearance_offset=-1.0)
+    assert float(Surrogates(clearance_offset=0.0).clearance_offset) == 0.0
