@@ -240,10 +240,15 @@ def test_smoothed_gradient_agrees_with_exact_reference_differences(scenario):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="measured 2026-12-14: on this 3-inertia model with Kvaerno3 the "
-                   "reverse-mode solve stopped at max_steps (result 1, 400k steps) where forward mode "
-                   "succeeded; not yet investigated. Reverse mode on the preset works (full crest: "
-                   "47,768 steps, benchmarks/README.md) and matched forward mode to print precision.")
+@pytest.mark.xfail(strict=False, reason="measured 2026-12-15: this model's solve fails in either mode, "
+                   "and with every solver: at t = 0.02 s its throttle and brake ramps start (30 to 0 and "
+                   "0 to 100 N m in 10 ms), the wheel jerk jumps, and the jerk moment's rate (|j|/10)^8 "
+                   "jumps by ~1e22 per second, so no step that straddles the kink passes the error test. "
+                   "The step size vanishes at t = 0.02 - 1 ulp: dt_min_reached after ~140 steps (before "
+                   "the controller fix of 2026-12-15, max_steps after 400k). Needs steps clipped to the "
+                   "excitation knots (diffrax jump_ts) or a model without the kink. Reverse mode on the "
+                   "preset works (full crest: 47,768 steps, benchmarks/README.md) and matched forward "
+                   "mode to print precision.")
 def test_reverse_mode_equals_forward_mode():
     """Backpropagation (diffrax's checkpointed adjoint) and forward mode give the same
     derivative of the same discrete solve. On a 3-inertia pair (engine shaft and one
