@@ -245,8 +245,9 @@ def test_smoothed_gradient_agrees_with_exact_reference_differences(scenario):
                    "0 to 100 N m in 10 ms), the wheel jerk jumps, and the jerk moment's rate (|j|/10)^8 "
                    "jumps by ~1e22 per second, so no step that straddles the kink passes the error test. "
                    "The step size vanishes at t = 0.02 - 1 ulp: dt_min_reached after ~140 steps (before "
-                   "the controller fix of 2026-12-15, max_steps after 400k). Needs steps clipped to the "
-                   "excitation knots (diffrax jump_ts) or a model without the kink. Reverse mode on the "
+                   "the controller fix of 2026-12-15, max_steps after 400k); with Surrogates(jerk_scale=1e4) "
+                   "the same solve succeeds in 144 steps (jerk L^p 3925 m/s^3). Needs steps clipped to the "
+                   "excitation knots (diffrax jump_ts) or a jerk moment scaled to the model. Reverse mode on the "
                    "preset works (full crest: 47,768 steps, benchmarks/README.md) and matched forward "
                    "mode to print precision.")
 def test_reverse_mode_equals_forward_mode():
