@@ -171,16 +171,20 @@ class Surrogates(eqx.Module):
         indicators have widths of their own, not the contact law's: see the module."""
         wc = self.clearance_width
         half = 0.5 * lash
-        # the bands (position a inside the flank, width), evaluated as one stack
-        bands = [(half - self.clearance_offset * wc, wc), (half - 4.0 * self.width, self.width),
-                 (half - 4.0 * self.peak_width, self.peak_width)]
+
+        def before_flank(w):  # a band of width w centred 4w inside the flank, in free flight
+            return (half - 4.0 * w, w)
+
+        # the bands (position a inside the flank, width), evaluated as one stack:
+        # clearance, onsets, peak velocity[, armed depth, first onsets]
+        bands = [(half - self.clearance_offset * wc, wc), before_flank(self.width), before_flank(self.peak_width)]
         if self.first_reengagement:
-            bands += [(half - self.arm_depth, self.arm_depth / 20.0), (half - 4.0 * self.first_width, self.first_width)]
+            bands += [(half - self.arm_depth, self.arm_depth / 20.0), before_flank(self.first_width)]
         indicator, closing = _bands(x, xd, bands)
         gap = 1.0 - indicator[0]
-        flux = closing[1]
+        flux, peak_flux = closing[1], closing[2]
         energy = 0.5 * m_eff * xd**2 * flux
-        vel = (jnp.abs(xd) / self.velocity_scale) ** self.exponent * closing[2]
+        vel = (jnp.abs(xd) / self.velocity_scale) ** self.exponent * peak_flux
         jm = jnp.atleast_1d((jnp.abs(jerk) / self.jerk_scale) ** self.exponent)
         if not self.first_reengagement:
             return jnp.concatenate([jnp.stack([gap, flux, energy, vel], axis=-1).reshape(-1), jm])
