@@ -456,9 +456,11 @@ def _build_parser() -> _Parser:
                    help="autodiff mode (forward: the cheaper here; reverse compiles for minutes, --pointwise only)")
     p.add_argument("--scale", type=_finite_float, default=0.01,
                    help="relative jitter sigma of the smoothed sensitivity (default 0.01: the trend over about +-2 %%)")
-    p.add_argument("--samples", type=int, default=16, help="samples K per parameter (default 16)")
-    p.add_argument("--estimator", default="blend",
-                   help="blend (default), pathwise or zeroth_order: see jaxclunk.smoothing")
+    p.add_argument("--samples", type=int, default=None,
+                   help="jittered points K, shared by every parameter (default max(64, 4 x parameters))")
+    p.add_argument("--estimator", default="zeroth_order",
+                   help="zeroth_order (default: a regression over the jittered points), blend or pathwise "
+                        "(these add a forward-mode tangent per parameter to every point): see jaxclunk.smoothing")
     p.add_argument("--seed", type=int, default=0, help="seed of the samples (default 0)")
     p.add_argument("--pointwise", action="store_true",
                    help="the raw pointwise derivative (no smoothing; chaos-dominated after the brake release)")

@@ -211,20 +211,6 @@ def _jacobian(scenario, names, metrics, surrogates, options, p):
     return value, grad, result, n_steps
 
 
-def _directional(scenario, names, metrics, surrogates, options, p, direction):
-    """(m [n_metrics], ∂m/∂p · direction [n_metrics], result code, steps) at p: one
-    forward-mode tangent, the lane of a smoothed sensitivity (`jaxclunk.smoothing`)."""
-    f = _metric_function(scenario, names, metrics, surrogates, options)
-    value, tangent, (result, n_steps) = jax.jvp(f, (p,), (direction,), has_aux=True)
-    return value, tangent, result, n_steps
-
-
-@eqx.filter_jit
-def _directional_batch(scenario, names, metrics, surrogates, options, rows):
-    n = len(names)
-    return jax.vmap(lambda r: _directional(scenario, names, metrics, surrogates, options, r[:n], r[n:]))(rows)
-
-
 @eqx.filter_jit
 def _single(scenario, names, metrics, surrogates, options, p):
     return _jacobian(scenario, names, metrics, surrogates, options, p)
@@ -262,9 +248,10 @@ class Sensitivity:
     With a `smoothing` (`jaxclunk.smoothing.Smoothing`), `gradient` is the derivative of
     the expected metric under its jitter, and `estimate` (`jaxclunk.smoothing.Estimate`,
     arrays [n_points, n_params]) holds its `standard_error`, the `chaotic` flags (the
-    pointwise derivative is dominated by the roughness there) and the pathwise and
-    zeroth-order estimates it blends; `pointwise` is the raw derivative at the point.
-    Without one (`smoothing` None), `gradient` is the pointwise derivative and those
+    pointwise derivative is dominated by the roughness there), the metric's roughness and
+    the pathwise and zeroth-order estimates; `pointwise` is the raw derivative at the
+    point where the estimator took tangents (None for the zeroth-order one; `mode` is
+    then "none"). Without a smoothing, `gradient` is the pointwise derivative and those
     fields are None.
     """
 
@@ -288,16 +275,19 @@ class Sensitivity:
 
     @property
     def expected_value(self) -> np.ndarray | None:
-        """[n_points] the expected metric under the jitter (mean over every parameter's
-        samples; None without smoothing), with `expected_error` its standard error (the
-        mean of the per-parameter ones: the samples share their ξ, so not √n smaller)."""
-        return None if self.estimate is None else self.estimate.expected.mean(axis=-1)
+        """[n_points] the expected metric under the jitter (the regression's intercept;
+        None without smoothing), with `expected_error` its standard error."""
+        return None if self.estimate is None else self.estimate.expected
 
     @property
     def expected_error(self) -> np.ndarray | None:
-        if self.estimate is None:
-            return None
-        return self.estimate.expected_se.mean(axis=-1)
+        return None if self.estimate is None else self.estimate.expected_se
+
+    @property
+    def roughness(self) -> np.ndarray | None:
+        """[n_points] R of the metric over the jitter (`jaxclunk.smoothing`: ≈ 0 smooth,
+        ≈ 1 chaotic; None without smoothing)."""
+        return None if self.estimate is None else self.estimate.roughness
 
     @property
     def chaotic(self) -> np.ndarray | None:
@@ -336,7 +326,7 @@ class Sensitivity:
 
     def ranked(self, point: int = 0) -> list[dict]:
         """Rows {parameter, value, gradient, elasticity, and with a smoothing
-        standard_error, elasticity_error, pointwise, chaotic, significant} of one point, most
+        standard_error, elasticity_error, pointwise (None without tangents), chaotic, significant} of one point, most
         influential first (by |elasticity|, parameters with undefined elasticity last)."""
         e = self.elasticity[point]
         rows = []
@@ -346,8 +336,8 @@ class Sensitivity:
             if self.smoothing is not None:
                 row.update(standard_error=float(self.standard_error[point, i]),
                            elasticity_error=float(self.elasticity_error[point, i]),
-                           pointwise=float(self.pointwise[point, i]), chaotic=bool(self.chaotic[point, i]),
-                           significant=bool(self.significant[point, i]))
+                           pointwise=None if self.pointwise is None else float(self.pointwise[point, i]),
+                           chaotic=bool(self.chaotic[point, i]), significant=bool(self.significant[point, i]))
             rows.append(row)
         return sorted(rows, key=lambda r: -abs(r["elasticity"]) if np.isfinite(r["elasticity"]) else np.inf)
 
@@ -355,21 +345,23 @@ class Sensitivity:
         """The ranked table of one point as text."""
         rows = self.ranked(point)[:top]
         how = f"{self.mode} mode"
+        tangents = self.pointwise is not None
         if self.smoothing is not None:
-            how = (f"expected under a {self._scale_text()} jitter, {self.smoothing.samples} samples, "
-                   f"{self.smoothing.estimator} estimator")
+            how = (f"expected under a {self._scale_text()} jitter, {self.smoothing.samples_for(len(self.names))} "
+                   f"samples, {self.smoothing.estimator} estimator, roughness R = {self.roughness[point]:.2f}")
         lines = [
             f"{self.metric} = {self.metric_value[point]:.6g}  ({how}, ε = {self.epsilon:g} m, "
             f"{result_name(self.result[point])}, {int(self.n_steps[point])} steps)",
             f"{'rank':>4}  {'parameter':<34} {'value':>12} {'dm/dp':>13} {'elasticity':>11}"
-            + ("  ± s.e.    pointwise dm/dp" if self.smoothing is not None else ""),
+            + ("  ± s.e." if self.smoothing is not None else "") + ("    pointwise dm/dp" if tangents else ""),
         ]
         for k, r in enumerate(rows, 1):
             line = f"{k:>4}  {r['parameter']:<34} {r['value']:>12.5g} {r['gradient']:>13.5g} {r['elasticity']:>11.4g}"
             if self.smoothing is not None:
                 flag = " chaotic" if r["chaotic"] else ""
                 sig = "" if r["significant"] else " (sign not significant)"
-                line += f"  ±{r['elasticity_error']:<8.3g} {r['pointwise']:>11.4g}{flag}{sig}"
+                pointwise = f" {r['pointwise']:>11.4g}" if tangents else ""
+                line += f"  ±{r['elasticity_error']:<8.3g}{pointwise}{flag}{sig}"
             lines.append(line)
         return "\n".join(lines)
 
@@ -383,7 +375,9 @@ class Sensitivity:
         """{"metric", "value", "gradients": {p: dm/dp}, "elasticities": {p: e}} (None
         where a number is undefined), plus the solver status; with a smoothing also
         "standard_errors" {p: s.e. of dm/dp}, "smoothing" {scale, samples, estimator, seed},
-        "pointwise" {p: raw dm/dp at the point} and "chaotic" {p: bool}."""
+        "roughness" (R of the metric over the jitter), "expected_value" with its
+        "expected_error", "chaotic" {p: bool} and, for the estimators with tangents,
+        "pointwise" {p: raw dm/dp at the point}."""
         num = lambda x: float(x) if np.isfinite(x) else None  # noqa: E731
         e = self.elasticity[point]
         out = {
@@ -397,8 +391,12 @@ class Sensitivity:
         }
         if self.smoothing is not None:
             out["standard_errors"] = {n: num(self.standard_error[point, i]) for i, n in enumerate(self.names)}
-            out["smoothing"] = self.smoothing.to_json()
-            out["pointwise"] = {n: num(self.pointwise[point, i]) for i, n in enumerate(self.names)}
+            out["smoothing"] = self.smoothing.to_json(len(self.names))
+            out["roughness"] = num(self.roughness[point])
+            out["expected_value"] = num(self.expected_value[point])
+            out["expected_error"] = num(self.expected_error[point])
+            if self.pointwise is not None:
+                out["pointwise"] = {n: num(self.pointwise[point, i]) for i, n in enumerate(self.names)}
             out["chaotic"] = {n: bool(self.chaotic[point, i]) for i, n in enumerate(self.names)}
         return out
 
@@ -420,9 +418,9 @@ def _finish(metrics, computed, single, names, values, value, grad, result, n_ste
 
 
 #: Solver options of a smoothed sensitivity unless given: `SolverOptions()` (Rodas5P at
-#: the value defaults), forward mode. Its K x n lanes are one batch of one-tangent solves;
-#: the tolerance-level scatter of a chaotic metric is part of what the jitter averages,
-#: and the standard error carries it.
+#: the value defaults), forward mode for the estimators with tangents. Its K + 1 lanes per
+#: point are one batch; the tolerance-level scatter of a chaotic metric is part of what
+#: the jitter averages, and the standard error carries it.
 SMOOTHED_OPTIONS = SolverOptions(adjoint="forward")
 
 #: The smoothing every sensitivity is taken at unless told otherwise (`smoothing=None`:
@@ -432,11 +430,11 @@ DEFAULT_SMOOTHING = Smoothing()
 
 def _smoothed(base, names, metrics, single, points, smoothing, surrogates, options, chunk, progress):
     """Smoothed sensitivities (`jaxclunk.smoothing`) of `metrics` at `points`
-    [n_points, n_params]: for each point and parameter, K + 1 lanes (the point itself,
-    then the K jittered values of that parameter), each one solve with one forward-mode
-    tangent along that parameter, all in one chunked batch."""
+    [n_points, n_params]: for each point K + 1 lanes (the point itself, then its K jointly
+    jittered neighbours), all in one chunked batch: a sweep of plain solves for the
+    zeroth-order estimator, else one solve with n forward-mode tangents per lane."""
     if options.adjoint != "forward":
-        raise ValueError("sensitivity: a smoothed sensitivity takes one forward-mode tangent per sample; "
+        raise ValueError("sensitivity: a smoothed sensitivity takes forward-mode tangents or none; "
                          "reverse mode applies to the pointwise derivative only (smoothing=None)")
     points = np.atleast_2d(np.asarray(points, dtype=float))
     n_points, n = points.shape
@@ -445,41 +443,49 @@ def _smoothed(base, names, metrics, single, points, smoothing, surrogates, optio
             raise ValueError(f"sensitivity: parameter {name!r} is 0 at a point, where a relative jitter "
                              f"is no jitter; smooth it at another point or leave it out")
     sigma = np.array([smoothing.scale_of(name) for name in names])
-    xi = np.concatenate([[0.0], smoothing.noise()])  # lane 0: the point itself
-    offsets = points[:, :, None] * sigma[None, :, None] * xi  # [n_points, n, K + 1]
-    lanes = np.repeat(points[:, None, None, :], n, axis=1).repeat(xi.size, axis=2)
-    for j in range(n):
-        lanes[:, j, :, j] += offsets[:, j, :]
-    directions = np.broadcast_to(np.eye(n)[None, :, None, :], lanes.shape)
-    rows = np.concatenate([lanes, directions], axis=-1).reshape(-1, 2 * n)
-    batched_scenario(base, names, rows[:, :n])  # every jittered point validated (knot order, signs)
-    computed = metric_names(base, surrogates)
-    n_lanes = rows.shape[0]
-    per_chunk = int(math.ceil(n_lanes / math.ceil(n_lanes / chunk)))  # the least padding
-    value, tangent, result, n_steps = map_chunks(
-        lambda r: _directional_batch(base, names, computed, surrogates, options, r),
-        jnp.asarray, rows, per_chunk, progress=progress,
-    ).outputs
-    shape = (n_points, n, xi.size)
+    xi = np.concatenate([np.zeros((1, n)), smoothing.noise(n)])  # [K + 1, n]; lane 0: the point itself
+    offsets = points[:, None, :] * sigma * xi  # [n_points, K + 1, n]
+    lanes = (points[:, None, :] + offsets).reshape(-1, n)
+    batched_scenario(base, names, lanes)  # every jittered point validated (knot order, signs)
+    shape = (n_points, xi.shape[0])
+    if smoothing.tangents:
+        computed = tuple(metrics)
+        value, grad, result, n_steps = map_chunks(
+            lambda ps: _batched(base, names, computed, surrogates, options, ps),
+            jnp.asarray, lanes, _least_padding(lanes.shape[0], chunk), progress=progress,
+        ).outputs
+        grad = np.asarray(grad, dtype=float).reshape(*shape, len(computed), n)
+    else:
+        from .batch import Variants, sweep
+
+        run = sweep(base, Variants(names, lanes), chunk=_least_padding(lanes.shape[0], chunk), options=options,
+                    surrogates=surrogates, progress=progress)
+        value = np.stack([run.metrics[m] for m in metrics], axis=-1)
+        grad, result, n_steps = None, run.result, run.n_steps
     result = np.asarray(result).astype(int).reshape(shape)
     lane_ok = result == result_code("successful")
     value = np.where(lane_ok[..., None], np.asarray(value, dtype=float).reshape(*shape, -1), np.nan)
-    tangent = np.where(lane_ok[..., None], np.asarray(tangent, dtype=float).reshape(*shape, -1), np.nan)
-    flat = result.reshape(n_points, -1)
-    bad = flat != result_code("successful")
-    point_result = np.where(bad.any(axis=1), flat[np.arange(n_points), bad.argmax(axis=1)], flat[:, 0])
+    if grad is not None:
+        grad = np.where(lane_ok[..., None, None], grad, np.nan)
+    bad = ~lane_ok
+    point_result = np.where(bad.any(axis=1), result[np.arange(n_points), bad.argmax(axis=1)], result[:, 0])
     point_ok = ~bad.any(axis=1)
-    steps = np.asarray(n_steps).reshape(shape)[:, 0, 0]
+    steps = np.asarray(n_steps).reshape(shape)[:, 0]
     out = {}
-    for m in metrics:
-        j = computed.index(m)
-        est = estimate(smoothing, offsets[..., 1:], value[..., 1:, j], tangent[..., 1:, j])
+    for j, m in enumerate(metrics):
+        est = estimate(smoothing, offsets[:, 1:], value[:, 1:, j], None if grad is None else grad[:, 1:, j])
         out[m] = Sensitivity(
-            m, names, points, np.where(point_ok, value[:, 0, 0, j], np.nan),
-            np.where(point_ok[:, None], est.gradient, np.nan), point_result, steps, "forward",
-            float(base.epsilon), smoothing, est, tangent[:, :, 0, j],
+            m, names, points, np.where(point_ok, value[:, 0, j], np.nan),
+            np.where(point_ok[:, None], est.gradient, np.nan), point_result, steps,
+            "forward" if smoothing.tangents else "none", float(base.epsilon), smoothing, est,
+            None if grad is None else grad[:, 0, j],
         )
     return out[metrics[0]] if single else out
+
+
+def _least_padding(n_lanes: int, chunk: int) -> int:
+    """The chunk size of at most `chunk` that pads `n_lanes` lanes the least."""
+    return int(math.ceil(n_lanes / math.ceil(n_lanes / chunk)))
 
 
 def gradient(
@@ -500,8 +506,9 @@ def gradient(
     `default_parameters(scenario)`) at the scenario's own parameter values, with the
     backlash smoothing width `epsilon` (default `GRADIENT_EPSILON`; None: the scenario's).
 
-    `smoothing` (default `DEFAULT_SMOOTHING`: 1 % jitter, 16 samples, blend): the
-    derivative of the expected metric under that jitter with its standard error
+    `smoothing` (default `DEFAULT_SMOOTHING`: a joint 1 % jitter of the parameters,
+    K = max(64, 4 n) samples, the zeroth-order estimator): the derivative of the
+    expected metric under that jitter with its standard error
     (`jaxclunk.smoothing`), `chunk` lanes per batch; None: the pointwise derivative."""
     scenario = _at_epsilon(scenario, epsilon)
     parameters = default_parameters(scenario) if parameters is None else parameters

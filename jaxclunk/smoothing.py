@@ -8,33 +8,50 @@ derivative of such a metric measures that roughness (∂ peak velocity/∂D = �
 41-point scan gives a trend of −0.29 ± 0.08), not how the metric moves when the design
 moves by an amount that matters.
 
-So a sensitivity is declared at a scale. For parameter i at the point p₀ and a relative
-scale σᵢ, the smoothed metric is the expectation over a jitter of that parameter alone,
+So a sensitivity is declared at a scale. For the n parameters p asked about, at the point
+p₀ with relative scales σᵢ, the smoothed metric is the expectation over a joint jitter of
+all of them,
 
-    m̄ᵢ(p₀) = E_ξ[ m(p₀ + σᵢ p₀ᵢ ξ eᵢ) ],   ξ ~ N(0, 1),
+    m̄(p₀) = E_ξ[ m(p₀ ∘ (1 + σ ∘ ξ)) ],   ξ ~ N(0, Iₙ),
 
-and the sensitivity is gᵢ = ∂m̄ᵢ/∂p₀ᵢ: the trend a scan of pᵢ over about ±2σᵢ shows. It is
-estimated from K samples ξ₁…ξ_K (the same for every parameter), all solved in one batch,
-each with its value m_k and its pointwise derivative d_k = ∂m/∂pᵢ (one forward-mode
-tangent per lane):
+and the sensitivity is gᵢ = ∂m̄/∂p₀ᵢ: the trend a scan of pᵢ over about ±2σᵢ shows. It is
+estimated from K jittered points x_k = p₀ ∘ σ ∘ ξ_k (one batch of K solves, shared by all
+n parameters: a lane informs every parameter at once), each with its value m_k and, for
+the estimators that use them, its pointwise gradient d_k = ∇m (n forward-mode tangents
+per lane):
 
+- zeroth order (regression; the default): the least-squares fit m_k ≈ a + Σᵢ ĝᵢ x_k,i
+  over the K points. For a Gaussian jitter E[ξᵢ m]/(σᵢ p₀ᵢ) = gᵢ (Stein's identity), and
+  the regression on all n offsets at once removes each other parameter's linear share
+  from the residual, whatever the roughness. Standard errors: the leverage-corrected
+  sandwich (HC2, MacKinnon & White 1985) √[(XᵀX)⁻¹ Xᵀ diag(r_k²/(1−h_k)) X (XᵀX)⁻¹]ᵢᵢ,
+  unbiased for noise of equal variance and robust where the residuals are curvature
+  rather than noise (HC3's 1/(1−h)² put the spread of 5 seeds at 0.48 of its mean
+  error at K = 8 on the short crest). Needs K ≥ n + 3. Its solves carry no tangents,
+  so they cost a third of a one-tangent lane and run as a sweep (`jaxclunk.batch.sweep`,
+  on every device).
 - pathwise (first order): ĝ_PW = mean_k d_k, standard error s(d)/√K. Unbiased where m is
   differentiable and its derivative integrable; dominated by the roughness otherwise.
-- zeroth order (regression): the least-squares slope of m_k on xᵢ,k = p₀ᵢ σᵢ ξ_k,
-  ĝ_ZO = Σ (x − x̄)(m − m̄) / Σ (x − x̄)², with the sandwich (HC1) standard error of the
-  residuals (K ≥ 3). For a
-  Gaussian jitter its expectation is E[ξ m]/(σᵢ p₀ᵢ) = gᵢ (Stein's identity) as K grows,
-  whatever the roughness; its variance falls as 1/(K σ²).
-- blend (default): ĝ = α ĝ_PW + (1 − α) ĝ_ZO with α = v_ZO / (v_PW + v_ZO) the
-  inverse-variance weight, and α = 0 where the two disagree by more than `z_reject`
+- blend: ĝ = α ĝ_PW + (1 − α) ĝ_ZO with α = v_ZO / (v_PW + v_ZO) the inverse-variance
+  weight per parameter, and α = 0 where the two disagree by more than `z_reject`
   combined standard errors: the pathwise derivative is then biased (the chaos, or a jump
   it does not see) and left out. This is the α-order estimator of Suh et al., "Do
   differentiable simulators give better policy gradients?" (ICML 2022). Its standard
   error is the delete-one jackknife over the K samples, weight choice included.
 
-The pointwise derivative at p₀ stays available; it is flagged `chaotic` where the pathwise
-samples' spread exceeds 3 |ĝ| + 3 SE (the derivative changes sign within the jitter) or
-the pathwise estimate was rejected.
+The fit also gives the expected metric m̄ (its intercept a, with its error) and the
+metric's `roughness` at that scale, R = the residual standard deviation over the
+standard deviation of the m_k: ≈ 0 where the metric is smooth over the jitter (the line
+explains it), ≈ 1 where it is chaotic. The pointwise derivative is flagged `chaotic` where
+R > 0.7 (the scans of `studies/roughness.py` class a metric chaotic from R ≥ 0.7), and,
+with tangents, where the pathwise samples' spread exceeds 3 |ĝ| + 3 SE (the derivative
+changes sign within the jitter) or the blend rejected the pathwise estimate.
+
+Measured on the full crest (D = 2, 8 parameters, warm): the default (zeroth order,
+K = 64) is 65 plain lanes, 11.4 s or 18.8 warm solves of 0.61 s. The per-parameter
+design it replaced (16 one-tangent lanes per parameter: 136 lanes, each ≈ 3x a plain
+lane) took 43.7 s, or 69 solves, and its elasticity errors on the chaotic totals were
+4–10 against 3–6 now.
 """
 
 from __future__ import annotations
@@ -44,23 +61,37 @@ import math
 
 import numpy as np
 
-ESTIMATORS = ("blend", "pathwise", "zeroth_order")
+ESTIMATORS = ("zeroth_order", "blend", "pathwise")
+
+#: The least K of the default: the jitter's samples are shared by every parameter, and
+#: `default_samples` raises it to 4 per parameter for long parameter lists.
+MIN_DEFAULT_SAMPLES = 64
+
+#: R above which the metric counts as chaotic at the declared scale (module docstring).
+CHAOTIC_ROUGHNESS = 0.7
+
+
+def default_samples(n_params: int) -> int:
+    """K when `Smoothing.samples` is None: max(64, 4 n) for n parameters, so that the
+    regression keeps at least 3 residual degrees of freedom per parameter."""
+    return max(MIN_DEFAULT_SAMPLES, 4 * int(n_params))
 
 
 @dataclasses.dataclass(frozen=True)
 class Smoothing:
     """A declared smoothing: relative jitter `scale` σ [-] (a number, or {parameter: σ}
-    with `default` for the others), `samples` K ≥ 2 per parameter (≥ 3 for the zeroth-order
-    and blend estimators), `estimator` one of `ESTIMATORS`, `seed` of the samples, and
-    `z_reject`, the disagreement (in combined standard errors) past which the blend drops
-    the pathwise estimate.
+    with `default` for the others), `samples` K jittered points (None: `default_samples`
+    of the parameter count; ≥ 2 for the pathwise estimator, ≥ n + 3 for the others),
+    `estimator` one of `ESTIMATORS`, `seed` of the samples, and `z_reject`, the
+    disagreement (in combined standard errors) past which the blend drops the pathwise
+    estimate.
 
-    Defaults: σ = 1 % and K = 16, so a sensitivity of 8 parameters is 8 x 17 lanes (16
-    samples and the point itself) of one batched forward-mode solve."""
+    Defaults: σ = 1 %, the zeroth-order estimator, K = max(64, 4 n): a sensitivity of 8
+    parameters is 65 lanes (64 samples and the point itself) of one batched solve."""
 
     scale: float | dict = 0.01
-    samples: int = 16
-    estimator: str = "blend"
+    samples: int | None = None
+    estimator: str = "zeroth_order"
     seed: int = 0
     default: float = 0.01
     z_reject: float = 3.0
@@ -72,14 +103,21 @@ class Smoothing:
                 raise ValueError(f"smoothing: scale must be a positive finite relative jitter, got {s!r}")
         if self.estimator not in ESTIMATORS:
             raise ValueError(f"smoothing: unknown estimator {self.estimator!r}; estimators: {', '.join(ESTIMATORS)}")
-        least = 2 if self.estimator == "pathwise" else 3
-        if isinstance(self.samples, bool) or not isinstance(self.samples, (int, np.integer)) or self.samples < least:
-            raise ValueError(f"smoothing: samples must be an integer of at least {least} for the "
-                             f"{self.estimator} estimator, got {self.samples!r}")
+        if self.samples is not None:
+            least = 2 if self.estimator == "pathwise" else 4
+            if (isinstance(self.samples, bool) or not isinstance(self.samples, (int, np.integer))
+                    or self.samples < least):
+                raise ValueError(f"smoothing: samples must be None or an integer of at least {least} for the "
+                                 f"{self.estimator} estimator, got {self.samples!r}")
         if not (isinstance(self.seed, (int, np.integer)) and not isinstance(self.seed, bool)):
             raise ValueError(f"smoothing: seed must be an integer, got {self.seed!r}")
         if not (isinstance(self.z_reject, (int, float)) and self.z_reject > 0):
             raise ValueError(f"smoothing: z_reject must be positive, got {self.z_reject!r}")
+
+    @property
+    def tangents(self) -> bool:
+        """Whether the estimator needs the pointwise gradient of every lane."""
+        return self.estimator != "zeroth_order"
 
     def scale_of(self, name: str) -> float:
         """σ of parameter `name`."""
@@ -87,21 +125,37 @@ class Smoothing:
             return float(self.scale.get(name, self.default))
         return float(self.scale)
 
-    def noise(self) -> np.ndarray:
-        """The K standard normal samples ξ_k (the same for every parameter)."""
-        return np.random.default_rng(self.seed).standard_normal(int(self.samples))
+    def samples_for(self, n_params: int) -> int:
+        """K for n parameters, checked: the regression of the zeroth-order and blend
+        estimators needs K ≥ n + 3 (n slopes, an intercept and two residual degrees of
+        freedom)."""
+        k = default_samples(n_params) if self.samples is None else int(self.samples)
+        if self.tangents and self.estimator == "pathwise":
+            return k
+        if k < n_params + 3:
+            raise ValueError(f"smoothing: samples must be at least n + 3 = {n_params + 3} for {n_params} "
+                             f"parameters with the {self.estimator} estimator (a regression on all of them), "
+                             f"got {k}; use more samples, fewer parameters or the pathwise estimator")
+        return k
 
-    def to_json(self) -> dict:
+    def noise(self, n_params: int) -> np.ndarray:
+        """The K x n standard normal samples ξ_k of the joint jitter."""
+        return np.random.default_rng(self.seed).standard_normal((self.samples_for(n_params), int(n_params)))
+
+    def to_json(self, n_params: int | None = None) -> dict:
         scale = self.scale if isinstance(self.scale, dict) else float(self.scale)
-        return {"scale": scale, "samples": int(self.samples), "estimator": self.estimator, "seed": int(self.seed)}
+        samples = self.samples if n_params is None else self.samples_for(n_params)
+        return {"scale": scale, "samples": None if samples is None else int(samples), "estimator": self.estimator,
+                "seed": int(self.seed)}
 
 
 @dataclasses.dataclass(frozen=True)
 class Estimate:
-    """Per-parameter estimates [n_params]: the reported `gradient` and its
-    `standard_error`, the `pathwise` and `zeroth_order` estimates with theirs, the blend
-    weight `alpha` of the pathwise one, `chaotic` flags of the pointwise derivative, and
-    the `expected` metric m̄ᵢ (the mean over the samples) with its `expected_se`."""
+    """Estimates per point: [..., n_params] the reported `gradient` and its
+    `standard_error`, the `pathwise` and `zeroth_order` estimates with theirs (NaN for
+    the pathwise ones without tangents), the blend weight `alpha` of the pathwise one,
+    `chaotic` flags of the pointwise derivative; [...] the `expected` metric m̄ with its
+    `expected_se` and the metric's `roughness` R at the scale (module docstring)."""
 
     gradient: np.ndarray
     standard_error: np.ndarray
@@ -113,25 +167,31 @@ class Estimate:
     chaotic: np.ndarray
     expected: np.ndarray
     expected_se: np.ndarray
+    roughness: np.ndarray
 
 
-def _slope(x, m):
-    """Least-squares slopes over the last axis, with their heteroscedasticity-consistent
-    (HC1 sandwich) standard errors √(K/(K−2) Σ x̃² r²) / Σ x̃²: the residuals of a chaotic
-    metric are noise, those of a curved one are not, and the classical formula would
-    understate the error there."""
-    xc = x - x.mean(axis=-1, keepdims=True)
-    mc = m - m.mean(axis=-1, keepdims=True)
-    sxx = np.sum(xc**2, axis=-1)
-    slope = np.sum(xc * mc, axis=-1) / sxx
-    k = x.shape[-1]
-    resid = mc - slope[..., None] * xc
-    se = np.sqrt(k / max(k - 2, 1) * np.sum(xc**2 * resid**2, axis=-1)) / sxx
-    return slope, se
+def _regression(x, m):
+    """Least squares m ≈ a + x·g over the sample axis: x [..., K, n], m [..., K] →
+    (g [..., n], its HC2 standard errors [..., n], a [...], its HC2 standard error [...],
+    R [...] the residual over the total standard deviation)."""
+    design = np.concatenate([np.ones_like(x[..., :1]), x], axis=-1)  # [..., K, n + 1]
+    gram = np.swapaxes(design, -1, -2) @ design
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = np.linalg.inv(gram)
+        coef = (inv @ (np.swapaxes(design, -1, -2) @ m[..., None]))[..., 0]
+        resid = m - (design @ coef[..., None])[..., 0]
+        leverage = np.einsum("...ki,...ij,...kj->...k", design, inv, design)
+        w = resid**2 / np.maximum(1 - leverage, 1e-12)
+        meat = np.swapaxes(design, -1, -2) @ (design * w[..., None])
+        se = np.sqrt(np.maximum(np.diagonal(inv @ meat @ inv, axis1=-2, axis2=-1), 0))
+        spread = m.std(axis=-1)
+        roughness = np.where(spread > 0, resid.std(axis=-1) / spread, 0.0)
+    return coef[..., 1:], se[..., 1:], coef[..., 0], se[..., 0], roughness
 
 
 def _mean(d):
-    return d.mean(axis=-1), d.std(axis=-1, ddof=1) / np.sqrt(d.shape[-1])
+    """Mean over the sample axis of d [..., K, n] and its standard error."""
+    return d.mean(axis=-2), d.std(axis=-2, ddof=1) / np.sqrt(d.shape[-2])
 
 
 def _combine(estimator, z_reject, g_pw, se_pw, g_zo, se_zo):
@@ -147,24 +207,38 @@ def _combine(estimator, z_reject, g_pw, se_pw, g_zo, se_zo):
     return alpha * g_pw + (1 - alpha) * g_zo, alpha
 
 
-def estimate(smoothing: Smoothing, x, values, derivatives) -> Estimate:
-    """The estimates of the module docstring from K samples per parameter: `x`
-    [n_params, K] the parameter offsets p − p₀, `values` m_k and `derivatives` ∂m/∂pᵢ at
-    the samples (same shape). NaN where a sample is not finite."""
-    x, m, d = (np.asarray(a, dtype=float) for a in (x, values, derivatives))
-    g_pw, se_pw = _mean(d)
-    g_zo, se_zo = _slope(x, m)
+def estimate(smoothing: Smoothing, x, values, derivatives=None) -> Estimate:
+    """The estimates of the module docstring from K jittered points: `x` [..., K, n]
+    the parameter offsets p − p₀, `values` [..., K] the metric m_k there and, for the
+    pathwise and blend estimators, `derivatives` [..., K, n] its gradient ∇m. NaN where
+    a sample is not finite."""
+    x, m = np.asarray(x, dtype=float), np.asarray(values, dtype=float)
+    if x.ndim < 2 or m.shape != x.shape[:-1]:
+        raise ValueError(f"smoothing: x must be [..., K, n] and values [..., K], got {x.shape} and {m.shape}")
+    if smoothing.tangents and derivatives is None:
+        raise ValueError(f"smoothing: the {smoothing.estimator} estimator needs the derivatives at the samples")
+    g_zo, se_zo, expected, expected_se, roughness = _regression(x, m)
+    if derivatives is None:
+        g_pw = se_pw = np.full_like(g_zo, np.nan)
+        spread = None
+    else:
+        d = np.asarray(derivatives, dtype=float)
+        if d.shape != x.shape:
+            raise ValueError(f"smoothing: derivatives must have the shape of x {x.shape}, got {d.shape}")
+        g_pw, se_pw = _mean(d)
+        spread = d.std(axis=-2, ddof=1)
     g, alpha = _combine(smoothing.estimator, smoothing.z_reject, g_pw, se_pw, g_zo, se_zo)
     if smoothing.estimator == "pathwise":
         se = se_pw
     elif smoothing.estimator == "zeroth_order":
         se = se_zo
     else:  # delete-one jackknife of the whole blend, weight choice included
-        k = x.shape[-1]
+        k = x.shape[-2]
         leave_out = np.array([np.delete(np.arange(k), i) for i in range(k)])  # [K, K − 1]
-        xs, ms, ds = (a[..., leave_out] for a in (x, m, d))
-        loo, _ = _combine("blend", smoothing.z_reject, *_mean(ds), *_slope(xs, ms))
-        se = np.sqrt((k - 1) / k * np.sum((loo - loo.mean(axis=-1, keepdims=True)) ** 2, axis=-1))
-    spread = d.std(axis=-1, ddof=1)
-    chaotic = (spread > 3 * np.abs(g) + 3 * se) | ((smoothing.estimator == "blend") & (alpha == 0))
-    return Estimate(g, se, g_pw, se_pw, g_zo, se_zo, alpha, chaotic, *_mean(m))
+        xs, ms, ds = x[..., leave_out, :], m[..., leave_out], d[..., leave_out, :]
+        loo, _ = _combine("blend", smoothing.z_reject, *_mean(ds), *_regression(xs, ms)[:2])
+        se = np.sqrt((k - 1) / k * np.sum((loo - loo.mean(axis=-2, keepdims=True)) ** 2, axis=-2))
+    chaotic = np.broadcast_to((roughness > CHAOTIC_ROUGHNESS)[..., None], g.shape)
+    if spread is not None:
+        chaotic = chaotic | (spread > 3 * np.abs(g) + 3 * se) | ((smoothing.estimator == "blend") & (alpha == 0))
+    return Estimate(g, se, g_pw, se_pw, g_zo, se_zo, alpha, np.array(chaotic), expected, expected_se, roughness)

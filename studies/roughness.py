@@ -42,9 +42,9 @@ smoothing width ε = `GRADIENT_EPSILON` (10 nm) and `SMOOTHED_OPTIONS` (Rodas5P 
 tolerances), the settings the smoothed sensitivity solves its lanes with; the turbine-drag
 scans are repeated at the scenario's own ε = 1 nm.
 
-The pointwise derivative is lane 0 of the smoothed sensitivity's batch: the point itself
-with one forward-mode tangent along each parameter, i.e. `gradient(..., smoothing=None,
-options=SMOOTHED_OPTIONS)` at the same ε, without compiling a second program.
+The pointwise derivative is `gradient(..., smoothing=None, options=SMOOTHED_OPTIONS)` at
+the same ε: the point itself with one forward-mode tangent per scanned parameter (the
+default smoothed sensitivity is a regression over jittered plain solves, without tangents).
 
 Writes into `--out` (default out/roughness): `roughness.md` (claims and every table),
 `roughness.csv` (metric x parameter x drag), `acceptance.csv`, `horizon.csv`,
@@ -253,6 +253,13 @@ def smoothed_sensitivity(sc, metrics, params, seed: int = 0):
             f"σ = 1 %, brake_release_time σ = {FALLBACK_RELEASE_SCALE:g} (1 % broke the brake knot order)")
 
 
+def pointwise_derivative(sc, metrics, params):
+    """{metric: Sensitivity} of the pointwise derivative at the smoothed lanes' settings."""
+    from jaxclunk.sensitivity import SMOOTHED_OPTIONS, gradient
+
+    return gradient(sc, list(metrics), list(params), smoothing=None, options=SMOOTHED_OPTIONS, epsilon=None)
+
+
 def warm_up(sc, metrics, params):
     """Compile the smoothed-sensitivity and simulate programs on a 10 ms horizon (the
     horizon is a traced leaf: the same programs run the full crest)."""
@@ -265,10 +272,13 @@ def warm_up(sc, metrics, params):
     with np.errstate(all="ignore"):
         smoothed_sensitivity(short, metrics, params)
     t1 = time.perf_counter()
+    pointwise_derivative(short, metrics, params)
+    t_pw = time.perf_counter()
     simulate(short).result.block_until_ready()
     t2 = time.perf_counter()
-    print(f"warm-up (compile): smoothed sensitivity {t1 - t0:.1f} s, simulate {t2 - t1:.1f} s", flush=True)
-    return {"compile_sensitivity_s": t1 - t0, "compile_simulate_s": t2 - t1}
+    print(f"warm-up (compile): smoothed sensitivity {t1 - t0:.1f} s, pointwise derivative {t_pw - t1:.1f} s, "
+          f"simulate {t2 - t_pw:.1f} s", flush=True)
+    return {"compile_sensitivity_s": t1 - t0, "compile_pointwise_s": t_pw - t1, "compile_simulate_s": t2 - t_pw}
 
 
 def time_simulate(sc, repeats: int = 2) -> dict:
@@ -328,6 +338,8 @@ def run_drag(args, drag: float, first: bool) -> dict:
     out["sens_seconds"] = time.perf_counter() - t0
     out["sens"], out["smoothing_note"] = sens, note
     print(f"D = {drag:g}: smoothed sensitivity of {len(sens_params)} parameters in {out['sens_seconds']:.1f} s", flush=True)
+    out["sens_lanes"] = int(next(iter(sens.values())).smoothing.samples_for(len(sens_params))) + 1
+    out["pointwise"] = pointwise_derivative(sc, metrics, sens_params)
     sm = next(iter(sens.values())).smoothing
     accept = {p: sm.scale_of(p) for p in args.params if p in ACCEPT_PARAMS}
     names = tuple(PARAMS)
@@ -361,7 +373,7 @@ def run_drag(args, drag: float, first: bool) -> dict:
 
 def roughness_rows(run: dict) -> list[dict]:
     """metric x parameter: slopes, R, class, pointwise derivative, difference quotients."""
-    res, sens = run["sweep"], run["sens"]
+    res, sens, pointwise = run["sweep"], run["sens"], run["pointwise"]
     rows = []
     params = list(dict.fromkeys(b["param"] for b in run["blocks"]))
     for m in run["metrics"]:
@@ -382,7 +394,7 @@ def roughness_rows(run: dict) -> list[dict]:
             rec["value"] = float(block_values(res, scans[0], m)[mid])
             s = sens[m]
             i = list(s.names).index(p)
-            rec["pointwise"] = float(s.pointwise[0, i])
+            rec["pointwise"] = float(pointwise[m].gradient[0, i])
             rec["smoothed"] = float(s.gradient[0, i])
             rec["smoothed_se"] = float(s.standard_error[0, i])
             vals = block_values(res, dq, m)
@@ -398,7 +410,7 @@ def roughness_rows(run: dict) -> list[dict]:
 
 
 def acceptance_rows(run: dict) -> list[dict]:
-    sens, res = run["sens"], run["sweep"]
+    sens, res, pointwise = run["sens"], run["sweep"], run["pointwise"]
     rows = []
     for b in (b for b in run["blocks"] if b["kind"] == "accept"):
         p = b["param"]
@@ -414,12 +426,15 @@ def acceptance_rows(run: dict) -> list[dict]:
                 g, se = float(s.gradient[0, i]), float(s.standard_error[0, i])
                 tol = 2 * math.hypot(se, f["slope_se"]) + 0.1 * abs(f["slope"])
                 diff = abs(g - f["slope"])
+                # the pathwise estimate and the blend weight exist where the estimator took tangents
+                blend = ({"pathwise": float(e.pathwise[0, i]), "pathwise_se": float(e.pathwise_se[0, i]),
+                          "alpha": float(e.alpha[0, i])} if s.smoothing.tangents else {})
                 rows.append({"drag": run["drag"], "metric": m, "unit": unit(m), "parameter": p,
                              "param_unit": param_unit(p), "sigma": b["scale"] / 2, "n_scan": f["n"],
-                             "smoothed": g, "smoothed_se": se, "pathwise": float(e.pathwise[0, i]),
-                             "pathwise_se": float(e.pathwise_se[0, i]), "zeroth_order": float(e.zeroth_order[0, i]),
-                             "zeroth_order_se": float(e.zeroth_order_se[0, i]), "alpha": float(e.alpha[0, i]),
-                             "chaotic": bool(s.chaotic[0, i]), "pointwise": float(s.pointwise[0, i]),
+                             "smoothed": g, "smoothed_se": se, **blend, "zeroth_order": float(e.zeroth_order[0, i]),
+                             "zeroth_order_se": float(e.zeroth_order_se[0, i]),
+                             "chaotic": bool(s.chaotic[0, i]), "roughness": float(s.roughness[0]),
+                             "pointwise": float(pointwise[m].gradient[0, i]),
                              "scan_slope": f["slope"], "scan_slope_se": f["slope_se"], "scan_R": f["R"],
                              "difference": diff, "tolerance": tol,
                              "passes": common.yes(math.isfinite(diff) and diff <= tol)})
@@ -666,16 +681,18 @@ def write_tables(out: Path, runs, rough, accept, horizon, exact_pts, exact_sum, 
     if accept:
         n_pass = sum(a["passes"] == "yes" for a in accept)
         md += [f"## Acceptance: smoothed sensitivity vs ±2σ scan slope ({n_pass} of {len(accept)} pass)", "",
-               "|g − s| ≤ 2 √(SE_g² + SE_s²) + 0.1 |s|; g the reported (blend) sensitivity, s the least-squares "
-               "slope of the scan over p (1 ± 2σ); α the blend's pathwise weight; 'chaotic' the package's flag "
-               "of the pointwise derivative.", "",
+               "|g − s| ≤ 2 √(SE_g² + SE_s²) + 0.1 |s|; g the reported sensitivity (the default smoothing: a "
+               "regression over K jointly jittered points), s the least-squares slope of the 1-D scan over "
+               "p (1 ± 2σ); R the metric's roughness over the jitter; 'chaotic' the package's flag of the "
+               "pointwise derivative" + ("; α the blend's pathwise weight." if "alpha" in accept[0] else "."), "",
                *common.markdown_table(
-                   ["D", "metric", "parameter", "σ", "smoothed g ± SE", "pathwise", "zeroth order", "α",
-                    "chaotic", "pointwise", "scan slope s ± SE", "scan R", "|g − s|", "tolerance", "passes"],
+                   ["D", "metric", "parameter", "σ", "smoothed g ± SE",
+                    *(["pathwise", "α"] if "alpha" in accept[0] else []), "R", "chaotic", "pointwise",
+                    "scan slope s ± SE", "scan R", "|g − s|", "tolerance", "passes"],
                    [[f"{a['drag']:g}", a["metric"], a["parameter"], a["sigma"], _pm(a["smoothed"], a["smoothed_se"]),
-                     _pm(a["pathwise"], a["pathwise_se"]), _pm(a["zeroth_order"], a["zeroth_order_se"]), a["alpha"],
-                     str(a["chaotic"]), a["pointwise"], _pm(a["scan_slope"], a["scan_slope_se"]), a["scan_R"],
-                     a["difference"], a["tolerance"], a["passes"]] for a in accept]), ""]
+                     *([_pm(a["pathwise"], a["pathwise_se"]), a["alpha"]] if "alpha" in a else []),
+                     a["roughness"], str(a["chaotic"]), a["pointwise"], _pm(a["scan_slope"], a["scan_slope_se"]),
+                     a["scan_R"], a["difference"], a["tolerance"], a["passes"]] for a in accept]), ""]
     if exact_sum:
         md += [f"## Exact reference vs surrogate over the reduced turbine-drag scan ({exact_sum[0]['n_exact']} "
                f"points, ±10 %)", "",
@@ -707,7 +724,7 @@ def write_tables(out: Path, runs, rough, accept, horizon, exact_pts, exact_sum, 
                    f"{fmt(rank['seeds'][1]['seconds'])} s (the first includes its compile).", ""]
     if cost:
         md += ["## Cost", "",
-               f"Smoothed sensitivity of {cost['n_params']} parameters ({', '.join(cost['params'])}) at K = 16: "
+               f"Smoothed sensitivity of {cost['n_params']} parameters ({', '.join(cost['params'])}) at the default K: "
                f"{cost['lanes']} lanes, {fmt(cost['seconds'])} s warm; one warm `simulate` of the same scenario "
                f"{fmt(cost['simulate_s'])} s ({cost['simulate_steps']} steps; at ε = 1 nm "
                f"{fmt(cost['simulate_default_s'])} s): **{fmt(cost['solves'])} solves**. Compile (excluded): "
@@ -751,7 +768,8 @@ def plot_metric(out: Path, runs, metric: str) -> list[str]:
     for row, (r, p) in enumerate(panels):
         res, sens = r["sweep"], r["sens"][metric]
         i = list(sens.names).index(p)
-        g, se, pw = float(sens.gradient[0, i]), float(sens.standard_error[0, i]), float(sens.pointwise[0, i])
+        g, se = float(sens.gradient[0, i]), float(sens.standard_error[0, i])
+        pw = float(r["pointwise"][metric].gradient[0, i])
         bl = [b for b in r["blocks"] if b["param"] == p]
         scans = [b for b in bl if b["kind"] == "scan"]
         acc = [b for b in bl if b["kind"] == "accept"]
@@ -926,7 +944,7 @@ def main(argv: list[str] | None = None) -> int:
     exact_pts, exact_sum = exact_rows(runs[0])
     r0 = runs[0]
     cost = {"n_params": len(r0["sens_params"]), "params": r0["sens_params"],
-            "lanes": len(r0["sens_params"]) * 17, "seconds": r0["sens_seconds"],
+            "lanes": r0["sens_lanes"], "seconds": r0["sens_seconds"],
             "simulate_s": r0["simulate"]["seconds"], "simulate_steps": r0["simulate"]["n_steps"],
             "simulate_default_s": r0["simulate_default_eps"]["seconds"],
             "solves": r0["sens_seconds"] / r0["simulate"]["seconds"], **r0["compile"]}

@@ -301,18 +301,19 @@ def test_cli_sensitivity_json_matches_the_api(capsys, scenario):
     the smoothing's standard errors, and every gradient and elasticity equal to the API's
     at the same smoothing (`--pointwise`: the pointwise derivative, whose agreement with
     finite differences the tests above check)."""
-    argv = ["sensitivity", "--metric", "final_drive.time_in_clearance", *SHORT, "--json", "--samples", "4"]
+    argv = ["sensitivity", "--metric", "final_drive.time_in_clearance", *SHORT, "--json", "--samples", "8"]
     for name in NAMES:
         argv += ["--param", name]
     code = cli.main(argv)
     out = json.loads(capsys.readouterr().out)
     assert code == 0
     assert set(out) >= {"metric", "value", "gradients", "elasticities", "standard_errors", "smoothing"}
-    assert out["smoothing"] == {"scale": 0.01, "samples": 4, "estimator": "blend", "seed": 0}
+    assert out["smoothing"] == {"scale": 0.01, "samples": 8, "estimator": "zeroth_order", "seed": 0}
     assert list(out["gradients"]) == list(NAMES) == list(out["standard_errors"]) == list(out["elasticities"])
-    assert out["mode"] == "forward" and out["solver"]["result"] == "successful"
+    assert out["mode"] == "none" and out["solver"]["result"] == "successful"  # a regression: no tangents
+    assert "pointwise" not in out and 0 <= out["roughness"] <= 1
     assert out["epsilon"] == GRADIENT_EPSILON  # not the scenario default: see GRADIENT_EPSILON
-    ref = gradient(scenario, "final_drive.time_in_clearance", NAMES, smoothing=Smoothing(samples=4))
+    ref = gradient(scenario, "final_drive.time_in_clearance", NAMES, smoothing=Smoothing(samples=8))
     assert abs(out["value"] - ref.metric_value[0]) < 1e-9 * ref.metric_value[0]
     for i, name in enumerate(NAMES):
         assert abs(out["gradients"][name] - ref.gradient[0, i]) < 1e-9 * np.abs(ref.gradient[0]).max(), name

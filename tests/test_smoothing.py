@@ -22,25 +22,56 @@ def smooth(p):
 
 
 def samples(f, smoothing, p0=P0):
-    x = p0 * smoothing.scale * smoothing.noise()
-    m, d = f(p0 + x)
-    return x[None], m[None], d[None]
+    """One parameter: x [1, K, 1], m [1, K], d [1, K, 1]."""
+    x = p0 * smoothing.scale * smoothing.noise(1)
+    m, d = f(p0 + x[:, 0])
+    return x[None], m[None], d[None, :, None]
 
 
 def test_smooth_function_all_estimators_find_the_derivative():
     """m = p², Gaussian jitter: E[m] = p² + σ²p², so d/dp₀ of the expected metric under
     the jitter of p₀ (σ relative) is 2 p₀ (1 + σ²). All three estimators find it within
     their standard errors, and the blend's jackknife error lies between theirs."""
-    sm = Smoothing(scale=0.05, samples=32)
+    sm = Smoothing(scale=0.05, samples=32, estimator="blend")
     x, m, d = samples(smooth, sm)
     exact = 2 * P0 * (1 + 0.05**2)
     for name in ESTIMATORS:
         est = estimate(Smoothing(scale=0.05, samples=32, estimator=name), x, m, d)
-        assert abs(est.gradient[0] - exact) <= 3 * est.standard_error[0] + 1e-9, name
-        assert not est.chaotic[0]
+        assert abs(est.gradient[0, 0] - exact) <= 3 * est.standard_error[0, 0] + 1e-9, name
+        assert not est.chaotic[0, 0]
+        assert est.roughness[0] < 0.1  # the line explains the parabola over ±2σ
     blend = estimate(sm, x, m, d)
-    assert 0 < blend.alpha[0] < 1
-    assert blend.standard_error[0] <= max(blend.pathwise_se[0], blend.zeroth_order_se[0])
+    assert 0 < blend.alpha[0, 0] < 1
+    assert blend.standard_error[0, 0] <= max(blend.pathwise_se[0, 0], blend.zeroth_order_se[0, 0])
+    # the intercept is the expected metric E[(p₀(1 + σξ))²] = p₀² (1 + σ²)
+    assert abs(blend.expected[0] - P0**2 * (1 + 0.05**2)) <= 3 * blend.expected_se[0]
+
+
+def test_regression_separates_jointly_jittered_parameters():
+    """m = 3 p₀ + A sin(ω p₀) + p₁² + 0.5 p₀ p₁, both parameters jittered together (5 %):
+    ∂m̄/∂p₀ = 3 + 0.5 p₁, ∂m̄/∂p₁ = 2 p₁ (1 + σ²) + 0.5 p₀. The zeroth-order regression
+    finds both from the same K points, each within 3 of its standard errors, over 50
+    seeds its errors are honest (spread / mean s.e. within 0.5–2), and without tangents
+    nothing is flagged for p₁ while the oscillation in p₀ is rough but does not make the
+    metric chaotic (R < 0.7): the trend dominates."""
+    p0 = np.array([2.0, 5.0])
+    A, w = 0.05, 2e3
+
+    def f(p):
+        return 3 * p[..., 0] + A * np.sin(w * p[..., 0]) + p[..., 1] ** 2 + 0.5 * p[..., 0] * p[..., 1]
+
+    exact = np.array([3 + 0.5 * p0[1], 2 * p0[1] * (1 + 0.05**2) + 0.5 * p0[0]])
+    g, se = [], []
+    for seed in range(50):
+        sm = Smoothing(scale=0.05, samples=32, seed=seed)
+        x = p0 * 0.05 * sm.noise(2)
+        est = estimate(sm, x[None], f(p0 + x)[None])
+        g.append(est.gradient[0])
+        se.append(est.standard_error[0])
+        assert np.all(np.abs(est.gradient[0] - exact) <= 4 * est.standard_error[0]), (seed, est.gradient[0])
+        assert np.isnan(est.pathwise[0]).all() and not est.chaotic[0].any()
+    g, se = np.array(g), np.array(se)
+    assert np.all((0.5 < g.std(axis=0, ddof=1) / se.mean(axis=0)) & (g.std(axis=0, ddof=1) / se.mean(axis=0) < 2))
 
 
 def test_rough_function_blend_rejects_the_pathwise_derivative():
@@ -48,14 +79,27 @@ def test_rough_function_blend_rejects_the_pathwise_derivative():
     oscillation averages out: its smoothed amplitude is A exp(−(σ p₀ ω)²/2) ≈ 0), but the
     pointwise derivatives scatter by A ω = 100. The zeroth-order estimate finds 3 within
     its error; the blend follows it and flags the pointwise derivative as chaotic."""
-    sm = Smoothing(scale=0.05, samples=64, seed=3)
+    sm = Smoothing(scale=0.05, samples=64, seed=3, estimator="blend")
     x, m, d = samples(rough, sm)
     est = estimate(sm, x, m, d)
-    assert abs(est.zeroth_order[0] - 3) <= 3 * est.zeroth_order_se[0]
-    assert abs(est.gradient[0] - 3) <= 3 * est.standard_error[0]
-    assert est.standard_error[0] < 0.1 * 3  # and the trend is resolved
-    assert est.chaotic[0]
-    assert est.pathwise_se[0] > 5 * est.zeroth_order_se[0]
+    assert abs(est.zeroth_order[0, 0] - 3) <= 3 * est.zeroth_order_se[0, 0]
+    assert abs(est.gradient[0, 0] - 3) <= 3 * est.standard_error[0, 0]
+    assert est.standard_error[0, 0] < 0.1 * 3  # and the trend is resolved
+    assert est.chaotic[0, 0]
+    assert est.pathwise_se[0, 0] > 5 * est.zeroth_order_se[0, 0]
+
+
+def test_a_chaotic_metric_is_flagged_without_tangents():
+    """Noise about a weak trend (m = 0.1 p + 0.05 sin(10⁴ p), σ p₀ ω = 1000): the
+    regression's residual is nearly all of it (R ≈ 0.96), so the zeroth-order
+    estimator flags the pointwise derivative as chaotic without computing it, and its
+    slope is 0.1 within 3 standard errors."""
+    sm = Smoothing(scale=0.05, samples=64, seed=1)
+    x = P0 * 0.05 * sm.noise(1)
+    m = 0.1 * (P0 + x[:, 0]) + 0.05 * np.sin(1e4 * (P0 + x[:, 0]))
+    est = estimate(sm, x[None], m[None])
+    assert est.roughness[0] > 0.8 and est.chaotic[0, 0]  # expected R = 0.035 / 0.036 = 0.96
+    assert abs(est.gradient[0, 0] - 0.1) <= 3 * est.standard_error[0, 0]
 
 
 @pytest.mark.parametrize("estimator", ESTIMATORS)
@@ -65,8 +109,8 @@ def test_standard_errors_are_honest(estimator, f):
     error within a factor of 2 (and its mean is the expected slope within 4 spreads/√200)."""
     est = [estimate(Smoothing(scale=0.05, samples=16, seed=s, estimator=estimator), *samples(
         f, Smoothing(scale=0.05, samples=16, seed=s))) for s in range(200)]
-    g = np.array([e.gradient[0] for e in est])
-    se = np.array([e.standard_error[0] for e in est])
+    g = np.array([e.gradient[0, 0] for e in est])
+    se = np.array([e.standard_error[0, 0] for e in est])
     assert 0.5 < g.std(ddof=1) / se.mean() < 2.0, (g.std(ddof=1), se.mean())
     exact = 3.0 if f is rough else 2 * P0 * (1 + 0.05**2)
     if not (f is rough and estimator == "pathwise"):  # the pathwise mean is the roughness' own average
@@ -82,10 +126,15 @@ def test_bad_smoothing_is_refused_by_name():
     for bad in (1, 0, -3, 2.5, True):
         with pytest.raises(ValueError, match="samples"):
             Smoothing(samples=bad)
-    with pytest.raises(ValueError, match="samples must be an integer of at least 3"):
-        Smoothing(samples=2)  # the regression needs a residual
+    with pytest.raises(ValueError, match="samples must be None or an integer of at least 4"):
+        Smoothing(samples=3)  # the regression needs an intercept, a slope and residuals
     assert Smoothing(samples=2, estimator="pathwise").samples == 2
-    with pytest.raises(ValueError, match="unknown estimator 'bootstrap'; estimators: blend, pathwise, zeroth_order"):
+    # K is shared by all parameters: the regression on n of them needs K >= n + 3
+    assert Smoothing().samples_for(8) == 64 and Smoothing().samples_for(57) == 228
+    with pytest.raises(ValueError, match="samples must be at least n \\+ 3 = 11 for 8 parameters"):
+        Smoothing(samples=10).samples_for(8)
+    assert Smoothing(samples=2, estimator="pathwise").samples_for(8) == 2
+    with pytest.raises(ValueError, match="unknown estimator 'bootstrap'; estimators: zeroth_order, blend, pathwise"):
         Smoothing(estimator="bootstrap")
     with pytest.raises(ValueError, match="seed"):
         Smoothing(seed=1.5)
@@ -167,4 +216,4 @@ def test_smoothed_sensitivity_bad_input(crest):
     with pytest.raises(ValueError, match="smoothing must be"):
         gradient(crest, FIRST, ["turbine_drag"], smoothing={"scale": 0.01})
     with pytest.raises(ValueError, match="'element.right_driveshaft.damping' is 0 at a point"):
-        gradient(crest, FIRST, ["element.right_driveshaft.damping"], smoothing=Smoothing(samples=3))
+        gradient(crest, FIRST, ["element.right_driveshaft.damping"], smoothing=Smoothing(samples=4))
