@@ -48,7 +48,7 @@ import numpy as np
 from .batch import batched_scenario, map_chunks
 from .scenario import Scenario, get_parameter, parameter_names, set_parameters
 from .simulate import SurrogateRates, _solve, mesh_names
-from .smoothing import Estimate, Smoothing, estimate
+from .smoothing import Estimate, Smoothing, estimate, resolved
 from .solver import SolverOptions, result_code, result_name
 from .surrogates import Surrogates
 
@@ -318,6 +318,13 @@ class Sensitivity:
         """|gradient| > 2 standard errors: the sign is resolved (None without smoothing)."""
         return None if self.standard_error is None else np.abs(self.gradient) > 2 * self.standard_error
 
+    @property
+    def resolved(self) -> np.ndarray | None:
+        """[n_points, n_params] the sensitivity is resolved from 0 jointly over the
+        parameters of its point (`jaxclunk.smoothing.resolved`: Holm, family-wise 5 %);
+        None without smoothing."""
+        return None if self.standard_error is None else resolved(self.gradient, self.standard_error)
+
     def failures(self) -> list[dict]:
         return [
             {"index": int(i), "result": result_name(self.result[i]), **dict(zip(self.names, self.values[i]))}
@@ -326,8 +333,10 @@ class Sensitivity:
 
     def ranked(self, point: int = 0) -> list[dict]:
         """Rows {parameter, value, gradient, elasticity, and with a smoothing
-        standard_error, elasticity_error, pointwise (None without tangents), chaotic, significant} of one point, most
-        influential first (by |elasticity|, parameters with undefined elasticity last)."""
+        standard_error, elasticity_error, pointwise (None without tangents), chaotic,
+        significant, resolved} of one point, most influential first: by |elasticity|,
+        with a smoothing the resolved parameters first (an unresolved one's place is
+        noise), parameters with undefined elasticity last."""
         e = self.elasticity[point]
         rows = []
         for i, n in enumerate(self.names):
@@ -337,9 +346,11 @@ class Sensitivity:
                 row.update(standard_error=float(self.standard_error[point, i]),
                            elasticity_error=float(self.elasticity_error[point, i]),
                            pointwise=None if self.pointwise is None else float(self.pointwise[point, i]),
-                           chaotic=bool(self.chaotic[point, i]), significant=bool(self.significant[point, i]))
+                           chaotic=bool(self.chaotic[point, i]), significant=bool(self.significant[point, i]),
+                           resolved=bool(self.resolved[point, i]))
             rows.append(row)
-        return sorted(rows, key=lambda r: -abs(r["elasticity"]) if np.isfinite(r["elasticity"]) else np.inf)
+        return sorted(rows, key=lambda r: (not r.get("resolved", True),
+                                           -abs(r["elasticity"]) if np.isfinite(r["elasticity"]) else np.inf))
 
     def table(self, point: int = 0, top: int | None = None) -> str:
         """The ranked table of one point as text."""
@@ -348,7 +359,9 @@ class Sensitivity:
         tangents = self.pointwise is not None
         if self.smoothing is not None:
             how = (f"expected under a {self._scale_text()} jitter, {self.smoothing.samples_for(len(self.names))} "
-                   f"samples, {self.smoothing.estimator} estimator, roughness R = {self.roughness[point]:.2f}")
+                   f"samples, {self.smoothing.estimator} estimator, roughness R = {self.roughness[point]:.2f}; "
+                   f"{int(self.resolved[point].sum())} of {len(self.names)} parameters resolved (Holm, family-wise "
+                   f"5 %), the others ranked by noise")
         lines = [
             f"{self.metric} = {self.metric_value[point]:.6g}  ({how}, ε = {self.epsilon:g} m, "
             f"{result_name(self.result[point])}, {int(self.n_steps[point])} steps)",
@@ -359,7 +372,8 @@ class Sensitivity:
             line = f"{k:>4}  {r['parameter']:<34} {r['value']:>12.5g} {r['gradient']:>13.5g} {r['elasticity']:>11.4g}"
             if self.smoothing is not None:
                 flag = " chaotic" if r["chaotic"] else ""
-                sig = "" if r["significant"] else " (sign not significant)"
+                sig = ("" if r["resolved"] else " (not resolved among all)" if r["significant"]
+                       else " (sign not significant)")
                 pointwise = f" {r['pointwise']:>11.4g}" if tangents else ""
                 line += f"  ±{r['elasticity_error']:<8.3g}{pointwise}{flag}{sig}"
             lines.append(line)
@@ -376,7 +390,7 @@ class Sensitivity:
         where a number is undefined), plus the solver status; with a smoothing also
         "standard_errors" {p: s.e. of dm/dp}, "smoothing" {scale, samples, estimator, seed},
         "roughness" (R of the metric over the jitter), "expected_value" with its
-        "expected_error", "chaotic" {p: bool} and, for the estimators with tangents,
+        "expected_error", "chaotic" and "resolved" {p: bool} and, for the estimators with tangents,
         "pointwise" {p: raw dm/dp at the point}."""
         num = lambda x: float(x) if np.isfinite(x) else None  # noqa: E731
         e = self.elasticity[point]
@@ -398,6 +412,7 @@ class Sensitivity:
             if self.pointwise is not None:
                 out["pointwise"] = {n: num(self.pointwise[point, i]) for i, n in enumerate(self.names)}
             out["chaotic"] = {n: bool(self.chaotic[point, i]) for i, n in enumerate(self.names)}
+            out["resolved"] = {n: bool(self.resolved[point, i]) for i, n in enumerate(self.names)}
         return out
 
 

@@ -130,7 +130,7 @@ class Smoothing:
         estimators needs K ≥ n + 3 (n slopes, an intercept and two residual degrees of
         freedom)."""
         k = default_samples(n_params) if self.samples is None else int(self.samples)
-        if self.tangents and self.estimator == "pathwise":
+        if self.estimator == "pathwise":
             return k
         if k < n_params + 3:
             raise ValueError(f"smoothing: samples must be at least n + 3 = {n_params + 3} for {n_params} "
@@ -168,6 +168,29 @@ class Estimate:
     expected: np.ndarray
     expected_se: np.ndarray
     roughness: np.ndarray
+
+
+#: Family-wise error rate of `resolved`.
+FAMILY_ALPHA = 0.05
+
+
+def resolved(gradient, standard_error, alpha: float = FAMILY_ALPHA) -> np.ndarray:
+    """Which sensitivities are resolved from 0 jointly over the last axis (the n
+    parameters of a point): Holm's step-down test (Holm 1979) of the two-sided normal
+    p-values pᵢ = erfc(|gᵢ| / (√2 SEᵢ)) at family-wise error rate `alpha`. Among many
+    parameters some exceed 2 SE by chance (57 parameters: about three); a ranking of
+    those is noise, while the resolved ones keep their place across seeds."""
+    g, se = np.asarray(gradient, dtype=float), np.asarray(standard_error, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = np.where(se > 0, np.abs(g) / se, np.where(g != 0, np.inf, 0.0))
+    p = np.vectorize(math.erfc)(np.nan_to_num(z, nan=0.0) / math.sqrt(2))
+    n = p.shape[-1]
+    order = np.argsort(p, axis=-1)
+    sorted_p = np.take_along_axis(p, order, axis=-1)
+    passes = np.cumprod(sorted_p <= alpha / (n - np.arange(n)), axis=-1).astype(bool)  # stop at the first failure
+    out = np.zeros_like(passes)
+    np.put_along_axis(out, order, passes, axis=-1)
+    return out & np.isfinite(z)
 
 
 def _regression(x, m):

@@ -5,7 +5,7 @@ and bad input."""
 import numpy as np
 import pytest
 
-from jaxclunk.smoothing import ESTIMATORS, Smoothing, estimate
+from jaxclunk.smoothing import ESTIMATORS, Smoothing, estimate, resolved
 
 P0 = 2.0
 
@@ -117,6 +117,20 @@ def test_standard_errors_are_honest(estimator, f):
         assert abs(g.mean() - exact) < 4 * g.std(ddof=1) / np.sqrt(200) + 1e-9
 
 
+def test_resolved_is_holms_test_over_the_parameters():
+    """Holm's step-down test at 5 %: for z = 5, 3.5, 2.5, 0.1, −4 the sorted two-sided
+    p-values 5.7e-7, 6.3e-5, 4.7e-4, 0.0124, 0.92 meet 0.01, 0.0125, 0.0167, 0.025 and
+    fail 0.05, so all but z = 0.1 are resolved; and over 2000 draws of 57 parameters
+    without any effect, some parameter is "resolved" in 5 % of them (binomial 3σ: ±1.5 %),
+    where |z| > 2 flags one in 94 %."""
+    assert resolved(np.array([5.0, 3.5, 2.5, 0.1, -4.0]), np.ones(5)).tolist() == [True, True, True, False, True]
+    assert resolved(np.array([2.5, 2.5]), np.ones(2)).tolist() == [True, True]  # p 0.0124 < 0.025 each
+    assert not resolved(np.array([2.0, 0.0]), np.ones(2)).any()  # 0.0455 > 0.025
+    z = np.random.default_rng(0).standard_normal((2000, 57))
+    assert abs(resolved(z, np.ones_like(z)).any(axis=1).mean() - 0.05) < 0.015
+    assert (np.abs(z) > 2).any(axis=1).mean() > 0.9
+
+
 def test_bad_smoothing_is_refused_by_name():
     for bad in (0.0, -0.01, float("nan"), float("inf"), "0.01", True):
         with pytest.raises(ValueError, match="scale"):
@@ -217,3 +231,27 @@ def test_smoothed_sensitivity_bad_input(crest):
         gradient(crest, FIRST, ["turbine_drag"], smoothing={"scale": 0.01})
     with pytest.raises(ValueError, match="'element.right_driveshaft.damping' is 0 at a point"):
         gradient(crest, FIRST, ["element.right_driveshaft.damping"], smoothing=Smoothing(samples=4))
+
+
+def test_ranking_puts_the_resolved_parameters_first():
+    """A table of three parameters: b (elasticity 0.8 ± 0.1) is resolved, a (3 ± 2) and c
+    (−1 ± 2) are not, so b ranks first although |e_a| is larger; the table says how many
+    are resolved, and the JSON carries the flags and the roughness."""
+    from jaxclunk.sensitivity import Sensitivity
+    from jaxclunk.smoothing import Estimate
+
+    g = np.array([[3.0, 0.8, -1.0]])  # values 1 and metric 1: elasticity = gradient
+    se = np.array([[2.0, 0.1, 2.0]])
+    nan = np.full_like(g, np.nan)
+    est = Estimate(g, se, nan, nan, g, se, np.zeros_like(g), np.zeros_like(g, dtype=bool), np.array([1.0]),
+                   np.array([0.01]), np.array([0.4]))
+    s = Sensitivity("transmission.impact_energy", ("a", "b", "c"), np.ones((1, 3)), np.array([1.0]), g,
+                    np.array([0]), np.array([100]), "none", 1e-8, Smoothing(samples=8), est, None)
+    assert s.resolved[0].tolist() == [False, True, False]
+    assert [r["parameter"] for r in s.ranked()] == ["b", "a", "c"]
+    table = s.table()
+    assert "1 of 3 parameters resolved" in table and "roughness R = 0.40" in table
+    assert "pointwise" not in table.splitlines()[1]  # no tangents, no pointwise column
+    out = s.to_json()
+    assert out["resolved"] == {"a": False, "b": True, "c": False} and out["roughness"] == 0.4
+    assert out["smoothing"]["samples"] == 8 and "pointwise" not in out
