@@ -2,7 +2,7 @@
 forward solve: reverse mode (diffrax recursive checkpointing) vs forward mode
 (jax.jacfwd through diffrax.ForwardMode), one point and a vmapped batch of points.
 
-    python benchmarks/gradients.py [--t1 5.0] [--batch 8] [--checkpoints N] [--out FILE]
+    python benchmarks/gradients.py [--t1 5.0] [--batch 8] [--checkpoints N] [--params all] [--out FILE]
 
 Each case runs in a subprocess of its own so that its peak memory (ru_maxrss) is its
 own; inside it the compiled function runs once to compile (reported separately) and
@@ -35,7 +35,7 @@ PARAMETERS = (
 METRIC = "transmission.impact_energy"
 
 
-def _worker(case: str, t1: float, batch: int, repeat: int, checkpoints) -> dict:
+def _worker(case: str, t1: float, batch: int, repeat: int, checkpoints, params: str = "8") -> dict:
     import jax
     import jax.numpy as jnp
     import numpy as np
@@ -47,8 +47,10 @@ def _worker(case: str, t1: float, batch: int, repeat: int, checkpoints) -> dict:
     from jaxclunk.simulate import SurrogateRates, _solve
     from jaxclunk.surrogates import Surrogates
 
+    from jaxclunk.sensitivity import default_parameters
+
     scenario = hill_crest(t1=t1) if t1 > 1.5 else short_hill_crest(t1=t1)
-    names, p0 = check_request(scenario, METRIC, PARAMETERS)
+    names, p0 = check_request(scenario, METRIC, default_parameters(scenario) if params == "all" else PARAMETERS)
     surrogates = Surrogates()
     base = dataclasses.replace(GRADIENT_OPTIONS, checkpoints=checkpoints)  # solves and gradients alike
     rng = np.random.default_rng(0)
@@ -79,6 +81,7 @@ def _worker(case: str, t1: float, batch: int, repeat: int, checkpoints) -> dict:
     steps = np.asarray(out[2] if case.startswith("solve") else out[3])
     return {
         "case": case,
+        "n_params": len(names),
         "warm_s": min(warm),
         "compile_s": max(first - min(warm), 0.0),
         "steps_median": float(np.median(steps)),
@@ -93,16 +96,18 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--checkpoints", type=int, default=None, help="reverse-mode checkpoints (None: diffrax's)")
     ap.add_argument("--cases", default="solve,reverse,forward,solve_batch,reverse_batch,forward_batch")
+    ap.add_argument("--params", choices=["8", "all"], default="8",
+                    help="the 8 parameters above (default) or every scalar parameter of the scenario (58)")
     ap.add_argument("--out", default=None, help="JSON file for the numbers")
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.worker:
-        print(json.dumps(_worker(args.worker, args.t1, args.batch, args.repeat, args.checkpoints)))
+        print(json.dumps(_worker(args.worker, args.t1, args.batch, args.repeat, args.checkpoints, args.params)))
         return 0
     rows = []
     for case in args.cases.split(","):
         cmd = [sys.executable, __file__, "--worker", case, "--t1", str(args.t1), "--batch", str(args.batch),
-               "--repeat", str(args.repeat)]
+               "--repeat", str(args.repeat), "--params", args.params]
         if args.checkpoints:
             cmd += ["--checkpoints", str(args.checkpoints)]
         proc = subprocess.run(cmd, capture_output=True, text=True)
@@ -113,7 +118,8 @@ def main(argv=None) -> int:
         print(f"{case:>14}: warm {rows[-1]['warm_s']:8.2f} s, compile {rows[-1]['compile_s']:7.1f} s, "
               f"steps {rows[-1]['steps_median']:8.0f}, peak RSS {rows[-1]['peak_rss_mib']:7.0f} MiB", flush=True)
     by = {r["case"]: r for r in rows}
-    print(f"\n{METRIC}, {len(PARAMETERS)} parameters, t1 = {args.t1} s, batch {args.batch}")
+    n_params = rows[0]["n_params"] if rows else len(PARAMETERS)
+    print(f"\n{METRIC}, {n_params} parameters, t1 = {args.t1} s, batch {args.batch}")
     for kind, ref in (("", "solve"), ("_batch", "solve_batch")):
         for mode in ("reverse", "forward"):
             case = mode + kind

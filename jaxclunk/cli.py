@@ -343,11 +343,11 @@ def _cmd_sweep(args) -> int:
 def _cmd_sensitivity(args) -> int:
     import numpy as np
 
-    from .sensitivity import GRADIENT_EPSILON, default_parameters, gradient, sensitivity_map
+    from .sensitivity import GRADIENT_EPSILON, gradient, sensitivity_map
     from .smoothing import Smoothing
 
     smoothing = None if args.pointwise else Smoothing(scale=args.scale, samples=args.samples,
-                                                      estimator=args.estimator, seed=args.seed)
+                                                      estimator=args.estimator, seed=args.seed, design=args.design)
     if smoothing is not None and args.mode == "reverse":
         raise _UsageError("jaxclunk sensitivity: error: --mode reverse applies to the pointwise derivative "
                           "only (add --pointwise)")
@@ -378,7 +378,7 @@ def _cmd_sensitivity(args) -> int:
         print(f"sensitivity map of {args.metric} over {' x '.join(smap.names)}: "
               f"{smap.value.size} points, {failed} failed; figure written to {path}")
         return 0 if failed == 0 else 1
-    params = args.param or default_parameters(scenario)
+    params = args.param or None  # None: every parameter (with a smoothing, every one that is not 0)
     sens = gradient(scenario, args.metric, params, mode=args.mode, epsilon=epsilon, smoothing=smoothing,
                     progress=not args.quiet and not args.json)
     if args.json:
@@ -457,7 +457,11 @@ def _build_parser() -> _Parser:
     p.add_argument("--scale", type=_finite_float, default=0.01,
                    help="relative jitter sigma of the smoothed sensitivity (default 0.01: the trend over about +-2 %%)")
     p.add_argument("--samples", type=int, default=None,
-                   help="jittered points K, shared by every parameter (default max(64, 4 x parameters))")
+                   help="jittered points K: per parameter (separate design, default 16) or shared by all "
+                        "(joint design, default max(64, 4 x parameters))")
+    p.add_argument("--design", choices=["separate", "joint"], default="separate",
+                   help="jitter each parameter alone (default: the trend of a 1-D scan) or all together "
+                        "(fewer solves for long lists; see jaxclunk.smoothing)")
     p.add_argument("--estimator", default="zeroth_order",
                    help="zeroth_order (default: a regression over the jittered points), blend or pathwise "
                         "(these add a forward-mode tangent per parameter to every point): see jaxclunk.smoothing")

@@ -211,6 +211,20 @@ def _jacobian(scenario, names, metrics, surrogates, options, p):
     return value, grad, result, n_steps
 
 
+def _directional(scenario, names, metrics, surrogates, options, p, direction):
+    """(m [n_metrics], ∂m/∂p · direction [n_metrics], result code, steps) at p: one
+    forward-mode tangent, a lane of a separate-design smoothed sensitivity."""
+    f = _metric_function(scenario, names, metrics, surrogates, options)
+    value, tangent, (result, n_steps) = jax.jvp(f, (p,), (direction,), has_aux=True)
+    return value, tangent, result, n_steps
+
+
+@eqx.filter_jit
+def _directional_batch(scenario, names, metrics, surrogates, options, rows):
+    n = len(names)
+    return jax.vmap(lambda r: _directional(scenario, names, metrics, surrogates, options, r[:n], r[n:]))(rows)
+
+
 @eqx.filter_jit
 def _single(scenario, names, metrics, surrogates, options, p):
     return _jacobian(scenario, names, metrics, surrogates, options, p)
@@ -285,8 +299,9 @@ class Sensitivity:
 
     @property
     def roughness(self) -> np.ndarray | None:
-        """[n_points] R of the metric over the jitter (`jaxclunk.smoothing`: ≈ 0 smooth,
-        ≈ 1 chaotic; None without smoothing)."""
+        """[n_points, n_params] R of the metric over the jitter (`jaxclunk.smoothing`:
+        ≈ 0 smooth, ≈ 1 chaotic; per parameter in the separate design, one for all in the
+        joint one; None without smoothing)."""
         return None if self.estimate is None else self.estimate.roughness
 
     @property
@@ -334,7 +349,7 @@ class Sensitivity:
     def ranked(self, point: int = 0) -> list[dict]:
         """Rows {parameter, value, gradient, elasticity, and with a smoothing
         standard_error, elasticity_error, pointwise (None without tangents), chaotic,
-        significant, resolved} of one point, most influential first: by |elasticity|,
+        significant, resolved, roughness} of one point, most influential first: by |elasticity|,
         with a smoothing the resolved parameters first (an unresolved one's place is
         noise), parameters with undefined elasticity last."""
         e = self.elasticity[point]
@@ -347,7 +362,7 @@ class Sensitivity:
                            elasticity_error=float(self.elasticity_error[point, i]),
                            pointwise=None if self.pointwise is None else float(self.pointwise[point, i]),
                            chaotic=bool(self.chaotic[point, i]), significant=bool(self.significant[point, i]),
-                           resolved=bool(self.resolved[point, i]))
+                           resolved=bool(self.resolved[point, i]), roughness=float(self.roughness[point, i]))
             rows.append(row)
         return sorted(rows, key=lambda r: (not r.get("resolved", True),
                                            -abs(r["elasticity"]) if np.isfinite(r["elasticity"]) else np.inf))
@@ -358,15 +373,15 @@ class Sensitivity:
         how = f"{self.mode} mode"
         tangents = self.pointwise is not None
         if self.smoothing is not None:
-            how = (f"expected under a {self._scale_text()} jitter, {self.smoothing.samples_for(len(self.names))} "
-                   f"samples, {self.smoothing.estimator} estimator, roughness R = {self.roughness[point]:.2f}; "
-                   f"{int(self.resolved[point].sum())} of {len(self.names)} parameters resolved (Holm, family-wise "
-                   f"5 %), the others ranked by noise")
+            sm = self.smoothing
+            how = (f"expected under a {self._scale_text()} {sm.design} jitter, {sm.samples_for(len(self.names))} "
+                   f"samples, {sm.estimator} estimator; {int(self.resolved[point].sum())} of {len(self.names)} "
+                   f"parameters resolved (Holm, family-wise 5 %), the others ranked by noise")
         lines = [
             f"{self.metric} = {self.metric_value[point]:.6g}  ({how}, ε = {self.epsilon:g} m, "
             f"{result_name(self.result[point])}, {int(self.n_steps[point])} steps)",
             f"{'rank':>4}  {'parameter':<34} {'value':>12} {'dm/dp':>13} {'elasticity':>11}"
-            + ("  ± s.e." if self.smoothing is not None else "") + ("    pointwise dm/dp" if tangents else ""),
+            + ("  ± s.e.       R" if self.smoothing is not None else "") + ("  pointwise dm/dp" if tangents else ""),
         ]
         for k, r in enumerate(rows, 1):
             line = f"{k:>4}  {r['parameter']:<34} {r['value']:>12.5g} {r['gradient']:>13.5g} {r['elasticity']:>11.4g}"
@@ -375,7 +390,7 @@ class Sensitivity:
                 sig = ("" if r["resolved"] else " (not resolved among all)" if r["significant"]
                        else " (sign not significant)")
                 pointwise = f" {r['pointwise']:>11.4g}" if tangents else ""
-                line += f"  ±{r['elasticity_error']:<8.3g}{pointwise}{flag}{sig}"
+                line += f"  ±{r['elasticity_error']:<8.3g} {r['roughness']:5.2f}{pointwise}{flag}{sig}"
             lines.append(line)
         return "\n".join(lines)
 
@@ -388,8 +403,8 @@ class Sensitivity:
     def to_json(self, point: int = 0) -> dict:
         """{"metric", "value", "gradients": {p: dm/dp}, "elasticities": {p: e}} (None
         where a number is undefined), plus the solver status; with a smoothing also
-        "standard_errors" {p: s.e. of dm/dp}, "smoothing" {scale, samples, estimator, seed},
-        "roughness" (R of the metric over the jitter), "expected_value" with its
+        "standard_errors" {p: s.e. of dm/dp}, "smoothing" {scale, samples, estimator, seed,
+        design}, "roughness" {p: R of the metric over the jitter}, "expected_value" with its
         "expected_error", "chaotic" and "resolved" {p: bool} and, for the estimators with tangents,
         "pointwise" {p: raw dm/dp at the point}."""
         num = lambda x: float(x) if np.isfinite(x) else None  # noqa: E731
@@ -406,7 +421,7 @@ class Sensitivity:
         if self.smoothing is not None:
             out["standard_errors"] = {n: num(self.standard_error[point, i]) for i, n in enumerate(self.names)}
             out["smoothing"] = self.smoothing.to_json(len(self.names))
-            out["roughness"] = num(self.roughness[point])
+            out["roughness"] = {n: num(self.roughness[point, i]) for i, n in enumerate(self.names)}
             out["expected_value"] = num(self.expected_value[point])
             out["expected_error"] = num(self.expected_error[point])
             if self.pointwise is not None:
@@ -445,9 +460,11 @@ DEFAULT_SMOOTHING = Smoothing()
 
 def _smoothed(base, names, metrics, single, points, smoothing, surrogates, options, chunk, progress):
     """Smoothed sensitivities (`jaxclunk.smoothing`) of `metrics` at `points`
-    [n_points, n_params]: for each point K + 1 lanes (the point itself, then its K jointly
-    jittered neighbours), all in one chunked batch: a sweep of plain solves for the
-    zeroth-order estimator, else one solve with n forward-mode tangents per lane."""
+    [n_points, n_params], all lanes in one chunked batch. Separate design: per point and
+    parameter K + 1 lanes (the point itself, then K values of that parameter alone);
+    joint: per point K + 1 lanes (the point, then K jointly jittered neighbours). Lanes
+    are plain solves (a sweep) for the zeroth-order estimator; for the others each lane
+    carries forward-mode tangents: along its parameter (separate), along all (joint)."""
     if options.adjoint != "forward":
         raise ValueError("sensitivity: a smoothed sensitivity takes forward-mode tangents or none; "
                          "reverse mode applies to the pointwise derivative only (smoothing=None)")
@@ -458,42 +475,65 @@ def _smoothed(base, names, metrics, single, points, smoothing, surrogates, optio
             raise ValueError(f"sensitivity: parameter {name!r} is 0 at a point, where a relative jitter "
                              f"is no jitter; smooth it at another point or leave it out")
     sigma = np.array([smoothing.scale_of(name) for name in names])
-    xi = np.concatenate([np.zeros((1, n)), smoothing.noise(n)])  # [K + 1, n]; lane 0: the point itself
-    offsets = points[:, None, :] * sigma * xi  # [n_points, K + 1, n]
-    lanes = (points[:, None, :] + offsets).reshape(-1, n)
-    batched_scenario(base, names, lanes)  # every jittered point validated (knot order, signs)
-    shape = (n_points, xi.shape[0])
-    if smoothing.tangents:
-        computed = tuple(metrics)
-        value, grad, result, n_steps = map_chunks(
-            lambda ps: _batched(base, names, computed, surrogates, options, ps),
-            jnp.asarray, lanes, _least_padding(lanes.shape[0], chunk), progress=progress,
-        ).outputs
-        grad = np.asarray(grad, dtype=float).reshape(*shape, len(computed), n)
+    noise = smoothing.noise(n)
+    xi = np.concatenate([np.zeros((1, noise.shape[1])), noise])  # lane 0: the point itself
+    joint = smoothing.design == "joint"
+    if joint:
+        offsets = points[:, None, :] * sigma * xi  # [n_points, K + 1, n]
+        lanes = points[:, None, :] + offsets
     else:
+        offsets = points[:, :, None] * sigma[None, :, None] * xi[:, 0]  # [n_points, n, K + 1]
+        lanes = np.repeat(points[:, None, None, :], n, axis=1).repeat(xi.shape[0], axis=2)
+        for j in range(n):
+            lanes[:, j, :, j] += offsets[:, j, :]
+    shape = lanes.shape[:-1]
+    flat = lanes.reshape(-1, n)
+    batched_scenario(base, names, flat)  # every jittered point validated (knot order, signs)
+    per_chunk = _least_padding(flat.shape[0], chunk)
+    deriv = None
+    if not smoothing.tangents:
         from .batch import Variants, sweep
 
-        run = sweep(base, Variants(names, lanes), chunk=_least_padding(lanes.shape[0], chunk), options=options,
-                    surrogates=surrogates, progress=progress)
+        run = sweep(base, Variants(names, flat), chunk=per_chunk, options=options, surrogates=surrogates,
+                    progress=progress)
         value = np.stack([run.metrics[m] for m in metrics], axis=-1)
-        grad, result, n_steps = None, run.result, run.n_steps
+        result, n_steps = run.result, run.n_steps
+    elif joint:
+        value, deriv, result, n_steps = map_chunks(
+            lambda ps: _batched(base, names, tuple(metrics), surrogates, options, ps),
+            jnp.asarray, flat, per_chunk, progress=progress).outputs
+        deriv = np.moveaxis(np.asarray(deriv, dtype=float).reshape(*shape, len(metrics), n), -2, 0)
+    else:
+        directions = np.broadcast_to(np.eye(n)[None, :, None, :], lanes.shape).reshape(-1, n)
+        value, deriv, result, n_steps = map_chunks(
+            lambda r: _directional_batch(base, names, tuple(metrics), surrogates, options, r),
+            jnp.asarray, np.concatenate([flat, directions], axis=1), per_chunk, progress=progress).outputs
+        deriv = np.moveaxis(np.asarray(deriv, dtype=float).reshape(*shape, len(metrics)), -1, 0)
     result = np.asarray(result).astype(int).reshape(shape)
     lane_ok = result == result_code("successful")
-    value = np.where(lane_ok[..., None], np.asarray(value, dtype=float).reshape(*shape, -1), np.nan)
-    if grad is not None:
-        grad = np.where(lane_ok[..., None, None], grad, np.nan)
-    bad = ~lane_ok
-    point_result = np.where(bad.any(axis=1), result[np.arange(n_points), bad.argmax(axis=1)], result[:, 0])
+    value = np.moveaxis(np.where(lane_ok[..., None], np.asarray(value, dtype=float).reshape(*shape, -1), np.nan),
+                        -1, 0)  # [n_metrics, *shape]
+    if deriv is not None:
+        deriv = np.where(lane_ok[..., None] if joint else lane_ok, deriv, np.nan)
+    bad = ~lane_ok.reshape(n_points, -1)
+    flat_result = result.reshape(n_points, -1)
+    point_result = np.where(bad.any(axis=1), flat_result[np.arange(n_points), bad.argmax(axis=1)], flat_result[:, 0])
     point_ok = ~bad.any(axis=1)
-    steps = np.asarray(n_steps).reshape(shape)[:, 0]
+    steps = np.asarray(n_steps).reshape(n_points, -1)[:, 0]
     out = {}
     for j, m in enumerate(metrics):
-        est = estimate(smoothing, offsets[:, 1:], value[:, 1:, j], None if grad is None else grad[:, 1:, j])
+        v = value[j]
+        d = None if deriv is None else deriv[j]
+        if joint:
+            est = estimate(smoothing, offsets[:, 1:], v[:, 1:], None if d is None else d[:, 1:])
+            at_point, pointwise = v[:, 0], None if d is None else d[:, 0]
+        else:
+            est = estimate(smoothing, offsets[:, :, 1:], v[:, :, 1:], None if d is None else d[:, :, 1:])
+            at_point, pointwise = v[:, 0, 0], None if d is None else d[:, :, 0]
         out[m] = Sensitivity(
-            m, names, points, np.where(point_ok, value[:, 0, j], np.nan),
-            np.where(point_ok[:, None], est.gradient, np.nan), point_result, steps,
-            "forward" if smoothing.tangents else "none", float(base.epsilon), smoothing, est,
-            None if grad is None else grad[:, 0, j],
+            m, names, points, np.where(point_ok, at_point, np.nan), np.where(point_ok[:, None], est.gradient, np.nan),
+            point_result, steps, "forward" if smoothing.tangents else "none", float(base.epsilon), smoothing, est,
+            pointwise,
         )
     return out[metrics[0]] if single else out
 
@@ -518,7 +558,8 @@ def gradient(
 ):
     """Value and gradient of surrogate `metric` (a name, or a sequence of names: then a
     dict {name: Sensitivity}) with respect to `parameters` (default:
-    `default_parameters(scenario)`) at the scenario's own parameter values, with the
+    `default_parameters(scenario)`, with a smoothing those that are not 0: a relative
+    jitter of 0 is none) at the scenario's own parameter values, with the
     backlash smoothing width `epsilon` (default `GRADIENT_EPSILON`; None: the scenario's).
 
     `smoothing` (default `DEFAULT_SMOOTHING`: a joint 1 % jitter of the parameters,
@@ -526,7 +567,10 @@ def gradient(
     expected metric under that jitter with its standard error
     (`jaxclunk.smoothing`), `chunk` lanes per batch; None: the pointwise derivative."""
     scenario = _at_epsilon(scenario, epsilon)
-    parameters = default_parameters(scenario) if parameters is None else parameters
+    if parameters is None:
+        parameters = default_parameters(scenario)
+        if smoothing is not None:  # a relative jitter of a parameter that is 0 is none: left out
+            parameters = tuple(p for p in parameters if float(get_parameter(scenario, p)) != 0.0)
     surrogates = Surrogates() if surrogates is None else surrogates
     names, p0 = check_request(scenario, metric, parameters, surrogates)
     metrics, single = _metrics_arg(metric)

@@ -8,28 +8,34 @@ derivative of such a metric measures that roughness (∂ peak velocity/∂D = �
 41-point scan gives a trend of −0.29 ± 0.08), not how the metric moves when the design
 moves by an amount that matters.
 
-So a sensitivity is declared at a scale. For the n parameters p asked about, at the point
-p₀ with relative scales σᵢ, the smoothed metric is the expectation over a joint jitter of
-all of them,
+So a sensitivity is declared at a scale. For parameter i at the point p₀ and a relative
+scale σᵢ, the smoothed metric is the expectation over a jitter,
 
-    m̄(p₀) = E_ξ[ m(p₀ ∘ (1 + σ ∘ ξ)) ],   ξ ~ N(0, Iₙ),
+    separate (default):  m̄ᵢ(p₀) = E_ξ[ m(p₀ + σᵢ p₀ᵢ ξ eᵢ) ],       ξ ~ N(0, 1),
+    joint:               m̄(p₀)  = E_ξ[ m(p₀ ∘ (1 + σ ∘ ξ)) ],       ξ ~ N(0, Iₙ),
 
-and the sensitivity is gᵢ = ∂m̄/∂p₀ᵢ: the trend a scan of pᵢ over about ±2σᵢ shows. It is
-estimated from K jittered points x_k = p₀ ∘ σ ∘ ξ_k (one batch of K solves, shared by all
-n parameters: a lane informs every parameter at once), each with its value m_k and, for
-the estimators that use them, its pointwise gradient d_k = ∇m (n forward-mode tangents
-per lane):
+and the sensitivity is gᵢ = ∂m̄/∂p₀ᵢ: the trend a scan of pᵢ over about ±2σᵢ shows. The
+separate design jitters each parameter alone (K points of its own, n (K + 1) solves for n
+parameters, the point itself once per parameter): its gᵢ is the trend of a 1-D scan,
+whatever the other parameters do. The joint design jitters them together (K points shared
+by all, K + 1 solves): n times fewer solves for the same K, but a parameter with a strongly
+nonlinear effect then adds its share to every other parameter's residual (on the full crest
+at 1 %, the brake release time, jittered by 45 ms, put the final drive's first
+re-engagement velocity against the transmission lash at 292 ± 145 m/s per m where the 1-D
+scan gives −1.46 ± 0.02), and gᵢ is that of the joint expectation. Each of the K points has
+its value m_k and, for the estimators that use it, its pointwise derivative (one
+forward-mode tangent per lane, separate; n, joint):
 
 - zeroth order (regression; the default): the least-squares fit m_k ≈ a + Σᵢ ĝᵢ x_k,i
-  over the K points. For a Gaussian jitter E[ξᵢ m]/(σᵢ p₀ᵢ) = gᵢ (Stein's identity), and
-  the regression on all n offsets at once removes each other parameter's linear share
-  from the residual, whatever the roughness. Standard errors: the leverage-corrected
-  sandwich (HC2, MacKinnon & White 1985) √[(XᵀX)⁻¹ Xᵀ diag(r_k²/(1−h_k)) X (XᵀX)⁻¹]ᵢᵢ,
-  unbiased for noise of equal variance and robust where the residuals are curvature
-  rather than noise (HC3's 1/(1−h)² put the spread of 5 seeds at 0.48 of its mean
-  error at K = 8 on the short crest). Needs K ≥ n + 3. Its solves carry no tangents,
-  so they cost a third of a one-tangent lane and run as a sweep (`jaxclunk.batch.sweep`,
-  on every device).
+  over the K points (x the offsets p − p₀; one slope per fit in the separate design). For
+  a Gaussian jitter E[ξᵢ m]/(σᵢ p₀ᵢ) = gᵢ (Stein's identity), whatever the roughness; in the
+  joint design the regression on all n offsets removes each other parameter's linear share
+  from the residual. Standard errors: the leverage-corrected sandwich (HC2, MacKinnon &
+  White 1985) √[(XᵀX)⁻¹ Xᵀ diag(r_k²/(1−h_k)) X (XᵀX)⁻¹]ᵢᵢ, unbiased for noise of equal
+  variance and robust where the residuals are curvature rather than noise (HC3's 1/(1−h)²
+  put the spread of 5 seeds at 0.48 of its mean error at K = 8 on the short crest). Needs
+  K ≥ 4, and K ≥ n + 3 jointly. Its lanes carry no tangents, so each costs a third of a
+  one-tangent lane, and they run as a sweep (`jaxclunk.batch.sweep`, on every device).
 - pathwise (first order): ĝ_PW = mean_k d_k, standard error s(d)/√K. Unbiased where m is
   differentiable and its derivative integrable; dominated by the roughness otherwise.
 - blend: ĝ = α ĝ_PW + (1 − α) ĝ_ZO with α = v_ZO / (v_PW + v_ZO) the inverse-variance
@@ -39,19 +45,15 @@ per lane):
   differentiable simulators give better policy gradients?" (ICML 2022). Its standard
   error is the delete-one jackknife over the K samples, weight choice included.
 
-The fit also gives the expected metric m̄ (its intercept a, with its error) and the
+The fit also gives the expected metric m̄ (its intercept, with its error) and the
 metric's `roughness` at that scale, R = the residual standard deviation over the
 standard deviation of the m_k: ≈ 0 where the metric is smooth over the jitter (the line
 explains it), ≈ 1 where it is chaotic. The pointwise derivative is flagged `chaotic` where
 R > 0.7 (the scans of `studies/roughness.py` class a metric chaotic from R ≥ 0.7), and,
 with tangents, where the pathwise samples' spread exceeds 3 |ĝ| + 3 SE (the derivative
-changes sign within the jitter) or the blend rejected the pathwise estimate.
-
-Measured on the full crest (D = 2, 8 parameters, warm): the default (zeroth order,
-K = 64) is 65 plain lanes, 11.4 s or 18.8 warm solves of 0.61 s. The per-parameter
-design it replaced (16 one-tangent lanes per parameter: 136 lanes, each ≈ 3x a plain
-lane) took 43.7 s, or 69 solves, and its elasticity errors on the chaotic totals were
-4–10 against 3–6 now.
+changes sign within the jitter) or the blend rejected the pathwise estimate. `resolved`
+marks the sensitivities that differ from 0 jointly over the parameters of a point (Holm's
+test): among many parameters some exceed 2 SE by chance.
 """
 
 from __future__ import annotations
@@ -62,32 +64,39 @@ import math
 import numpy as np
 
 ESTIMATORS = ("zeroth_order", "blend", "pathwise")
+DESIGNS = ("separate", "joint")
 
-#: The least K of the default: the jitter's samples are shared by every parameter, and
-#: `default_samples` raises it to 4 per parameter for long parameter lists.
-MIN_DEFAULT_SAMPLES = 64
+#: K of the separate design unless given: per parameter.
+SEPARATE_SAMPLES = 16
+
+#: The least K of the joint design unless given: the samples are shared by every
+#: parameter, and `default_samples` raises it to 4 per parameter for long lists.
+MIN_JOINT_SAMPLES = 64
 
 #: R above which the metric counts as chaotic at the declared scale (module docstring).
 CHAOTIC_ROUGHNESS = 0.7
 
 
-def default_samples(n_params: int) -> int:
-    """K when `Smoothing.samples` is None: max(64, 4 n) for n parameters, so that the
-    regression keeps at least 3 residual degrees of freedom per parameter."""
-    return max(MIN_DEFAULT_SAMPLES, 4 * int(n_params))
+def default_samples(design: str, n_params: int) -> int:
+    """K when `Smoothing.samples` is None: 16 per parameter for the separate design;
+    max(64, 4 n) shared points for the joint one (at least 3 residual degrees of freedom
+    per parameter in its regression)."""
+    return SEPARATE_SAMPLES if design == "separate" else max(MIN_JOINT_SAMPLES, 4 * int(n_params))
 
 
 @dataclasses.dataclass(frozen=True)
 class Smoothing:
     """A declared smoothing: relative jitter `scale` σ [-] (a number, or {parameter: σ}
-    with `default` for the others), `samples` K jittered points (None: `default_samples`
-    of the parameter count; ≥ 2 for the pathwise estimator, ≥ n + 3 for the others),
-    `estimator` one of `ESTIMATORS`, `seed` of the samples, and `z_reject`, the
-    disagreement (in combined standard errors) past which the blend drops the pathwise
-    estimate.
+    with `default` for the others), the `design` ("separate": each parameter jittered
+    alone, K points of its own; "joint": all together, K points shared), `samples` K
+    (None: `default_samples`; ≥ 2 for the pathwise estimator, ≥ 4 for the others, and
+    ≥ n + 3 in the joint design), `estimator` one of `ESTIMATORS`, `seed` of the samples,
+    and `z_reject`, the disagreement (in combined standard errors) past which the blend
+    drops the pathwise estimate.
 
-    Defaults: σ = 1 %, the zeroth-order estimator, K = max(64, 4 n): a sensitivity of 8
-    parameters is 65 lanes (64 samples and the point itself) of one batched solve."""
+    Defaults: σ = 1 %, separate, K = 16, the zeroth-order estimator: a sensitivity of 8
+    parameters is 8 x 17 plain solves (16 samples and the point itself per parameter) of
+    one batch."""
 
     scale: float | dict = 0.01
     samples: int | None = None
@@ -95,6 +104,7 @@ class Smoothing:
     seed: int = 0
     default: float = 0.01
     z_reject: float = 3.0
+    design: str = "separate"
 
     def __post_init__(self):
         scales = self.scale.values() if isinstance(self.scale, dict) else [self.scale]
@@ -103,6 +113,8 @@ class Smoothing:
                 raise ValueError(f"smoothing: scale must be a positive finite relative jitter, got {s!r}")
         if self.estimator not in ESTIMATORS:
             raise ValueError(f"smoothing: unknown estimator {self.estimator!r}; estimators: {', '.join(ESTIMATORS)}")
+        if self.design not in DESIGNS:
+            raise ValueError(f"smoothing: unknown design {self.design!r}; designs: {', '.join(DESIGNS)}")
         if self.samples is not None:
             least = 2 if self.estimator == "pathwise" else 4
             if (isinstance(self.samples, bool) or not isinstance(self.samples, (int, np.integer))
@@ -116,7 +128,7 @@ class Smoothing:
 
     @property
     def tangents(self) -> bool:
-        """Whether the estimator needs the pointwise gradient of every lane."""
+        """Whether the estimator needs the pointwise derivatives of every lane."""
         return self.estimator != "zeroth_order"
 
     def scale_of(self, name: str) -> float:
@@ -126,27 +138,32 @@ class Smoothing:
         return float(self.scale)
 
     def samples_for(self, n_params: int) -> int:
-        """K for n parameters, checked: the regression of the zeroth-order and blend
-        estimators needs K ≥ n + 3 (n slopes, an intercept and two residual degrees of
-        freedom)."""
-        k = default_samples(n_params) if self.samples is None else int(self.samples)
-        if self.estimator == "pathwise":
-            return k
-        if k < n_params + 3:
+        """K for n parameters, checked: the joint design's regression on all n of them
+        needs K ≥ n + 3 (n slopes, an intercept and two residual degrees of freedom)."""
+        k = default_samples(self.design, n_params) if self.samples is None else int(self.samples)
+        if self.design == "joint" and self.estimator != "pathwise" and k < n_params + 3:
             raise ValueError(f"smoothing: samples must be at least n + 3 = {n_params + 3} for {n_params} "
-                             f"parameters with the {self.estimator} estimator (a regression on all of them), "
-                             f"got {k}; use more samples, fewer parameters or the pathwise estimator")
+                             f"parameters in the joint design with the {self.estimator} estimator (a regression "
+                             f"on all of them), got {k}; use more samples, the separate design or the pathwise "
+                             f"estimator")
         return k
 
+    def lanes(self, n_params: int) -> int:
+        """The solves per point: n (K + 1) separate, K + 1 joint (the point itself included)."""
+        k = self.samples_for(n_params) + 1
+        return k * int(n_params) if self.design == "separate" else k
+
     def noise(self, n_params: int) -> np.ndarray:
-        """The K x n standard normal samples ξ_k of the joint jitter."""
-        return np.random.default_rng(self.seed).standard_normal((self.samples_for(n_params), int(n_params)))
+        """The standard normal samples ξ: [K, n] for the joint design, [K, 1] for the
+        separate one (the same K values for every parameter)."""
+        cols = int(n_params) if self.design == "joint" else 1
+        return np.random.default_rng(self.seed).standard_normal((self.samples_for(n_params), cols))
 
     def to_json(self, n_params: int | None = None) -> dict:
         scale = self.scale if isinstance(self.scale, dict) else float(self.scale)
         samples = self.samples if n_params is None else self.samples_for(n_params)
         return {"scale": scale, "samples": None if samples is None else int(samples), "estimator": self.estimator,
-                "seed": int(self.seed)}
+                "seed": int(self.seed), "design": self.design}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -154,8 +171,9 @@ class Estimate:
     """Estimates per point: [..., n_params] the reported `gradient` and its
     `standard_error`, the `pathwise` and `zeroth_order` estimates with theirs (NaN for
     the pathwise ones without tangents), the blend weight `alpha` of the pathwise one,
-    `chaotic` flags of the pointwise derivative; [...] the `expected` metric m̄ with its
-    `expected_se` and the metric's `roughness` R at the scale (module docstring)."""
+    `chaotic` flags of the pointwise derivative and the metric's `roughness` R at the
+    scale (module docstring; per parameter in the separate design, the one R of all of
+    them in the joint one); [...] the `expected` metric m̄ with its `expected_se`."""
 
     gradient: np.ndarray
     standard_error: np.ndarray
@@ -231,23 +249,40 @@ def _combine(estimator, z_reject, g_pw, se_pw, g_zo, se_zo):
 
 
 def estimate(smoothing: Smoothing, x, values, derivatives=None) -> Estimate:
-    """The estimates of the module docstring from K jittered points: `x` [..., K, n]
-    the parameter offsets p − p₀, `values` [..., K] the metric m_k there and, for the
-    pathwise and blend estimators, `derivatives` [..., K, n] its gradient ∇m. NaN where
-    a sample is not finite."""
+    """The estimates of the module docstring. Joint design: `x` [..., K, n] the parameter
+    offsets p − p₀ of the K points, `values` [..., K] the metric m_k there and, for the
+    pathwise and blend estimators, `derivatives` [..., K, n] its gradient. Separate
+    design: `x`, `values` and `derivatives` [..., n, K], parameter i's own K points, its
+    offsets and its derivative ∂m/∂pᵢ. NaN where a sample is not finite."""
     x, m = np.asarray(x, dtype=float), np.asarray(values, dtype=float)
-    if x.ndim < 2 or m.shape != x.shape[:-1]:
-        raise ValueError(f"smoothing: x must be [..., K, n] and values [..., K], got {x.shape} and {m.shape}")
-    if smoothing.tangents and derivatives is None:
+    d = None if derivatives is None else np.asarray(derivatives, dtype=float)
+    if smoothing.tangents and d is None:
         raise ValueError(f"smoothing: the {smoothing.estimator} estimator needs the derivatives at the samples")
+    if smoothing.design == "joint":
+        if x.ndim < 2 or m.shape != x.shape[:-1] or (d is not None and d.shape != x.shape):
+            raise ValueError(f"smoothing: the joint design takes x and derivatives [..., K, n] and values "
+                             f"[..., K], got {x.shape}, {m.shape} and {None if d is None else d.shape}")
+        est = _estimate(smoothing, x, m, d)
+        return dataclasses.replace(est, roughness=np.broadcast_to(est.roughness[..., None], est.gradient.shape).copy())
+    if x.ndim < 2 or m.shape != x.shape or (d is not None and d.shape != x.shape):
+        raise ValueError(f"smoothing: the separate design takes x, values and derivatives [..., n, K], got "
+                         f"{x.shape}, {m.shape} and {None if d is None else d.shape}")
+    est = _estimate(smoothing, x[..., None], m, None if d is None else d[..., None])  # n one-parameter fits
+    one = {f.name: getattr(est, f.name)[..., 0] for f in dataclasses.fields(Estimate)
+           if f.name not in ("expected", "expected_se", "roughness")}
+    # the expected metric: each parameter's fit has its own; their mean (they share their ξ, so
+    # its error is their mean error, not √n smaller)
+    return Estimate(**one, expected=est.expected.mean(axis=-1), expected_se=est.expected_se.mean(axis=-1),
+                    roughness=est.roughness)
+
+
+def _estimate(smoothing: Smoothing, x, m, d) -> Estimate:
+    """The joint-design estimates: x, d [..., K, n], m [..., K]; roughness [...]."""
     g_zo, se_zo, expected, expected_se, roughness = _regression(x, m)
-    if derivatives is None:
+    if d is None:
         g_pw = se_pw = np.full_like(g_zo, np.nan)
         spread = None
     else:
-        d = np.asarray(derivatives, dtype=float)
-        if d.shape != x.shape:
-            raise ValueError(f"smoothing: derivatives must have the shape of x {x.shape}, got {d.shape}")
         g_pw, se_pw = _mean(d)
         spread = d.std(axis=-2, ddof=1)
     g, alpha = _combine(smoothing.estimator, smoothing.z_reject, g_pw, se_pw, g_zo, se_zo)

@@ -338,7 +338,7 @@ def run_drag(args, drag: float, first: bool) -> dict:
     out["sens_seconds"] = time.perf_counter() - t0
     out["sens"], out["smoothing_note"] = sens, note
     print(f"D = {drag:g}: smoothed sensitivity of {len(sens_params)} parameters in {out['sens_seconds']:.1f} s", flush=True)
-    out["sens_lanes"] = int(next(iter(sens.values())).smoothing.samples_for(len(sens_params))) + 1
+    out["sens_lanes"] = next(iter(sens.values())).smoothing.lanes(len(sens_params))
     out["pointwise"] = pointwise_derivative(sc, metrics, sens_params)
     sm = next(iter(sens.values())).smoothing
     accept = {p: sm.scale_of(p) for p in args.params if p in ACCEPT_PARAMS}
@@ -433,7 +433,7 @@ def acceptance_rows(run: dict) -> list[dict]:
                              "param_unit": param_unit(p), "sigma": b["scale"] / 2, "n_scan": f["n"],
                              "smoothed": g, "smoothed_se": se, **blend, "zeroth_order": float(e.zeroth_order[0, i]),
                              "zeroth_order_se": float(e.zeroth_order_se[0, i]),
-                             "chaotic": bool(s.chaotic[0, i]), "roughness": float(s.roughness[0]),
+                             "chaotic": bool(s.chaotic[0, i]), "roughness": float(s.roughness[0, i]),
                              "pointwise": float(pointwise[m].gradient[0, i]),
                              "scan_slope": f["slope"], "scan_slope_se": f["slope_se"], "scan_R": f["R"],
                              "difference": diff, "tolerance": tol,

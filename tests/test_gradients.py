@@ -19,10 +19,11 @@ from jaxclunk.excitations import EngineMap, FiringHarmonics, Hill, PiecewiseLine
 from jaxclunk.global_sensitivity import indices_from_evaluations, saltelli_rows, sobol_indices
 from jaxclunk.metrics import measure
 from jaxclunk.scenario import Scenario, get_parameter, set_parameter, set_parameters, short_hill_crest
+from jaxclunk.simulate import simulate
 from jaxclunk.sensitivity import GRADIENT_EPSILON, GRADIENT_OPTIONS, gradient, gradients, metric_names, sensitivity_map
 from jaxclunk.smoothing import Smoothing
 from jaxclunk.surrogates import Surrogates
-from jaxclunk.solver import SolverOptions
+from jaxclunk.solver import SolverOptions, result_name
 
 #: Finite-difference checks. The gradient is that of the discrete solve with its step
 #: sequence held fixed; a finite difference re-adapts the steps, which adds noise of the
@@ -240,27 +241,19 @@ def test_smoothed_gradient_agrees_with_exact_reference_differences(scenario):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="measured 2026-12-15: this model's solve fails in either mode, "
-                   "and with every solver: at t = 0.02 s its throttle and brake ramps start (30 to 0 and "
-                   "0 to 100 N m in 10 ms), the wheel jerk jumps, and the jerk moment's rate (|j|/10)^8 "
-                   "jumps by ~1e22 per second, so no step that straddles the kink passes the error test. "
-                   "The step size vanishes at t = 0.02 - 1 ulp: dt_min_reached after ~140 steps (before "
-                   "the controller fix of 2026-12-15, max_steps after 400k); with Surrogates(jerk_scale=1e4) "
-                   "the same solve succeeds in 144 steps (jerk L^p 3925 m/s^3). Needs steps clipped to the "
-                   "excitation knots (diffrax jump_ts) or a jerk moment scaled to the model. Reverse mode on the "
-                   "preset works (full crest: 47,768 steps, benchmarks/README.md) and matched forward "
-                   "mode to print precision.")
 def test_reverse_mode_equals_forward_mode():
     """Backpropagation (diffrax's checkpointed adjoint) and forward mode give the same
     derivative of the same discrete solve. On a 3-inertia pair (engine shaft and one
     lash mesh: tip-out and brake make the gears cross the lash), which compiles in a
-    fraction of the preset's time."""
+    fraction of the preset's time, at a jerk scale of its own (`SMALL_SURROGATES`; at the
+    preset's the solve fails in both modes: see
+    `test_the_small_model_needs_a_jerk_scale_of_its_own`)."""
     s = small_driveline()
     names = ["element.transmission_mesh.lash", "element.input_shaft.stiffness", "road_load"]
     metrics = ["vehicle.jerk_lp", "transmission.impact_energy", "transmission.time_in_clearance"]
     opts = SolverOptions(solver="kvaerno3")
-    fwd = gradient(s, metrics, names, options=opts, smoothing=None)
-    rev = gradient(s, metrics, names, mode="reverse", options=opts, smoothing=None)
+    fwd = gradient(s, metrics, names, options=opts, smoothing=None, surrogates=SMALL_SURROGATES)
+    rev = gradient(s, metrics, names, mode="reverse", options=opts, smoothing=None, surrogates=SMALL_SURROGATES)
     for m in metrics:
         assert fwd[m].ok.all() and rev[m].ok.all()
         np.testing.assert_allclose(rev[m].metric_value, fwd[m].metric_value, rtol=1e-12, atol=1e-300)
@@ -268,6 +261,32 @@ def test_reverse_mode_equals_forward_mode():
                                    atol=1e-9 * max(np.abs(fwd[m].gradient).max(), 1e-300))
     jerk = fwd["vehicle.jerk_lp"]
     assert jerk.metric_value[0] > 0 and np.abs(jerk.gradient).max() > 0
+
+
+#: The jerk scale of the small model's jerk moment (|j|/j_s)⁸: its jerk Lᵖ mean is
+#: about 3900 m/s³, 400x the preset's scale of 10 m/s³ (`Surrogates.jerk_scale`).
+SMALL_SURROGATES = Surrogates(jerk_scale=1e4)
+
+
+def test_the_small_model_needs_a_jerk_scale_of_its_own():
+    """The small model's throttle and brake ramps start at t = 0.02 s (30 → 0 and
+    0 → 100 N m in 10 ms): the wheel jerk jumps there, and with the preset's jerk scale
+    (10 m/s³) the jerk moment's rate (|j|/j_s)⁸ jumps by about 1e22 per second, so no step
+    straddling the kink passes the error test. The solve reports that (dt_min_reached at
+    0.02 s, no NaN passed off as a result). At a jerk scale of the model's own size
+    (1e4 m/s³) it succeeds, and two independent discretisations, Rodas5P and Kvaerno3,
+    agree on the jerk Lᵖ mean to 1e-3 (measured 3924.09 and 3922.17 m/s³, 4.9e-4: their
+    steps still straddle the kink; clipped to it, diffrax's ClipStepSizeController, the two
+    agreed to 7e-7, but that moved the preset's step sequences and its pointwise
+    derivative w.r.t. the brake release time, which is a knot time)."""
+    s = small_driveline()
+    failed = simulate(s, options=SolverOptions(solver="rodas5p"))
+    assert not bool(failed.ok) and result_name(failed.result) == "dt_min_reached"
+    sims = [simulate(s, options=SolverOptions(solver=name), surrogates=SMALL_SURROGATES)
+            for name in ("rodas5p", "kvaerno3")]
+    assert all(bool(sim.ok) for sim in sims)
+    jerk = [float(sim.surrogates["vehicle.jerk_lp"]) for sim in sims]
+    assert jerk[0] == pytest.approx(jerk[1], rel=1e-3) and 3000 < jerk[0] < 5000
 
 
 def small_driveline():
@@ -308,10 +327,11 @@ def test_cli_sensitivity_json_matches_the_api(capsys, scenario):
     out = json.loads(capsys.readouterr().out)
     assert code == 0
     assert set(out) >= {"metric", "value", "gradients", "elasticities", "standard_errors", "smoothing"}
-    assert out["smoothing"] == {"scale": 0.01, "samples": 8, "estimator": "zeroth_order", "seed": 0}
+    assert out["smoothing"] == {"scale": 0.01, "samples": 8, "estimator": "zeroth_order", "seed": 0,
+                                "design": "separate"}
     assert list(out["gradients"]) == list(NAMES) == list(out["standard_errors"]) == list(out["elasticities"])
     assert out["mode"] == "none" and out["solver"]["result"] == "successful"  # a regression: no tangents
-    assert "pointwise" not in out and 0 <= out["roughness"] <= 1
+    assert "pointwise" not in out and all(0 <= r <= 1 for r in out["roughness"].values())
     assert out["epsilon"] == GRADIENT_EPSILON  # not the scenario default: see GRADIENT_EPSILON
     ref = gradient(scenario, "final_drive.time_in_clearance", NAMES, smoothing=Smoothing(samples=8))
     assert abs(out["value"] - ref.metric_value[0]) < 1e-9 * ref.metric_value[0]

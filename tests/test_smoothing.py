@@ -22,10 +22,10 @@ def smooth(p):
 
 
 def samples(f, smoothing, p0=P0):
-    """One parameter: x [1, K, 1], m [1, K], d [1, K, 1]."""
-    x = p0 * smoothing.scale * smoothing.noise(1)
-    m, d = f(p0 + x[:, 0])
-    return x[None], m[None], d[None, :, None]
+    """One parameter, separate design: x, m, d [1, 1, K]."""
+    x = p0 * smoothing.scale * smoothing.noise(1)[:, 0]
+    m, d = f(p0 + x)
+    return x[None, None], m[None, None], d[None, None]
 
 
 def test_smooth_function_all_estimators_find_the_derivative():
@@ -39,7 +39,7 @@ def test_smooth_function_all_estimators_find_the_derivative():
         est = estimate(Smoothing(scale=0.05, samples=32, estimator=name), x, m, d)
         assert abs(est.gradient[0, 0] - exact) <= 3 * est.standard_error[0, 0] + 1e-9, name
         assert not est.chaotic[0, 0]
-        assert est.roughness[0] < 0.1  # the line explains the parabola over ±2σ
+        assert est.roughness[0, 0] < 0.1  # the line explains the parabola over ±2σ
     blend = estimate(sm, x, m, d)
     assert 0 < blend.alpha[0, 0] < 1
     assert blend.standard_error[0, 0] <= max(blend.pathwise_se[0, 0], blend.zeroth_order_se[0, 0])
@@ -63,7 +63,7 @@ def test_regression_separates_jointly_jittered_parameters():
     exact = np.array([3 + 0.5 * p0[1], 2 * p0[1] * (1 + 0.05**2) + 0.5 * p0[0]])
     g, se = [], []
     for seed in range(50):
-        sm = Smoothing(scale=0.05, samples=32, seed=seed)
+        sm = Smoothing(scale=0.05, samples=32, seed=seed, design="joint")
         x = p0 * 0.05 * sm.noise(2)
         est = estimate(sm, x[None], f(p0 + x)[None])
         g.append(est.gradient[0])
@@ -95,10 +95,10 @@ def test_a_chaotic_metric_is_flagged_without_tangents():
     estimator flags the pointwise derivative as chaotic without computing it, and its
     slope is 0.1 within 3 standard errors."""
     sm = Smoothing(scale=0.05, samples=64, seed=1)
-    x = P0 * 0.05 * sm.noise(1)
-    m = 0.1 * (P0 + x[:, 0]) + 0.05 * np.sin(1e4 * (P0 + x[:, 0]))
-    est = estimate(sm, x[None], m[None])
-    assert est.roughness[0] > 0.8 and est.chaotic[0, 0]  # expected R = 0.035 / 0.036 = 0.96
+    x = P0 * 0.05 * sm.noise(1)[:, 0]
+    m = 0.1 * (P0 + x) + 0.05 * np.sin(1e4 * (P0 + x))
+    est = estimate(sm, x[None, None], m[None, None])
+    assert est.roughness[0, 0] > 0.8 and est.chaotic[0, 0]  # expected R = 0.035 / 0.036 = 0.96
     assert abs(est.gradient[0, 0] - 0.1) <= 3 * est.standard_error[0, 0]
 
 
@@ -143,11 +143,16 @@ def test_bad_smoothing_is_refused_by_name():
     with pytest.raises(ValueError, match="samples must be None or an integer of at least 4"):
         Smoothing(samples=3)  # the regression needs an intercept, a slope and residuals
     assert Smoothing(samples=2, estimator="pathwise").samples == 2
-    # K is shared by all parameters: the regression on n of them needs K >= n + 3
-    assert Smoothing().samples_for(8) == 64 and Smoothing().samples_for(57) == 228
-    with pytest.raises(ValueError, match="samples must be at least n \\+ 3 = 11 for 8 parameters"):
-        Smoothing(samples=10).samples_for(8)
-    assert Smoothing(samples=2, estimator="pathwise").samples_for(8) == 2
+    # separate: K per parameter; joint: K shared by all, and the regression on n of them needs K >= n + 3
+    assert Smoothing().samples_for(8) == 16 and Smoothing().lanes(8) == 8 * 17
+    joint = Smoothing(design="joint")
+    assert joint.samples_for(8) == 64 and joint.samples_for(57) == 228 and joint.lanes(8) == 65
+    with pytest.raises(ValueError, match="samples must be at least n \\+ 3 = 11 for 8 parameters in the joint"):
+        Smoothing(samples=10, design="joint").samples_for(8)
+    assert Smoothing(samples=10).samples_for(8) == 10  # separate: one slope per fit
+    assert Smoothing(samples=2, estimator="pathwise", design="joint").samples_for(8) == 2
+    with pytest.raises(ValueError, match="unknown design 'mixed'; designs: separate, joint"):
+        Smoothing(design="mixed")
     with pytest.raises(ValueError, match="unknown estimator 'bootstrap'; estimators: zeroth_order, blend, pathwise"):
         Smoothing(estimator="bootstrap")
     with pytest.raises(ValueError, match="seed"):
@@ -244,14 +249,29 @@ def test_ranking_puts_the_resolved_parameters_first():
     se = np.array([[2.0, 0.1, 2.0]])
     nan = np.full_like(g, np.nan)
     est = Estimate(g, se, nan, nan, g, se, np.zeros_like(g), np.zeros_like(g, dtype=bool), np.array([1.0]),
-                   np.array([0.01]), np.array([0.4]))
+                   np.array([0.01]), np.array([[0.4, 0.1, 0.9]]))
     s = Sensitivity("transmission.impact_energy", ("a", "b", "c"), np.ones((1, 3)), np.array([1.0]), g,
                     np.array([0]), np.array([100]), "none", 1e-8, Smoothing(samples=8), est, None)
     assert s.resolved[0].tolist() == [False, True, False]
     assert [r["parameter"] for r in s.ranked()] == ["b", "a", "c"]
     table = s.table()
-    assert "1 of 3 parameters resolved" in table and "roughness R = 0.40" in table
+    assert "1 of 3 parameters resolved" in table and "separate jitter" in table
+    assert table.splitlines()[2].endswith(" 0.10")  # b's row, with its R
     assert "pointwise" not in table.splitlines()[1]  # no tangents, no pointwise column
     out = s.to_json()
-    assert out["resolved"] == {"a": False, "b": True, "c": False} and out["roughness"] == 0.4
+    assert out["resolved"] == {"a": False, "b": True, "c": False} and out["roughness"] == {"a": 0.4, "b": 0.1, "c": 0.9}
     assert out["smoothing"]["samples"] == 8 and "pointwise" not in out
+
+
+def test_every_parameter_jointly_on_the_crest(crest):
+    """`gradient` with no parameter list and a smoothing takes every default parameter
+    but those that are 0 (a relative jitter of 0 is none: the right driveshaft's damping),
+    57 of 58; the joint design solves them in K + 1 = 65 lanes, every value finite, and
+    the metric's roughness is one R for all of them."""
+    from jaxclunk.sensitivity import default_parameters, gradient
+
+    sm = gradient(crest, FIRST, None, smoothing=Smoothing(design="joint", samples=64))
+    assert len(default_parameters(crest)) == 58 and len(sm.names) == 57
+    assert "element.right_driveshaft.damping" not in sm.names
+    assert bool(sm.ok[0]) and np.all(np.isfinite(sm.gradient)) and np.all(sm.standard_error > 0)
+    assert np.all(sm.roughness == sm.roughness[0, 0]) and 0 <= sm.roughness[0, 0] <= 1
