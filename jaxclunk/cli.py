@@ -351,6 +351,8 @@ def _cmd_sensitivity(args) -> int:
     if smoothing is not None and args.mode == "reverse":
         raise _UsageError("jaxclunk sensitivity: error: --mode reverse applies to the pointwise derivative "
                           "only (add --pointwise)")
+    if smoothing is not None and not smoothing.tangents:
+        _cpu_devices(None)  # the zeroth-order lanes are a sweep: split over every core
     scenario = _scenario_from_args(args)
     # the gradients' smoothing width, unless the user sets one
     epsilon = None if "epsilon" in _parse_set(args.set) else GRADIENT_EPSILON
@@ -453,7 +455,8 @@ def _build_parser() -> _Parser:
     p.add_argument("--param", action="append", default=[], metavar="NAME",
                    help="parameter to differentiate by (repeatable; default: every scalar parameter)")
     p.add_argument("--mode", choices=["forward", "reverse"], default="forward",
-                   help="autodiff mode (forward: the cheaper here; reverse compiles for minutes, --pointwise only)")
+                   help="autodiff mode of --pointwise (forward: the cheaper for a few parameters; reverse for long "
+                        "lists: all 58 in 9.3 solves' time against 17.7)")
     p.add_argument("--scale", type=_finite_float, default=0.01,
                    help="relative jitter sigma of the smoothed sensitivity (default 0.01: the trend over about +-2 %%)")
     p.add_argument("--samples", type=int, default=None,

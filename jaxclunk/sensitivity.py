@@ -20,12 +20,12 @@ Gradients run at `GRADIENT_OPTIONS` (tolerances 1000x tighter than the value
 defaults) unless given options, and at the smoothing width `GRADIENT_EPSILON` (10 nm,
 not the scenario default 1 nm) unless given `epsilon`: see there why.
 
-Forward mode is the default because on this model it is the practical one: the
-tangents share the implicit stages' Newton iterations and linear solves, and it compiles
-in about a solve's time. Measured on the short crest, 8 parameters (benchmarks/README.md):
-forward mode 3.9× one solve at the same tolerances (3.7× batched); reverse mode 2.7×
-with 8000 checkpoints, 9× with diffrax's default log(max_steps), but 8–10 minutes to
-compile.
+Forward mode is the default because for the few parameters a study usually asks about
+it is the cheaper: the tangents share the implicit stages' Newton iterations and linear
+solves. Measured on the full crest (benchmarks/README.md, 20,000 checkpoints): 8
+parameters, forward 3.6× one solve at the same tolerances, reverse 6.8× (compile 22 s
+and 53 s); all 58 parameters, forward 17.7×, reverse 9.3× (compile 12 s and 108 s, peak
+memory 1.1 and 2.2 GB).
 
 Elasticities e_i = ∂ ln m / ∂ ln p_i = (p_i / m) ∂m/∂p_i make parameters of different
 units comparable: a 1 % change of p_i changes m by about e_i %.
@@ -336,9 +336,12 @@ class Sensitivity:
     @property
     def resolved(self) -> np.ndarray | None:
         """[n_points, n_params] the sensitivity is resolved from 0 jointly over the
-        parameters of its point (`jaxclunk.smoothing.resolved`: Holm, family-wise 5 %);
+        parameters of its point (`jaxclunk.smoothing.resolved`: Holm, family-wise 5 %, on
+        Student's t with the fit's residual degrees of freedom);
         None without smoothing."""
-        return None if self.standard_error is None else resolved(self.gradient, self.standard_error)
+        if self.standard_error is None:
+            return None
+        return resolved(self.gradient, self.standard_error, self.smoothing.dof(len(self.names)))
 
     def failures(self) -> list[dict]:
         return [

@@ -148,6 +148,14 @@ class Smoothing:
                              f"estimator")
         return k
 
+    def dof(self, n_params: int) -> int:
+        """Degrees of freedom of the standard errors: K − 1 (pathwise mean), K − 2 (a
+        slope and an intercept per fit, separate), K − n − 1 (joint regression)."""
+        k = self.samples_for(n_params)
+        if self.estimator == "pathwise":
+            return k - 1
+        return k - 2 if self.design == "separate" else k - int(n_params) - 1
+
     def lanes(self, n_params: int) -> int:
         """The solves per point: n (K + 1) separate, K + 1 joint (the point itself included)."""
         k = self.samples_for(n_params) + 1
@@ -192,16 +200,21 @@ class Estimate:
 FAMILY_ALPHA = 0.05
 
 
-def resolved(gradient, standard_error, alpha: float = FAMILY_ALPHA) -> np.ndarray:
+def resolved(gradient, standard_error, dof=None, alpha: float = FAMILY_ALPHA) -> np.ndarray:
     """Which sensitivities are resolved from 0 jointly over the last axis (the n
-    parameters of a point): Holm's step-down test (Holm 1979) of the two-sided normal
-    p-values pᵢ = erfc(|gᵢ| / (√2 SEᵢ)) at family-wise error rate `alpha`. Among many
-    parameters some exceed 2 SE by chance (57 parameters: about three); a ranking of
-    those is noise, while the resolved ones keep their place across seeds."""
+    parameters of a point): Holm's step-down test (Holm 1979) of the two-sided p-values
+    of zᵢ = |gᵢ| / SEᵢ, from Student's t with `dof` degrees of freedom (the residual ones
+    of the fit: with K = 16 samples the normal tail would call a z of 3.4 significant at
+    1e-3 where t₁₄ gives 4e-3), or the normal where `dof` is None, at family-wise error
+    rate `alpha`. Among many parameters some exceed 2 SE by chance (57 parameters: about
+    three); a ranking of those is noise."""
+    from scipy.stats import norm, t
+
     g, se = np.asarray(gradient, dtype=float), np.asarray(standard_error, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         z = np.where(se > 0, np.abs(g) / se, np.where(g != 0, np.inf, 0.0))
-    p = np.vectorize(math.erfc)(np.nan_to_num(z, nan=0.0) / math.sqrt(2))
+    z0 = np.nan_to_num(z, nan=0.0)
+    p = 2 * (norm.sf(z0) if dof is None else t.sf(z0, dof))
     n = p.shape[-1]
     order = np.argsort(p, axis=-1)
     sorted_p = np.take_along_axis(p, order, axis=-1)

@@ -126,6 +126,10 @@ def test_resolved_is_holms_test_over_the_parameters():
     assert resolved(np.array([5.0, 3.5, 2.5, 0.1, -4.0]), np.ones(5)).tolist() == [True, True, True, False, True]
     assert resolved(np.array([2.5, 2.5]), np.ones(2)).tolist() == [True, True]  # p 0.0124 < 0.025 each
     assert not resolved(np.array([2.0, 0.0]), np.ones(2)).any()  # 0.0455 > 0.025
+    # Student's t with the fit's degrees of freedom: z = 3.4 among 57 parameters clears the
+    # first Holm threshold 0.05/57 = 8.8e-4 on the normal tail (6.7e-4), not on t₁₄'s (4.3e-3)
+    z57 = np.r_[3.4, np.zeros(56)]
+    assert resolved(z57, np.ones(57))[0] and not resolved(z57, np.ones(57), dof=14)[0]
     z = np.random.default_rng(0).standard_normal((2000, 57))
     assert abs(resolved(z, np.ones_like(z)).any(axis=1).mean() - 0.05) < 0.015
     assert (np.abs(z) > 2).any(axis=1).mean() > 0.9
