@@ -343,8 +343,7 @@ def _cmd_sweep(args) -> int:
 def _cmd_sensitivity(args) -> int:
     import numpy as np
 
-    from .sensitivity import GRADIENT_EPSILON, gradient, sensitivity_map
-    from .smoothing import Smoothing
+    from .smoothing import Smoothing  # numpy only: JAX's backend has not started yet
 
     smoothing = None if args.pointwise else Smoothing(scale=args.scale, samples=args.samples,
                                                       estimator=args.estimator, seed=args.seed, design=args.design)
@@ -352,7 +351,11 @@ def _cmd_sensitivity(args) -> int:
         raise _UsageError("jaxclunk sensitivity: error: --mode reverse applies to the pointwise derivative "
                           "only (add --pointwise)")
     if smoothing is not None and not smoothing.tangents:
-        _cpu_devices(None)  # the zeroth-order lanes are a sweep: split over every core
+        # the zeroth-order lanes are a sweep: split over every core. Before importing
+        # jaxclunk.sensitivity, whose module-level solver options start the backend.
+        _cpu_devices(None)
+    from .sensitivity import GRADIENT_EPSILON, gradient, sensitivity_map
+
     scenario = _scenario_from_args(args)
     # the gradients' smoothing width, unless the user sets one
     epsilon = None if "epsilon" in _parse_set(args.set) else GRADIENT_EPSILON
