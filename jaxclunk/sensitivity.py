@@ -565,10 +565,13 @@ def gradient(
     jitter of 0 is none) at the scenario's own parameter values, with the
     backlash smoothing width `epsilon` (default `GRADIENT_EPSILON`; None: the scenario's).
 
-    `smoothing` (default `DEFAULT_SMOOTHING`: a joint 1 % jitter of the parameters,
-    K = max(64, 4 n) samples, the zeroth-order estimator): the derivative of the
+    `smoothing` (default `DEFAULT_SMOOTHING`: a 1 % jitter of each parameter alone,
+    K = 16 samples each, the zeroth-order estimator): the derivative of the
     expected metric under that jitter with its standard error
-    (`jaxclunk.smoothing`), `chunk` lanes per batch; None: the pointwise derivative."""
+    (`jaxclunk.smoothing`), `chunk` lanes per batch; None: the pointwise derivative. The
+    zeroth-order lanes are a sweep over every JAX device: a process sees one CPU device
+    unless it sets `jax.config.update("jax_num_cpu_devices", n)` before JAX starts
+    (`jaxclunk sensitivity` does; 8 parameters on the full crest: 14.3 s on two, 21.4 s on one)."""
     scenario = _at_epsilon(scenario, epsilon)
     if parameters is None:
         parameters = default_parameters(scenario)
