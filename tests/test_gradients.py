@@ -368,6 +368,8 @@ def test_cli_sensitivity_rejects_bad_requests(capsys):
         ["sensitivity", "--samples", "1"],
         ["sensitivity", "--estimator", "bootstrap"],
         ["sensitivity", "--mode", "reverse"],
+        ["sensitivity", "--design", "mixed"],
+        ["sensitivity", "--design", "joint", "--samples", "10"],  # 57 parameters need K >= 60 jointly
     ]
     for argv in cases:
         assert cli.main(argv) == 2, argv
