@@ -456,7 +456,8 @@ def _build_parser() -> _Parser:
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="evaluation point (epsilon: default 1e-8 m, sensitivity.GRADIENT_EPSILON, not the scenario's 1e-9)")
     p.add_argument("--param", action="append", default=[], metavar="NAME",
-                   help="parameter to differentiate by (repeatable; default: every scalar parameter)")
+                   help="parameter to differentiate by (repeatable; default: every scalar parameter, with a "
+                        "smoothing every one that is not 0)")
     p.add_argument("--mode", choices=["forward", "reverse"], default="forward",
                    help="autodiff mode of --pointwise (forward: the cheaper for a few parameters; reverse for long "
                         "lists: all 58 in 9.3 solves' time against 17.7)")
