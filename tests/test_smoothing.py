@@ -279,3 +279,24 @@ def test_every_parameter_jointly_on_the_crest(crest):
     assert "element.right_driveshaft.damping" not in sm.names
     assert bool(sm.ok[0]) and np.all(np.isfinite(sm.gradient)) and np.all(sm.standard_error > 0)
     assert np.all(sm.roughness == sm.roughness[0, 0]) and 0 <= sm.roughness[0, 0] <= 1
+
+
+def test_estimators_with_tangents_on_the_crest(crest):
+    """The blend in both designs takes forward-mode tangents (one per lane separate, n
+    joint): the first re-engagement is smooth in drag and lash on the short crest, so the
+    pathwise and zeroth-order estimates agree within 3 combined errors, the pointwise
+    derivative (lane 0) is reported, and the two designs agree on the drag sensitivity
+    within 3 combined errors."""
+    from jaxclunk.sensitivity import gradient
+
+    names = ["turbine_drag", "lash_final_drive"]
+    out = {}
+    for design, k in (("separate", 6), ("joint", 8)):
+        s = gradient(crest, FIRST, names, smoothing=Smoothing(estimator="blend", samples=k, design=design))
+        e = s.estimate
+        assert bool(s.ok[0]) and s.mode == "forward" and s.pointwise.shape == (1, 2)
+        assert np.all(np.isfinite(e.pathwise)) and np.all(e.pathwise_se > 0)
+        assert np.all(np.abs(e.pathwise - e.zeroth_order) <= 3 * np.hypot(e.pathwise_se, e.zeroth_order_se))
+        out[design] = s
+    a, b = out["separate"], out["joint"]
+    assert abs(a.gradient[0, 0] - b.gradient[0, 0]) <= 3 * np.hypot(a.standard_error[0, 0], b.standard_error[0, 0])
