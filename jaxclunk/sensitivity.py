@@ -571,7 +571,7 @@ def gradient(
     (`jaxclunk.smoothing`), `chunk` lanes per batch; None: the pointwise derivative. The
     zeroth-order lanes are a sweep over every JAX device: a process sees one CPU device
     unless it sets `jax.config.update("jax_num_cpu_devices", n)` before JAX starts
-    (`jaxclunk sensitivity` does; 8 parameters on the full crest: 14.3 s on two, 21.4 s on one)."""
+    (`jaxclunk sensitivity` does; 8 parameters on the full crest: 10.9 s on two, 21.4 s on one)."""
     scenario = _at_epsilon(scenario, epsilon)
     if parameters is None:
         parameters = default_parameters(scenario)
