@@ -645,7 +645,8 @@ def claims(rough, accept, horizon, exact_sum, rank, cost, runs) -> list[dict]:
     if cost:
         out.append({"claim": f"cost of a {cost['n_params']}-parameter smoothed sensitivity ≤ 20 solves",
                     "numbers": f"{fmt(cost['seconds'])} s = {fmt(cost['solves'])} warm simulate solves of "
-                               f"{fmt(cost['simulate_s'])} s ({cost['lanes']} lanes)",
+                               f"{fmt(cost['simulate_s'])} s ({cost['lanes']} lanes on {cost['devices']} XLA "
+                               f"device(s); `jaxclunk sensitivity` uses one per core)",
                     "agrees": yes(cost["solves"] <= 20)})
     return out
 
@@ -725,7 +726,8 @@ def write_tables(out: Path, runs, rough, accept, horizon, exact_pts, exact_sum, 
     if cost:
         md += ["## Cost", "",
                f"Smoothed sensitivity of {cost['n_params']} parameters ({', '.join(cost['params'])}) at the default K: "
-               f"{cost['lanes']} lanes, {fmt(cost['seconds'])} s warm; one warm `simulate` of the same scenario "
+               f"{cost['lanes']} lanes on {cost['devices']} XLA device(s), {fmt(cost['seconds'])} s warm; one warm "
+               f"`simulate` of the same scenario "
                f"{fmt(cost['simulate_s'])} s ({cost['simulate_steps']} steps; at ε = 1 nm "
                f"{fmt(cost['simulate_default_s'])} s): **{fmt(cost['solves'])} solves**. Compile (excluded): "
                f"{fmt(cost['compile_sensitivity_s'])} s and {fmt(cost['compile_simulate_s'])} s. Sweeps: "
@@ -943,11 +945,14 @@ def main(argv: list[str] | None = None) -> int:
     horizon = horizon_rows(runs[0])
     exact_pts, exact_sum = exact_rows(runs[0])
     r0 = runs[0]
+    import jax
+
     cost = {"n_params": len(r0["sens_params"]), "params": r0["sens_params"],
             "lanes": r0["sens_lanes"], "seconds": r0["sens_seconds"],
             "simulate_s": r0["simulate"]["seconds"], "simulate_steps": r0["simulate"]["n_steps"],
             "simulate_default_s": r0["simulate_default_eps"]["seconds"],
-            "solves": r0["sens_seconds"] / r0["simulate"]["seconds"], **r0["compile"]}
+            "solves": r0["sens_seconds"] / r0["simulate"]["seconds"], "devices": len(jax.devices()),
+            **r0["compile"]}
     claim_rows = claims(rough, accept, horizon, exact_sum, rank, cost, runs)
     paths = write_tables(out, runs, rough, accept, horizon, exact_pts, exact_sum, rank, cost, claim_rows, args)
     for m in r0["metrics"]:
