@@ -43,11 +43,9 @@ def _worker(case: str, t1: float, batch: int, repeat: int, checkpoints, params: 
     from jaxclunk.scenario import hill_crest, short_hill_crest
     import dataclasses
 
-    from jaxclunk.sensitivity import GRADIENT_OPTIONS, _batched, _options, _single, check_request
+    from jaxclunk.sensitivity import GRADIENT_OPTIONS, _batched, _options, _single, check_request, default_parameters
     from jaxclunk.simulate import SurrogateRates, _solve
     from jaxclunk.surrogates import Surrogates
-
-    from jaxclunk.sensitivity import default_parameters
 
     scenario = hill_crest(t1=t1) if t1 > 1.5 else short_hill_crest(t1=t1)
     names, p0 = check_request(scenario, METRIC, default_parameters(scenario) if params == "all" else PARAMETERS)

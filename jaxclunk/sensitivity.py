@@ -101,10 +101,11 @@ def _leaf_positions(scenario: Scenario, names) -> list[int]:
     return [accessor(scenario, n)(indexed) for n in names]
 
 
-def default_parameters(scenario: Scenario) -> tuple[str, ...]:
+def default_parameters(scenario: Scenario, *, nonzero: bool = False) -> tuple[str, ...]:
     """Every scalar parameter the CLI's `--set` accepts for `scenario` (named and dotted),
     each leaf once: a dotted alias of a named parameter (`element.transmission_mesh.lash`
-    for `lash_transmission`) is left out."""
+    for `lash_transmission`) is left out. `nonzero`: also those that are 0 at the
+    scenario's point, where a relative jitter is none (a smoothed sensitivity's default)."""
     scalars = []
     for name in parameter_names(scenario):
         try:
@@ -117,6 +118,8 @@ def default_parameters(scenario: Scenario) -> tuple[str, ...]:
         if leaf not in seen:
             seen.add(leaf)
             out.append(name)
+    if nonzero:
+        out = [name for name in out if float(get_parameter(scenario, name)) != 0.0]
     return tuple(out)
 
 
@@ -356,16 +359,19 @@ class Sensitivity:
         with a smoothing the resolved parameters first (an unresolved one's place is
         noise), parameters with undefined elasticity last."""
         e = self.elasticity[point]
+        if self.smoothing is not None:  # each derived array once, not once per parameter
+            se, e_se, chaotic, significant, res, rough = (
+                a[point] for a in (self.standard_error, self.elasticity_error, self.chaotic, self.significant,
+                                   self.resolved, self.roughness))
         rows = []
         for i, n in enumerate(self.names):
             row = {"parameter": n, "value": float(self.values[point, i]), "gradient": float(self.gradient[point, i]),
                    "elasticity": float(e[i])}
             if self.smoothing is not None:
-                row.update(standard_error=float(self.standard_error[point, i]),
-                           elasticity_error=float(self.elasticity_error[point, i]),
+                row.update(standard_error=float(se[i]), elasticity_error=float(e_se[i]),
                            pointwise=None if self.pointwise is None else float(self.pointwise[point, i]),
-                           chaotic=bool(self.chaotic[point, i]), significant=bool(self.significant[point, i]),
-                           resolved=bool(self.resolved[point, i]), roughness=float(self.roughness[point, i]))
+                           chaotic=bool(chaotic[i]), significant=bool(significant[i]), resolved=bool(res[i]),
+                           roughness=float(rough[i]))
             rows.append(row)
         return sorted(rows, key=lambda r: (not r.get("resolved", True),
                                            -abs(r["elasticity"]) if np.isfinite(r["elasticity"]) else np.inf))
@@ -573,10 +579,8 @@ def gradient(
     unless it sets `jax.config.update("jax_num_cpu_devices", n)` before JAX starts
     (`jaxclunk sensitivity` does; 8 parameters on the full crest: 10.9 s on two, 21.4 s on one)."""
     scenario = _at_epsilon(scenario, epsilon)
-    if parameters is None:
-        parameters = default_parameters(scenario)
-        if smoothing is not None:  # a relative jitter of a parameter that is 0 is none: left out
-            parameters = tuple(p for p in parameters if float(get_parameter(scenario, p)) != 0.0)
+    if parameters is None:  # with a smoothing, a parameter that is 0 has no relative jitter: left out
+        parameters = default_parameters(scenario, nonzero=smoothing is not None)
     surrogates = Surrogates() if surrogates is None else surrogates
     names, p0 = check_request(scenario, metric, parameters, surrogates)
     metrics, single = _metrics_arg(metric)

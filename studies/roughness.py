@@ -504,14 +504,13 @@ def exact_rows(run: dict) -> tuple[list[dict], list[dict]]:
 def ranking(args, drag: float) -> dict:
     """Top-5 of transmission impact energy over every default parameter (non-zero ones:
     a relative jitter of 0 is none) for seeds 0 and 1."""
-    from jaxclunk.scenario import get_parameter
     from jaxclunk.sensitivity import GRADIENT_EPSILON, default_parameters, gradient
     from jaxclunk.smoothing import Smoothing
 
     sc = at_epsilon(common.base_scenario(args, drag), GRADIENT_EPSILON)
     allp = default_parameters(sc)
-    params = [p for p in allp if float(get_parameter(sc, p)) != 0.0]
-    out = {"drag": drag, "n_default": len(allp), "params": params,
+    params = default_parameters(sc, nonzero=True)
+    out = {"drag": drag, "n_default": len(allp), "params": list(params),
            "left_out": [p for p in allp if p not in params], "seeds": {}}
     for seed in (0, 1):
         t0 = time.perf_counter()
