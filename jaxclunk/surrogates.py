@@ -105,6 +105,9 @@ def metric_unit(name: str) -> str:
     return METRIC_UNITS.get(name.rsplit(".", 1)[-1], "")
 
 
+#: The absolute tolerance of an accumulator left out of the step-size control.
+OUT_OF_ERROR_CONTROL = 1e300
+
 #: The accumulators and metrics of the first re-engagement (`Surrogates.first_reengagement`).
 FIRST_STATES = 5
 FIRST_METRICS = 3
@@ -160,9 +163,21 @@ class Surrogates(eqx.Module):
     def atol(self, n_lash: int):
         """Absolute tolerances of the accumulators: time [s], onsets [-], energy [J],
         velocity moment [-], armed time [s], first onsets [-], first weight [-], its
-        velocity [m/s] and time [s] moments per lash element, then the jerk moment [-]."""
+        velocity [m/s] and time [s] moments per lash element, then the jerk moment:
+        1e300, i.e. left out of the error control (finite, so that a non-finite error,
+        which the controller rejects, still scales to ∞ and not to ∞/∞ = NaN).
+
+        The jerk is a smooth function of the state except where an input ramp has a
+        corner, so the steps the dynamics take integrate its moment well: on the crest
+        the jerk Lᵖ mean is 97.6005 m/s³ against 97.5949 at 100x tighter tolerances
+        (6e-5; 97.5939 with the moment under control). Under the control, its rate
+        (|j|/j_s)⁸ jumps at every ramp corner by an amount set by the arbitrary scale j_s:
+        on the crest it cost 9 % more steps (13.6k against 12.45k), and on a model whose
+        jerk was 400x the preset's scale no step across a corner passed (dt_min_reached).
+        (An atol of ∞ broke the controller's arithmetic: a rejected non-finite candidate
+        gave that component ∞/∞, and a crest solve ran on to inf.)"""
         per = jnp.array([1e-4, 1e-1, 1e-5, 1e-1, 1e-4, 1e-2, 1e-4, 1e-6, 1e-4])[: self.per_mesh]
-        return jnp.concatenate([jnp.tile(per, n_lash), jnp.array([1e-1])])
+        return jnp.concatenate([jnp.tile(per, n_lash), jnp.array([OUT_OF_ERROR_CONTROL])])
 
     def rates(self, t, lash, m_eff, x, xd, jerk, acc):
         """d/dt of the accumulators at time t [s], for lash deformations x, ẋ (arrays over

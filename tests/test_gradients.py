@@ -245,15 +245,13 @@ def test_reverse_mode_equals_forward_mode():
     """Backpropagation (diffrax's checkpointed adjoint) and forward mode give the same
     derivative of the same discrete solve. On a 3-inertia pair (engine shaft and one
     lash mesh: tip-out and brake make the gears cross the lash), which compiles in a
-    fraction of the preset's time, at a jerk scale of its own (`SMALL_SURROGATES`; at the
-    preset's the solve fails in both modes: see
-    `test_the_small_model_needs_a_jerk_scale_of_its_own`)."""
+    fraction of the preset's time."""
     s = small_driveline()
     names = ["element.transmission_mesh.lash", "element.input_shaft.stiffness", "road_load"]
     metrics = ["vehicle.jerk_lp", "transmission.impact_energy", "transmission.time_in_clearance"]
     opts = SolverOptions(solver="kvaerno3")
-    fwd = gradient(s, metrics, names, options=opts, smoothing=None, surrogates=SMALL_SURROGATES)
-    rev = gradient(s, metrics, names, mode="reverse", options=opts, smoothing=None, surrogates=SMALL_SURROGATES)
+    fwd = gradient(s, metrics, names, options=opts, smoothing=None)
+    rev = gradient(s, metrics, names, mode="reverse", options=opts, smoothing=None)
     for m in metrics:
         assert fwd[m].ok.all() and rev[m].ok.all()
         np.testing.assert_allclose(rev[m].metric_value, fwd[m].metric_value, rtol=1e-12, atol=1e-300)
@@ -263,30 +261,25 @@ def test_reverse_mode_equals_forward_mode():
     assert jerk.metric_value[0] > 0 and np.abs(jerk.gradient).max() > 0
 
 
-#: The jerk scale of the small model's jerk moment (|j|/j_s)⁸: its jerk Lᵖ mean is
-#: about 3900 m/s³, 400x the preset's scale of 10 m/s³ (`Surrogates.jerk_scale`).
-SMALL_SURROGATES = Surrogates(jerk_scale=1e4)
-
-
-def test_the_small_model_needs_a_jerk_scale_of_its_own():
+def test_the_jerk_moment_does_not_depend_on_its_scale():
     """The small model's throttle and brake ramps start at t = 0.02 s (30 → 0 and
-    0 → 100 N m in 10 ms): the wheel jerk jumps there, and with the preset's jerk scale
-    (10 m/s³) the jerk moment's rate (|j|/j_s)⁸ jumps by about 1e22 per second, so no step
-    straddling the kink passes the error test. The solve reports that (dt_min_reached at
-    0.02 s, no NaN passed off as a result). At a jerk scale of the model's own size
-    (1e4 m/s³) it succeeds, and two independent discretisations, Rodas5P and Kvaerno3,
-    agree on the jerk Lᵖ mean to 1e-3 (measured 3924.09 and 3922.17 m/s³, 4.9e-4: their
-    steps still straddle the kink; clipped to it, diffrax's ClipStepSizeController, the two
-    agreed to 7e-7, but that moved the preset's step sequences and its pointwise
-    derivative w.r.t. the brake release time, which is a knot time)."""
+    0 → 100 N m in 10 ms), and its wheel jerk (Lᵖ mean ≈ 3900 m/s³) is 400x the preset's
+    jerk scale j_s = 10 m/s³. With the jerk moment (|j|/j_s)⁸ under the step-size
+    control its rate jumped by about 1e22 per second at that corner and no step across
+    it passed (dt_min_reached); left out of the control (`Surrogates.atol`), the solve
+    takes the same steps at j_s = 10 and 1e4 m/s³ (the Lᵖ mean equal to 1e-9), and two
+    independent discretisations, Rodas5P and Kvaerno3, agree on it to 1e-3 (measured
+    3924.09 and 3922.17 m/s³, 4.9e-4: their steps straddle the corner)."""
     s = small_driveline()
-    failed = simulate(s, options=SolverOptions(solver="rodas5p"))
-    assert not bool(failed.ok) and result_name(failed.result) == "dt_min_reached"
-    sims = [simulate(s, options=SolverOptions(solver=name), surrogates=SMALL_SURROGATES)
-            for name in ("rodas5p", "kvaerno3")]
-    assert all(bool(sim.ok) for sim in sims)
-    jerk = [float(sim.surrogates["vehicle.jerk_lp"]) for sim in sims]
-    assert jerk[0] == pytest.approx(jerk[1], rel=1e-3) and 3000 < jerk[0] < 5000
+    jerk = {}
+    for name in ("rodas5p", "kvaerno3"):
+        for scale in (10.0, 1e4):
+            sim = simulate(s, options=SolverOptions(solver=name), surrogates=Surrogates(jerk_scale=scale))
+            assert bool(sim.ok), (name, scale, result_name(sim.result))
+            jerk[name, scale] = float(sim.surrogates["vehicle.jerk_lp"])
+        assert jerk[name, 10.0] == pytest.approx(jerk[name, 1e4], rel=1e-9)
+    assert jerk["rodas5p", 10.0] == pytest.approx(jerk["kvaerno3", 10.0], rel=1e-3)
+    assert 3000 < jerk["rodas5p", 10.0] < 5000
 
 
 def small_driveline():

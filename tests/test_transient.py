@@ -333,7 +333,7 @@ def test_time_in_clearance_converges_in_eps(short_exact, short_smoothed, mesh):
 def surrogates_by_tolerance():
     s = scenario(short=True)
     out = {}
-    for factor in (1.0, 0.5):
+    for factor in (1.0, 0.5, 0.01):
         sim = simulate(s, options=SolverOptions().scaled(factor))
         assert bool(sim.ok)
         out[factor] = {k: float(v) for k, v in sim.surrogates.items()}
@@ -347,3 +347,11 @@ def test_surrogates_converged_in_tolerance(surrogates_by_tolerance):
     for name in base:
         assert np.isfinite(base[name]) and base[name] > 0, name
         assert half[name] == pytest.approx(base[name], rel=0.02), name
+
+
+def test_jerk_moment_integrated_by_the_dynamics_steps(surrogates_by_tolerance):
+    """The jerk moment is left out of the step-size control (`Surrogates.atol`): the
+    steps the dynamics take integrate it, so its Lᵖ mean agrees with a solve at 100x
+    tighter tolerances to 1e-4 (measured 5.9e-6: 106.57127 against 106.57065 m/s³)."""
+    base, tight = surrogates_by_tolerance[1.0], surrogates_by_tolerance[0.01]
+    assert tight["vehicle.jerk_lp"] == pytest.approx(base["vehicle.jerk_lp"], rel=1e-4)
