@@ -355,9 +355,11 @@ class Sensitivity:
     def ranked(self, point: int = 0) -> list[dict]:
         """Rows {parameter, value, gradient, elasticity, and with a smoothing
         standard_error, elasticity_error, pointwise (None without tangents), chaotic,
-        significant, resolved, roughness} of one point, most influential first: by |elasticity|,
-        with a smoothing the resolved parameters first (an unresolved one's place is
-        noise), parameters with undefined elasticity last."""
+        significant, resolved, roughness, separation} of one point, most influential first: by
+        |elasticity|, with a smoothing the resolved parameters first (an unresolved one's place
+        is noise), parameters with undefined elasticity last. `separation` is how far the
+        row's |elasticity| lies above the next row's, in combined standard errors (None for
+        the last row): at ≤ `SEPARATED` another seed may swap the two."""
         e = self.elasticity[point]
         if self.smoothing is not None:  # each derived array once, not once per parameter
             se, e_se, chaotic, significant, res, rough = (
@@ -373,12 +375,20 @@ class Sensitivity:
                            chaotic=bool(chaotic[i]), significant=bool(significant[i]), resolved=bool(res[i]),
                            roughness=float(rough[i]))
             rows.append(row)
-        return sorted(rows, key=lambda r: (not r.get("resolved", True),
+        rows = sorted(rows, key=lambda r: (not r.get("resolved", True),
                                            -abs(r["elasticity"]) if np.isfinite(r["elasticity"]) else np.inf))
+        if self.smoothing is not None:
+            for r, after in zip(rows, rows[1:] + [None]):
+                r["separation"] = None if after is None else _separation(r, after)
+        return rows
 
     def table(self, point: int = 0, top: int | None = None) -> str:
-        """The ranked table of one point as text."""
-        rows = self.ranked(point)[:top]
+        """The ranked table of one point as text. With a smoothing, "≈ next" marks a row
+        whose |elasticity| is within `SEPARATED` combined standard errors of the next
+        one's (another seed may swap them), and with `top` a last line says whether the
+        top `top` are set apart from the rest that way."""
+        ranked = self.ranked(point)
+        rows = ranked[:top]
         how = f"{self.mode} mode"
         tangents = self.pointwise is not None
         if self.smoothing is not None:
@@ -399,8 +409,17 @@ class Sensitivity:
                 sig = ("" if r["resolved"] else " (not resolved among all)" if r["significant"]
                        else " (sign not significant)")
                 pointwise = f" {r['pointwise']:>11.4g}" if tangents else ""
-                line += f"  ±{r['elasticity_error']:<8.3g} {r['roughness']:5.2f}{pointwise}{flag}{sig}"
+                near = "" if _settled(r["separation"]) or r["separation"] is None else " ≈ next"
+                line += f"  ±{r['elasticity_error']:<8.3g} {r['roughness']:5.2f}{pointwise}{flag}{sig}{near}"
             lines.append(line)
+        if self.smoothing is not None and top is not None and top < len(ranked):
+            z = ranked[top - 1]["separation"]
+            settled = _settled(z)
+            lines.append(
+                f"the top {top} {'is' if settled else 'is NOT'} settled at these samples: |elasticity| of rank {top} "
+                f"exceeds rank {top + 1}'s by {z:.2g} combined s.e." + ("" if settled else (
+                    f" (≤ {SEPARATED:g}: another seed may rank them the other way; more samples, or a larger scale "
+                    "where the metric is chaotic)")))
         return "\n".join(lines)
 
     def _scale_text(self) -> str:
@@ -438,6 +457,22 @@ class Sensitivity:
             out["chaotic"] = {n: bool(self.chaotic[point, i]) for i, n in enumerate(self.names)}
             out["resolved"] = {n: bool(self.resolved[point, i]) for i, n in enumerate(self.names)}
         return out
+
+
+#: Separation (combined standard errors) past which two adjacent ranks count as settled.
+SEPARATED = 2.0
+
+
+def _settled(z) -> bool:
+    return z is not None and bool(np.isfinite(z)) and z > SEPARATED
+
+
+def _separation(row: dict, after: dict) -> float:
+    """(|e| − |e'|) / √(s.e.² + s.e.'²) of two ranked rows: how far apart their
+    |elasticities| are in combined standard errors (NaN where either is undefined)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        gap = abs(row["elasticity"]) - abs(after["elasticity"])
+        return float(gap / np.hypot(row["elasticity_error"], after["elasticity_error"]))
 
 
 def _finish(metrics, computed, single, names, values, value, grad, result, n_steps, mode, epsilon):

@@ -260,11 +260,37 @@ def test_ranking_puts_the_resolved_parameters_first():
     assert [r["parameter"] for r in s.ranked()] == ["b", "a", "c"]
     table = s.table()
     assert "1 of 3 parameters resolved" in table and "separate jitter" in table
-    assert table.splitlines()[2].endswith(" 0.10")  # b's row, with its R
+    # b's row, with its R; a seed that resolves a (3 ± 2) would put it first: b ≈ next
+    assert table.splitlines()[2].endswith(" 0.10 ≈ next")
     assert "pointwise" not in table.splitlines()[1]  # no tangents, no pointwise column
     out = s.to_json()
     assert out["resolved"] == {"a": False, "b": True, "c": False} and out["roughness"] == {"a": 0.4, "b": 0.1, "c": 0.9}
     assert out["smoothing"]["samples"] == 8 and "pointwise" not in out
+    seps = [r["separation"] for r in s.ranked()]
+    assert seps[0] == pytest.approx((0.8 - 3.0) / np.hypot(0.1, 2.0)) and seps[1] == pytest.approx(2.0 / np.hypot(2, 2))
+    assert seps[2] is None
+    assert "the top 1 is NOT settled" in s.table(top=1)
+
+
+def test_a_settled_top_is_reported_as_such():
+    """Elasticities 5 ± 0.1, 1 ± 0.2, 0.9 ± 0.2 (all resolved): the first is 17.9 combined
+    s.e. above the second, so the top 1 is settled; the second and third are 0.35 apart,
+    so the top 2 is not, and the second row is marked as a near tie."""
+    from jaxclunk.sensitivity import Sensitivity
+    from jaxclunk.smoothing import Estimate
+
+    g = np.array([[1.0, 5.0, 0.9]])
+    se = np.array([[0.2, 0.1, 0.2]])
+    nan = np.full_like(g, np.nan)
+    est = Estimate(g, se, nan, nan, g, se, np.zeros_like(g), np.zeros_like(g, dtype=bool), np.array([1.0]),
+                   np.array([0.01]), np.array([[0.1, 0.1, 0.1]]))
+    s = Sensitivity("transmission.impact_energy", ("a", "b", "c"), np.ones((1, 3)), np.array([1.0]), g,
+                    np.array([0]), np.array([100]), "none", 1e-8, Smoothing(samples=8), est, None)
+    assert [r["parameter"] for r in s.ranked()] == ["b", "a", "c"] and s.resolved[0].all()
+    one = s.table(top=1).splitlines()
+    assert one[-1].startswith("the top 1 is settled") and "by 18 combined s.e." in one[-1]
+    two = s.table(top=2).splitlines()
+    assert two[-1].startswith("the top 2 is NOT settled") and two[-2].endswith("≈ next") and not two[-3].endswith("≈ next")
 
 
 def test_every_parameter_jointly_on_the_crest(crest):
