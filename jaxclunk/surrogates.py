@@ -174,8 +174,9 @@ class Surrogates(eqx.Module):
         (|j|/j_s)⁸ jumps at every ramp corner by an amount set by the arbitrary scale j_s:
         on the crest it cost 9 % more steps (13.6k against 12.45k), and on a model whose
         jerk was 400x the preset's scale no step across a corner passed (dt_min_reached).
-        (An atol of ∞ broke the controller's arithmetic: a rejected non-finite candidate
-        gave that component ∞/∞, and a crest solve ran on to inf.)"""
+        (With an atol of ∞ a crest solve ran on to inf: where the error is non-finite,
+        the controller's scaling gives ∞/∞ = NaN instead of ∞, and the step is not
+        rejected the way a finite atol rejects it.)"""
         per = jnp.array([1e-4, 1e-1, 1e-5, 1e-1, 1e-4, 1e-2, 1e-4, 1e-6, 1e-4])[: self.per_mesh]
         return jnp.concatenate([jnp.tile(per, n_lash), jnp.array([OUT_OF_ERROR_CONTROL])])
 
