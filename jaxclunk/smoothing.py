@@ -207,13 +207,15 @@ def resolved(gradient, standard_error, dof=None, alpha: float = FAMILY_ALPHA) ->
     of the fit: with K = 16 samples the normal tail would call a z of 3.4 significant at
     1e-3 where t₁₄ gives 4e-3), or the normal where `dof` is None, at family-wise error
     rate `alpha`. Among many parameters some exceed 2 SE by chance (57 parameters: about
-    three); a ranking of those is noise."""
+    three); a ranking of those is noise. A non-zero gradient with a standard error of 0
+    (no scatter about the line) is resolved; a NaN gradient or error (a failed lane) never is."""
     from scipy.stats import norm, t
 
     g, se = np.asarray(gradient, dtype=float), np.asarray(standard_error, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         z = np.where(se > 0, np.abs(g) / se, np.where(g != 0, np.inf, 0.0))
-    z0 = np.nan_to_num(z, nan=0.0)
+    z = np.where(np.isnan(g) | np.isnan(se), np.nan, z)  # a failed estimate is never resolved
+    z0 = np.nan_to_num(z, nan=0.0, posinf=np.inf)
     p = 2 * (norm.sf(z0) if dof is None else t.sf(z0, dof))
     n = p.shape[-1]
     order = np.argsort(p, axis=-1)
@@ -221,7 +223,7 @@ def resolved(gradient, standard_error, dof=None, alpha: float = FAMILY_ALPHA) ->
     passes = np.cumprod(sorted_p <= alpha / (n - np.arange(n)), axis=-1).astype(bool)  # stop at the first failure
     out = np.zeros_like(passes)
     np.put_along_axis(out, order, passes, axis=-1)
-    return out & np.isfinite(z)
+    return out & ~np.isnan(z)  # z = ∞ (no scatter about a non-zero slope) is resolved
 
 
 def _regression(x, m):

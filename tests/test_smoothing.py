@@ -126,6 +126,9 @@ def test_resolved_is_holms_test_over_the_parameters():
     assert resolved(np.array([5.0, 3.5, 2.5, 0.1, -4.0]), np.ones(5)).tolist() == [True, True, True, False, True]
     assert resolved(np.array([2.5, 2.5]), np.ones(2)).tolist() == [True, True]  # p 0.0124 < 0.025 each
     assert not resolved(np.array([2.0, 0.0]), np.ones(2)).any()  # 0.0455 > 0.025
+    # no scatter at all: a non-zero slope is resolved, a zero one is not; NaN never is
+    assert resolved(np.array([0.3, 0.0, np.nan, 5.0]), np.array([0.0, 0.0, 1.0, np.nan])).tolist() == [
+        True, False, False, False]
     # Student's t with the fit's degrees of freedom: z = 3.4 among 57 parameters clears the
     # first Holm threshold 0.05/57 = 8.8e-4 on the normal tail (6.7e-4), not on t₁₄'s (4.3e-3)
     z57 = np.r_[3.4, np.zeros(56)]
