@@ -245,20 +245,25 @@ def test_smoothed_sensitivity_bad_input(crest):
         gradient(crest, FIRST, ["element.right_driveshaft.damping"], smoothing=Smoothing(samples=4))
 
 
+def table_sensitivity(gradient, standard_error, roughness):
+    """A zeroth-order Sensitivity of parameters a, b, c at one point, all of value 1 with a
+    metric of 1 (so elasticity = gradient), K = 8."""
+    from jaxclunk.sensitivity import Sensitivity
+    from jaxclunk.smoothing import Estimate
+
+    g, se = np.array([gradient], dtype=float), np.array([standard_error], dtype=float)
+    nan = np.full_like(g, np.nan)
+    est = Estimate(g, se, nan, nan, g, se, np.zeros_like(g), np.zeros_like(g, dtype=bool), np.array([1.0]),
+                   np.array([0.01]), np.array([roughness], dtype=float))
+    return Sensitivity("transmission.impact_energy", ("a", "b", "c"), np.ones((1, 3)), np.array([1.0]), g,
+                       np.array([0]), np.array([100]), "none", 1e-8, Smoothing(samples=8), est, None)
+
+
 def test_ranking_puts_the_resolved_parameters_first():
     """A table of three parameters: b (elasticity 0.8 ± 0.1) is resolved, a (3 ± 2) and c
     (−1 ± 2) are not, so b ranks first although |e_a| is larger; the table says how many
     are resolved, and the JSON carries the flags and the roughness."""
-    from jaxclunk.sensitivity import Sensitivity
-    from jaxclunk.smoothing import Estimate
-
-    g = np.array([[3.0, 0.8, -1.0]])  # values 1 and metric 1: elasticity = gradient
-    se = np.array([[2.0, 0.1, 2.0]])
-    nan = np.full_like(g, np.nan)
-    est = Estimate(g, se, nan, nan, g, se, np.zeros_like(g), np.zeros_like(g, dtype=bool), np.array([1.0]),
-                   np.array([0.01]), np.array([[0.4, 0.1, 0.9]]))
-    s = Sensitivity("transmission.impact_energy", ("a", "b", "c"), np.ones((1, 3)), np.array([1.0]), g,
-                    np.array([0]), np.array([100]), "none", 1e-8, Smoothing(samples=8), est, None)
+    s = table_sensitivity([3.0, 0.8, -1.0], [2.0, 0.1, 2.0], [0.4, 0.1, 0.9])
     assert s.resolved[0].tolist() == [False, True, False]
     assert [r["parameter"] for r in s.ranked()] == ["b", "a", "c"]
     table = s.table()
@@ -276,19 +281,10 @@ def test_ranking_puts_the_resolved_parameters_first():
 
 
 def test_a_settled_top_is_reported_as_such():
-    """Elasticities 5 ± 0.1, 1 ± 0.2, 0.9 ± 0.2 (all resolved): the first is 17.9 combined
-    s.e. above the second, so the top 1 is settled; the second and third are 0.35 apart,
+    """Elasticities 5 ± 0.1, 1 ± 0.2, 0.9 ± 0.2 (all resolved): the first is 17.9 (printed
+    18) combined s.e. above the second, so the top 1 is settled; the second and third are 0.35 apart,
     so the top 2 is not, and the second row is marked as a near tie."""
-    from jaxclunk.sensitivity import Sensitivity
-    from jaxclunk.smoothing import Estimate
-
-    g = np.array([[1.0, 5.0, 0.9]])
-    se = np.array([[0.2, 0.1, 0.2]])
-    nan = np.full_like(g, np.nan)
-    est = Estimate(g, se, nan, nan, g, se, np.zeros_like(g), np.zeros_like(g, dtype=bool), np.array([1.0]),
-                   np.array([0.01]), np.array([[0.1, 0.1, 0.1]]))
-    s = Sensitivity("transmission.impact_energy", ("a", "b", "c"), np.ones((1, 3)), np.array([1.0]), g,
-                    np.array([0]), np.array([100]), "none", 1e-8, Smoothing(samples=8), est, None)
+    s = table_sensitivity([1.0, 5.0, 0.9], [0.2, 0.1, 0.2], [0.1, 0.1, 0.1])
     assert [r["parameter"] for r in s.ranked()] == ["b", "a", "c"] and s.resolved[0].all()
     one = s.table(top=1).splitlines()
     assert one[-1].startswith("the top 1 is settled") and "by 18 combined s.e." in one[-1]
