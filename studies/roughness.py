@@ -30,7 +30,10 @@ On the hill crest (D = 2 and 0.5 N m s/rad) this study:
    of the exact metric over the same points (issue 11, item 5: within 10 %);
 5. with `--ranking`, the top-5 ranking of transmission impact energy over every default
    parameter for two seeds; always, the cost of the 8-parameter smoothed sensitivity in
-   warm `simulate` solves.
+   warm `simulate` solves;
+6. with `--honesty N`, the honesty of the standard errors on the full crest: the acceptance
+   sensitivities again for seeds 0 … N−1 (first drag), the spread of each over the seeds
+   against its mean reported standard error (issue 11: within a factor of 2).
 
 Roughness index R = √(SS_res / SS_tot) of the scan about its least-squares line
 (= √(1 − r²)): 0 for a straight line, ≈ 1 for noise without a trend. A metric is *smooth*
@@ -49,10 +52,12 @@ default smoothed sensitivity is a regression over jittered plain solves, without
 Writes into `--out` (default out/roughness): `roughness.md` (claims and every table),
 `roughness.csv` (metric x parameter x drag), `acceptance.csv`, `horizon.csv`,
 `exact_scan.csv`, `scans.csv` (every scanned variant), `ranking.csv` (with --ranking),
+`honesty.csv` (with --honesty),
 a figure per metric `scan_<metric>.png` and `roughness_vs_t1.png`, `exact_scan.png`.
 
     python studies/roughness.py [--out DIR] [--quick] [--drags D ...] [--params NAME ...]
         [--points N] [--t1-cuts T ...] [--t1-params NAME ...] [--exact-points N] [--ranking]
+        [--honesty N]
 """
 
 from __future__ import annotations
@@ -521,6 +526,34 @@ def ranking(args, drag: float) -> dict:
     return out
 
 
+def honesty(args, drag: float) -> dict:
+    """The acceptance sensitivities (`ACCEPT_KEYS` of both meshes against `ACCEPT_PARAMS`)
+    for seeds 0 … args.honesty − 1: per pair the mean, the spread (standard deviation over
+    the seeds) and the mean reported standard error."""
+    import numpy as np
+
+    from jaxclunk.sensitivity import GRADIENT_EPSILON
+
+    sc = at_epsilon(common.base_scenario(args, drag), GRADIENT_EPSILON)
+    params = [p for p in ACCEPT_PARAMS if p in args.params]
+    metrics = [f"{mesh}.{k}" for mesh in ("transmission", "final_drive") for k in ACCEPT_KEYS]
+    g, se = [], []
+    t0 = time.perf_counter()
+    for seed in range(args.honesty):
+        sens, _ = smoothed_sensitivity(sc, metrics, params, seed=seed)
+        g.append([sens[m].gradient[0] for m in metrics])
+        se.append([sens[m].standard_error[0] for m in metrics])
+    g, se = np.array(g), np.array(se)  # [seed, metric, param]
+    spread, mean_se = g.std(axis=0, ddof=1), se.mean(axis=0)
+    rows = [{"drag": drag, "metric": m, "parameter": p, "seeds": args.honesty, "mean": float(g[:, i, j].mean()),
+             "spread": float(spread[i, j]), "mean_se": float(mean_se[i, j]),
+             "ratio": float(spread[i, j] / mean_se[i, j]) if mean_se[i, j] > 0 else math.nan}
+            for i, m in enumerate(metrics) for j, p in enumerate(params)]
+    dt = time.perf_counter() - t0
+    print(f"honesty: {args.honesty} seeds of {len(params)} parameters in {dt:.1f} s", flush=True)
+    return {"drag": drag, "rows": rows, "seconds": dt}
+
+
 # --- tables ----------------------------------------------------------------------------
 def _pm(v, se):
     return f"{common.fmt(v)} ± {common.fmt(se)}"
@@ -571,7 +604,7 @@ def chaos_onset(rows, metric, param):
     return next((r["t1"] for r in sel if r["class"] == "chaotic"), None)
 
 
-def claims(rough, accept, horizon, exact_sum, rank, cost, runs) -> list[dict]:
+def claims(rough, accept, horizon, exact_sum, rank, cost, runs, honest=None) -> list[dict]:
     fmt, yes = common.fmt, common.yes
     out = []
     d0 = runs[0]["drag"]
@@ -647,10 +680,21 @@ def claims(rough, accept, horizon, exact_sum, rank, cost, runs) -> list[dict]:
                                f"{fmt(cost['simulate_s'])} s ({cost['lanes']} lanes on {cost['devices']} XLA "
                                f"device(s); `jaxclunk sensitivity` uses one per core)",
                     "agrees": yes(cost["solves"] <= 20)})
+    if honest:
+        rows = [r for r in honest["rows"] if math.isfinite(r["ratio"])]
+        ratios = [r["ratio"] for r in rows]
+        off = [f"{r['metric']} vs {r['parameter']} {fmt(r['ratio'])}" for r in rows if not 0.5 <= r["ratio"] <= 2]
+        out.append({"claim": f"the standard errors are honest ({runs[0]['horizon_note']}, D = {honest['drag']:g}): over "
+                             f"{honest['rows'][0]['seeds']} seeds each acceptance sensitivity's spread is within a "
+                             f"factor of 2 of its mean reported standard error",
+                    "numbers": f"{len(rows)} pairs, spread / mean s.e. {fmt(min(ratios))}–{fmt(max(ratios))}, median "
+                               f"{fmt(sorted(ratios)[len(ratios) // 2])}" + (f"; outside: {', '.join(off)}" if off else ""),
+                    "agrees": yes(not off)})
     return out
 
 
-def write_tables(out: Path, runs, rough, accept, horizon, exact_pts, exact_sum, rank, cost, claim_rows, args):
+def write_tables(out: Path, runs, rough, accept, horizon, exact_pts, exact_sum, rank, cost, claim_rows, args,
+                 honest=None):
     fmt = common.fmt
     paths = []
     drags = ", ".join(f"{r['drag']:g}" for r in runs)
@@ -754,6 +798,8 @@ def write_tables(out: Path, runs, rough, accept, horizon, exact_pts, exact_sum, 
     if rank:
         rows = [{"seed": s, "rank": k + 1, **x} for s in (0, 1) for k, x in enumerate(rank["seeds"][s]["rows"])]
         paths.append(common.write_csv(out / "ranking.csv", rows))
+    if honest:
+        paths.append(common.write_csv(out / "honesty.csv", honest["rows"]))
     return paths
 
 
@@ -901,9 +947,12 @@ def parser():
                         "--quick; ~8 s each)")
     p.add_argument("--ranking", action="store_true",
                    help="also the top-5 ranking over every default parameter for seeds 0 and 1 (58 x 17 lanes each)")
+    p.add_argument("--honesty", type=_count, default=0, metavar="N",
+                   help="also the acceptance sensitivities for seeds 0 … N−1 at the first drag, their spread against "
+                        "their standard errors (N ≥ 2; 12 seeds ≈ 4 min on one device)")
     p.add_argument("--replot", action="store_true",
                    help="no solves: tables and figures again from the results.pkl of an earlier run in --out "
-                        "(with --ranking: the ranking is added to it if it has none)")
+                        "(with --ranking or --honesty: added to it if it has none)")
     p.add_argument("--chunk", type=_count, default=None, help="lanes per sweep batch (default: about two scans, dividing the main sweep evenly)")
     return p
 
@@ -915,6 +964,8 @@ def main(argv: list[str] | None = None) -> int:
                           exact_points=(41, 0))
     if args.points < 5:
         parser().error("--points must be at least 5")
+    if args.honesty == 1:
+        parser().error("--honesty needs at least 2 seeds (a spread)")
     if args.chunk == 0:
         args.chunk = None
     args.params = list(dict.fromkeys(args.params))
@@ -924,19 +975,25 @@ def main(argv: list[str] | None = None) -> int:
     if args.replot:
         with open(out / "results.pkl", "rb") as fh:
             saved = pickle.load(fh)
-        runs, rank = saved["runs"], saved["rank"]
+        runs, rank, honest = saved["runs"], saved["rank"], saved.get("honest")
         args.points = saved["points"]
+        added = False
         if args.ranking and rank is None:  # add the ranking to an earlier run
-            rank = ranking(args, runs[0]["drag"])
-            saved["rank"] = rank
+            rank = saved["rank"] = ranking(args, runs[0]["drag"])
+            added = True
+        if args.honesty and honest is None:  # and the honesty check
+            honest = saved["honest"] = honesty(args, runs[0]["drag"])
+            added = True
+        if added:
             with open(out / "results.pkl", "wb") as fh:
                 pickle.dump(saved, fh)
     else:
         runs = [run_drag(args, d, k == 0) for k, d in enumerate(args.drags)]
         rank = ranking(args, args.drags[0]) if args.ranking else None
+        honest = honesty(args, args.drags[0]) if args.honesty else None
         try:  # the raw results, for --replot
             with open(out / "results.pkl", "wb") as fh:
-                pickle.dump({"runs": runs, "rank": rank, "points": args.points}, fh)
+                pickle.dump({"runs": runs, "rank": rank, "honest": honest, "points": args.points}, fh)
         except Exception as err:  # noqa: BLE001 - the tables and figures matter more
             print(f"results.pkl not written: {err}", flush=True)
     rough = [r for run in runs for r in roughness_rows(run)]
@@ -952,8 +1009,9 @@ def main(argv: list[str] | None = None) -> int:
             "simulate_default_s": r0["simulate_default_eps"]["seconds"],
             "solves": r0["sens_seconds"] / r0["simulate"]["seconds"], "devices": len(jax.devices()),
             **r0["compile"]}
-    claim_rows = claims(rough, accept, horizon, exact_sum, rank, cost, runs)
-    paths = write_tables(out, runs, rough, accept, horizon, exact_pts, exact_sum, rank, cost, claim_rows, args)
+    claim_rows = claims(rough, accept, horizon, exact_sum, rank, cost, runs, honest)
+    paths = write_tables(out, runs, rough, accept, horizon, exact_pts, exact_sum, rank, cost, claim_rows, args,
+                         honest)
     for m in r0["metrics"]:
         paths += plot_metric(out, runs, m)
     paths += plot_horizon(out, horizon, runs)

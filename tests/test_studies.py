@@ -227,10 +227,17 @@ def test_roughness_study(tmp_path):
     assert early["class"] == "constant" or float(early["R_1pct"]) < 0.3, early
     assert float(hz[(1.0, "final_drive.impact_energy")]["R_1pct"]) > 0.6
     assert "## Acceptance" in md and "solves" in md
+    # the honesty check added to the saved run: 2 seeds, 8 metrics x the one parameter
+    assert _load("roughness").main(["--out", str(tmp_path), "--quick", "--replot", "--honesty", "2"]) == 0
+    honest = _rows(tmp_path / "honesty.csv")
+    assert len(honest) == 8 and {r["seeds"] for r in honest} == {"2"}
+    for r in honest:
+        assert math.isclose(float(r["ratio"]), float(r["spread"]) / float(r["mean_se"]), rel_tol=1e-9)
+    assert "the standard errors are honest (" in (tmp_path / "roughness.md").read_text()
 
 
 def test_roughness_rejects_bad_arguments():
     roughness = _load("roughness")
-    for argv in (["--points", "2"], ["--params", "nonsense"], ["--drags", "-2"]):
+    for argv in (["--points", "2"], ["--params", "nonsense"], ["--drags", "-2"], ["--honesty", "1"]):
         with pytest.raises(SystemExit):
             roughness.main(argv)
