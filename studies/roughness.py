@@ -949,7 +949,7 @@ def parser():
                    help="also the top-5 ranking over every default parameter for seeds 0 and 1 (58 x 17 lanes each)")
     p.add_argument("--honesty", type=_count, default=0, metavar="N",
                    help="also the acceptance sensitivities for seeds 0 … N−1 at the first drag, their spread against "
-                        "their standard errors (N ≥ 2; 12 seeds ≈ 4 min on one device)")
+                        "their standard errors (N ≥ 2; 12 seeds ≈ 3 min on one device)")
     p.add_argument("--replot", action="store_true",
                    help="no solves: tables and figures again from the results.pkl of an earlier run in --out "
                         "(with --ranking or --honesty: added to it if it has none)")
@@ -966,6 +966,8 @@ def main(argv: list[str] | None = None) -> int:
         parser().error("--points must be at least 5")
     if args.honesty == 1:
         parser().error("--honesty needs at least 2 seeds (a spread)")
+    if args.honesty and not set(args.params or PARAMS) & set(ACCEPT_PARAMS):
+        parser().error(f"--honesty checks the acceptance parameters ({', '.join(ACCEPT_PARAMS)}); --params has none")
     if args.chunk == 0:
         args.chunk = None
     args.params = list(dict.fromkeys(args.params))

@@ -238,6 +238,7 @@ def test_roughness_study(tmp_path):
 
 def test_roughness_rejects_bad_arguments():
     roughness = _load("roughness")
-    for argv in (["--points", "2"], ["--params", "nonsense"], ["--drags", "-2"], ["--honesty", "1"]):
+    for argv in (["--points", "2"], ["--params", "nonsense"], ["--drags", "-2"], ["--honesty", "1"],
+                 ["--honesty", "3", "--params", "brake_tap_level"]):
         with pytest.raises(SystemExit):
             roughness.main(argv)
