@@ -7,12 +7,18 @@ variables u_i = (p_i − lo_i)/(hi_i − lo_i) ∈ [0, 1], with the value and gr
 gradient solve per iteration (`jaxclunk.sensitivity`). A failed solve at a trial
 point is reported as an infinite value, so the line search backs off from it.
 
-By default the objective is the expected metric under the declared jitter
-(`jaxclunk.smoothing`, `smoothing=DEFAULT_SMOOTHING`) and the gradient its smoothed
-derivative: after the brake release the pointwise metric is a chaotic function of the
-parameters, whose pointwise gradient would steer the search by roughness. The history
-keeps each evaluation's standard error, so a reduction smaller than it is visible as
-noise. `smoothing=None` optimises the pointwise metric.
+By default the objective is the expected metric under a jitter of each parameter by
+`DESIGN_JITTER` = 5 % of its bound's span hi − lo (absolute: one smoothing over the whole
+design space, the same at every trial point; `jaxclunk.smoothing`) and the gradient its
+smoothed derivative: after the brake release the pointwise metric is a chaotic function of
+the parameters, whose pointwise gradient would steer the search by roughness. The span
+sets the scale because the design moves over the span: the sensitivities' own default, 1 %
+of the point, jitters a 20 ms brake release by 0.2 ms, and on the chaotic impact energy that
+left the gradient noise (the sensitivity notebook's design study on the full crest:
+L-BFGS-B stopped in its line search after 17 evaluations without a better point; with the
+span jitter it reaches the bounds in 2, 0.31 J → 0). The history keeps each evaluation's
+standard error, so a reduction smaller than it is visible as noise. `smoothing` may also
+be a `Smoothing` (relative to each trial point) or None (the pointwise metric).
 """
 
 from __future__ import annotations
@@ -23,9 +29,13 @@ import numpy as np
 from scipy.optimize import minimize
 
 from .scenario import Scenario, check_parameter_bounds, get_parameter, set_parameters
-from .sensitivity import DEFAULT_SMOOTHING, GRADIENT_EPSILON, _at_epsilon, _one_metric, check_request, gradient
+from .sensitivity import GRADIENT_EPSILON, _at_epsilon, _one_metric, check_request, gradient
+from .smoothing import Smoothing
 from .solver import SolverOptions
 from .surrogates import Surrogates
+
+#: The design's jitter unless given: this fraction of each bound's span (module docstring).
+DESIGN_JITTER = 0.05
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,14 +81,25 @@ def optimise(
     max_iterations: int = 15,
     tolerance: float = 1e-4,
     epsilon: float | None = GRADIENT_EPSILON,
-    smoothing=DEFAULT_SMOOTHING,
+    smoothing=DESIGN_JITTER,
 ) -> Design:
     """Minimise surrogate `metric` of `base` over `bounds` {name: (lo, hi)} from `start`
     (default: the values in `base`, clipped into the bounds; given values must lie inside),
-    at the smoothing width `epsilon` of the gradients (`sensitivity.GRADIENT_EPSILON`)."""
+    at the smoothing width `epsilon` of the gradients (`sensitivity.GRADIENT_EPSILON`).
+    `smoothing`: a fraction f of each span (the jitter f (hi − lo), module docstring), a
+    `Smoothing`, or None for the pointwise metric."""
     base = _at_epsilon(base, epsilon)
     names, lo, hi = check_parameter_bounds(base, bounds)
     check_request(base, _one_metric(metric), names, surrogates)
+    span_jitter = not (smoothing is None or isinstance(smoothing, Smoothing))
+    if span_jitter:
+        if isinstance(smoothing, bool) or not isinstance(smoothing, (int, float)) or not 0 < smoothing <= 0.5:
+            raise ValueError(f"design: smoothing must be a fraction of the span in (0, 0.5], a Smoothing or None, "
+                             f"got {smoothing!r}")
+        at_zero = [n for n, a, b in zip(names, lo, hi) if a <= 0 <= b]
+        if at_zero:
+            raise ValueError(f"design: the bounds of {at_zero} include 0, where a jitter relative to the point is "
+                             "none; give a Smoothing with scales of your own, or bounds away from 0")
     if not isinstance(max_iterations, (int, np.integer)) or max_iterations < 1:
         raise ValueError(f"design: max_iterations must be a positive integer, got {max_iterations!r}")
     if start is not None:
@@ -102,8 +123,10 @@ def optimise(
         except ValueError:
             history.append((p.copy(), np.inf, 0.0))
             return np.inf, np.zeros(len(names))
+        sm = (Smoothing(scale={n: smoothing * w / abs(v) for n, w, v in zip(names, span, p)}) if span_jitter
+              else smoothing)
         sens = gradient(trial, metric, names, mode=mode, options=options, surrogates=surrogates, epsilon=None,
-                        smoothing=smoothing)
+                        smoothing=sm)
         if smoothing is None:
             value, error = float(sens.metric_value[0]), 0.0
         else:

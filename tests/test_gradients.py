@@ -425,8 +425,8 @@ def test_sobol_indices_of_the_crest_run_as_one_batch(scenario):
 # --- design study ------------------------------------------------------------------------
 def test_design_study_lowers_clunk_and_the_exact_reference_confirms_it(scenario):
     """Minimise the transmission's impact energy over the brake release duration and the
-    turbine drag (L-BFGS-B, forward-mode gradients). The optimum must lower the smoothed
-    metric, and the exact reference re-simulated at the optimum must show less impact
+    turbine drag (L-BFGS-B on the expected metric under a jitter of 5 % of each span). The
+    optimum must lower the smoothed metric, and the exact reference re-simulated at the optimum must show less impact
     energy than at the start; the trade-off is a slower release."""
     metric = "transmission.impact_energy"
     bounds = {"brake_release_duration": (0.01, 0.15), "turbine_drag": (0.5, 3.0)}
@@ -441,3 +441,8 @@ def test_design_study_lowers_clunk_and_the_exact_reference_confirms_it(scenario)
         optimise(scenario, metric, {"brake_release_duration": (-0.01, 0.1)})
     with pytest.raises(ValueError, match="LOW"):
         optimise(scenario, metric, {"turbine_drag": (2.0, 1.0)})
+    for bad in (0.0, 0.7, True, "5 %"):
+        with pytest.raises(ValueError, match="fraction of the span"):
+            optimise(scenario, metric, bounds, smoothing=bad)
+    with pytest.raises(ValueError, match=r"\['road_load'\] include 0"):
+        optimise(scenario, metric, {"road_load": (0.0, 50.0)})
