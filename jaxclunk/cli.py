@@ -480,8 +480,9 @@ def _build_parser() -> _Parser:
     p.add_argument("--figure", default=None, help="PNG for the map (default sensitivity_map.png)")
     p.add_argument("--drag", type=_nonneg_float, default=2.0, help="turbine drag D [N m s/rad] (default 2)")
     p.add_argument("--t1", type=_positive_float, default=5.0, help="end of the horizon [s] (default 5)")
-    p.add_argument("--top", type=_positive_int, default=None, help="print only the N most influential parameters (with a smoothing, and a last line "
-                   "that says whether those N are set apart from the rest by more than 2 combined s.e.)")
+    p.add_argument("--top", type=_positive_int, default=None,
+                   help="print only the N most influential parameters (with a smoothing, and a last line that "
+                        "says whether those N are set apart from the rest by more than 2 combined s.e.)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_sensitivity)

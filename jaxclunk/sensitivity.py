@@ -409,7 +409,7 @@ class Sensitivity:
                 sig = ("" if r["resolved"] else " (not resolved among all)" if r["significant"]
                        else " (sign not significant)")
                 pointwise = f" {r['pointwise']:>11.4g}" if tangents else ""
-                near = "" if _settled(r["separation"]) or r["separation"] is None else " ≈ next"
+                near = "" if r["separation"] is None or _settled(r["separation"]) else " ≈ next"
                 line += f"  ±{r['elasticity_error']:<8.3g} {r['roughness']:5.2f}{pointwise}{flag}{sig}{near}"
             lines.append(line)
         if self.smoothing is not None and top is not None and top < len(ranked):

@@ -78,6 +78,7 @@ PARAMS = ("turbine_drag", "lash_transmission", "lash_final_drive", "brake_releas
 COST_EXTRA = ("throttle_final", "brake_hold_level")
 ACCEPT_PARAMS = ("turbine_drag", "lash_transmission", "lash_final_drive", "brake_release_time")
 ACCEPT_KEYS = ("impact_energy", "peak_impact_velocity", "first_reengagement_velocity", "first_reengagement_energy")
+ACCEPT_METRICS = tuple(f"{mesh}.{key}" for mesh in ("transmission", "final_drive") for key in ACCEPT_KEYS)
 SCALES = (0.01, 0.10)  # relative half-widths of the roughness scans
 STEPS = (1e-4, 1e-3, 1e-2)  # relative steps of the difference quotients (1e-2: the ±1 % scan's ends)
 T1_CUTS = (4.51, 4.53, 4.56, 4.6, 4.7, 5.0)
@@ -419,30 +420,28 @@ def acceptance_rows(run: dict) -> list[dict]:
     rows = []
     for b in (b for b in run["blocks"] if b["kind"] == "accept"):
         p = b["param"]
-        for mesh in ("transmission", "final_drive"):
-            for key in ACCEPT_KEYS:
-                m = f"{mesh}.{key}"
-                if m not in sens:
-                    continue
-                f = fit(b["p0"] * (1 + b["rel"]), block_values(res, b, m))
-                s = sens[m]
-                i = list(s.names).index(p)
-                e = s.estimate
-                g, se = float(s.gradient[0, i]), float(s.standard_error[0, i])
-                tol = 2 * math.hypot(se, f["slope_se"]) + 0.1 * abs(f["slope"])
-                diff = abs(g - f["slope"])
-                # the pathwise estimate and the blend weight exist where the estimator took tangents
-                blend = ({"pathwise": float(e.pathwise[0, i]), "pathwise_se": float(e.pathwise_se[0, i]),
-                          "alpha": float(e.alpha[0, i])} if s.smoothing.tangents else {})
-                rows.append({"drag": run["drag"], "metric": m, "unit": unit(m), "parameter": p,
-                             "param_unit": param_unit(p), "sigma": b["scale"] / 2, "n_scan": f["n"],
-                             "smoothed": g, "smoothed_se": se, **blend, "zeroth_order": float(e.zeroth_order[0, i]),
-                             "zeroth_order_se": float(e.zeroth_order_se[0, i]),
-                             "chaotic": bool(s.chaotic[0, i]), "roughness": float(s.roughness[0, i]),
-                             "pointwise": float(pointwise[m].gradient[0, i]),
-                             "scan_slope": f["slope"], "scan_slope_se": f["slope_se"], "scan_R": f["R"],
-                             "difference": diff, "tolerance": tol,
-                             "passes": common.yes(math.isfinite(diff) and diff <= tol)})
+        for m in ACCEPT_METRICS:
+            if m not in sens:
+                continue
+            f = fit(b["p0"] * (1 + b["rel"]), block_values(res, b, m))
+            s = sens[m]
+            i = list(s.names).index(p)
+            e = s.estimate
+            g, se = float(s.gradient[0, i]), float(s.standard_error[0, i])
+            tol = 2 * math.hypot(se, f["slope_se"]) + 0.1 * abs(f["slope"])
+            diff = abs(g - f["slope"])
+            # the pathwise estimate and the blend weight exist where the estimator took tangents
+            blend = ({"pathwise": float(e.pathwise[0, i]), "pathwise_se": float(e.pathwise_se[0, i]),
+                      "alpha": float(e.alpha[0, i])} if s.smoothing.tangents else {})
+            rows.append({"drag": run["drag"], "metric": m, "unit": unit(m), "parameter": p,
+                         "param_unit": param_unit(p), "sigma": b["scale"] / 2, "n_scan": f["n"],
+                         "smoothed": g, "smoothed_se": se, **blend, "zeroth_order": float(e.zeroth_order[0, i]),
+                         "zeroth_order_se": float(e.zeroth_order_se[0, i]),
+                         "chaotic": bool(s.chaotic[0, i]), "roughness": float(s.roughness[0, i]),
+                         "pointwise": float(pointwise[m].gradient[0, i]),
+                         "scan_slope": f["slope"], "scan_slope_se": f["slope_se"], "scan_R": f["R"],
+                         "difference": diff, "tolerance": tol,
+                         "passes": common.yes(math.isfinite(diff) and diff <= tol)})
     return rows
 
 
@@ -527,7 +526,7 @@ def ranking(args, drag: float) -> dict:
 
 
 def honesty(args, drag: float) -> dict:
-    """The acceptance sensitivities (`ACCEPT_KEYS` of both meshes against `ACCEPT_PARAMS`)
+    """The acceptance sensitivities (`ACCEPT_METRICS` against `ACCEPT_PARAMS`)
     for seeds 0 … args.honesty − 1: per pair the mean, the spread (standard deviation over
     the seeds) and the mean reported standard error."""
     import numpy as np
@@ -536,7 +535,7 @@ def honesty(args, drag: float) -> dict:
 
     sc = at_epsilon(common.base_scenario(args, drag), GRADIENT_EPSILON)
     params = [p for p in ACCEPT_PARAMS if p in args.params]
-    metrics = [f"{mesh}.{k}" for mesh in ("transmission", "final_drive") for k in ACCEPT_KEYS]
+    metrics = list(ACCEPT_METRICS)
     g, se = [], []
     t0 = time.perf_counter()
     for seed in range(args.honesty):
