@@ -133,16 +133,23 @@ def _next_mode(law: str, mode: int, guard: int) -> int:
     return _CROSSING_NEXT[(int(mode), int(guard))]
 
 
+@eqx.filter_jit  # traced once per program, not at every stage of every step (simulate.py)
+def _exact_field(scenario: Scenario, law: str, modes, extra, t, y):
+    """d/dt of [base state, accumulators of `extra`] under the contact law `law` in the
+    flank modes `modes`."""
+    n_base = 2 * scenario.model.n_dofs + 2
+    dy, aux = vector_field(scenario, t, y[:n_base], _lash_force(scenario, law, modes))
+    return dy if extra is None else jnp.concatenate([dy, extra.rates(scenario, t, y, dy, aux)])
+
+
 @eqx.filter_jit
 def _segment(scenario: Scenario, law: str, options: SolverOptions, modes, t_start, y_start, grid, order, extra=None):
     m = scenario.model
     n_lash = len(m.lash_elements)
-    n_base = 2 * m.n_dofs + 2
 
     def field(t, y, args):
         sc, md = args
-        dy, aux = vector_field(sc, t, y[:n_base], _lash_force(sc, law, md))
-        return dy if extra is None else jnp.concatenate([dy, extra.rates(sc, t, y, dy, aux)])
+        return _exact_field(sc, law, md, extra, t, y)
 
     def make_cond(k):
         def cond(t, y, args, **kwargs):

@@ -28,6 +28,7 @@ import dataclasses
 from typing import ClassVar
 
 import diffrax
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -221,6 +222,9 @@ class AbstractRosenbrock(diffrax.AbstractAdaptiveSolver):
 
     def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
         del solver_state, made_jump
+        return _step_traced_once(self, terms, t0, t1, y0, args)
+
+    def _step(self, terms, t0, t1, y0, args):
         tab = self.tableau
         h = t1 - t0
         f = lambda t, y: terms.vf(t, y, args)
@@ -244,6 +248,14 @@ class AbstractRosenbrock(diffrax.AbstractAdaptiveSolver):
         # a singular or non-finite W gives non-finite increments: diffrax turns a NaN
         # error into inf and rejects the step, and the controller shrinks h.
         return y1, y_error, dense, None, diffrax.RESULTS.successful
+
+
+@eqx.filter_jit
+def _step_traced_once(solver, terms, t0, t1, y0, args):
+    """`AbstractRosenbrock._step` as its own jitted function: diffrax traces a solver's
+    step more than once per program (to learn its output structure, then in the loop); the
+    jitted step is traced once and inlined by XLA, the same arithmetic."""
+    return solver._step(terms, t0, t1, y0, args)
 
 
 class Rodas5P(AbstractRosenbrock):

@@ -168,6 +168,13 @@ def augmented_field(scenario: Scenario, extra, t, y):
     return jnp.concatenate([dy, extra.rates(scenario, t, y, dy, aux)])
 
 
+#: `augmented_field` as its own jitted function: a solver evaluates the field at every stage,
+#: and diffrax traces a step more than once; the jitted function is traced once per
+#: program (one call site, inlined by XLA) instead of at every evaluation, which took
+#: most of the time to lower a solve (the arithmetic is the same).
+_augmented_field_traced_once = eqx.filter_jit(augmented_field)
+
+
 def stage_matrix(scenario: Scenario, extra) -> SecondOrderStageMatrix:
     """The Jacobian structure of the augmented state for a Rosenbrock solver: [q, q̇]
     of the DOFs, (s, ω̄), then the accumulators of `extra`, which never feed the
@@ -204,7 +211,7 @@ def smoothed_problem(scenario: Scenario, extra, options: SolverOptions):
     y0 = jnp.concatenate([y0, jnp.zeros_like(extra.atol)])
 
     def field(t, y, sc):
-        return augmented_field(sc, extra, t, y)
+        return _augmented_field_traced_once(sc, extra, t, y)
 
     solver = options.make_solver(stage_matrix(scenario, extra))
     controller = options.controller(options.atol_vector(m.n_dofs, extra.atol))

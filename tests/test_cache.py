@@ -32,9 +32,9 @@ import logging, jax
 logging.basicConfig(level=logging.WARNING)
 logging.getLogger("jax._src.compiler").setLevel(logging.DEBUG)
 logging.getLogger("jax._src.compilation_cache").setLevel(logging.DEBUG)
-from jaxclunk.scenario import short_hill_crest
 from jaxclunk.simulate import simulate
-sim = simulate(short_hill_crest(t1=0.01))
+from models import small_driveline
+sim = simulate(small_driveline())
 assert bool(sim.ok)
 """
 
@@ -43,8 +43,10 @@ def test_solve_program_persists_across_processes(tmp_path):
     """diffrax's check (t1 − t0)·dt0 ≥ 0 on traced times was a host callback, which JAX
     never caches; with the first step given to the controller instead
     (`FirstStepPIDController`) the solve is written by the first process and hit by the
-    second."""
-    env = {**os.environ, "JAXCLUNK_CACHE_DIR": str(tmp_path)}
+    second. On the 3-inertia driveline: the same `simulate` program for another model,
+    compiled in a fraction of the preset's time."""
+    env = {**os.environ, "JAXCLUNK_CACHE_DIR": str(tmp_path),
+           "PYTHONPATH": os.pathsep.join(filter(None, [os.path.dirname(__file__), os.environ.get("PYTHONPATH")]))}
     logs = []
     for _ in range(2):
         proc = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True, timeout=600, env=env)

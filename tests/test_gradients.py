@@ -15,10 +15,10 @@ import jaxclunk
 from jaxclunk import cli
 from jaxclunk.batch import Variants, sweep
 from jaxclunk.design import optimise
-from jaxclunk.excitations import EngineMap, FiringHarmonics, Hill, PiecewiseLinear, TurbineDrag
 from jaxclunk.global_sensitivity import indices_from_evaluations, saltelli_rows, sobol_indices
 from jaxclunk.metrics import measure
-from jaxclunk.scenario import Scenario, get_parameter, set_parameter, set_parameters, short_hill_crest
+from models import small_driveline
+from jaxclunk.scenario import get_parameter, set_parameter, set_parameters, short_hill_crest
 from jaxclunk.simulate import simulate
 from jaxclunk.sensitivity import GRADIENT_EPSILON, GRADIENT_OPTIONS, gradient, gradients, metric_names, sensitivity_map
 from jaxclunk.smoothing import Smoothing
@@ -285,27 +285,6 @@ def test_the_jerk_moment_does_not_depend_on_its_scale():
         assert jerk[name, 10.0] == pytest.approx(jerk[name, 1e4], rel=1e-12 if name == "rodas5p" else 1e-7)
     assert jerk["rodas5p", 10.0] == pytest.approx(jerk["kvaerno3", 10.0], rel=1e-3)
     assert 3000 < jerk["rodas5p", 10.0] < 5000
-
-
-def small_driveline():
-    model = jaxclunk.Model(
-        [jaxclunk.Inertia("engine", 0.2), jaxclunk.Inertia("driving", 2.36e-3), jaxclunk.Inertia("driven", 0.5)],
-        [jaxclunk.Shaft("input_shaft", "engine", "driving", 5000.0, 1.0),
-         jaxclunk.GearMesh("transmission_mesh", "driving", "driven", base_radius=25.08e-3, ratio=1.47,
-                           stiffness=5e8, damping=1000.0, lash=1e-4)],
-    )
-    return Scenario(
-        model=model,
-        engine=EngineMap([0.0, 100.0], [0.0, 10000.0], np.array([[0.0, 0.0], [100.0, 100.0]])),
-        harmonics=FiringHarmonics(fraction=0.0, offset=0.0),
-        throttle=PiecewiseLinear([0.0, 0.02, 0.03], [30.0, 30.0, 0.0], name="throttle"),
-        brake=PiecewiseLinear([0.0, 0.02, 0.03], [0.0, 0.0, 100.0], name="brake"),
-        hill=Hill(height=0.0),
-        turbine_drag=TurbineDrag(drag=0.0),
-        rolling_radius=0.3, road_load=5.0, initial_speed=10.0, initial_position=0.0,
-        t0=0.0, t1=0.12, epsilon=1e-8,
-        engine_node="engine", brake_nodes=("driven",), wheel_node="driven",
-    )
 
 
 # --- CLI -----------------------------------------------------------------------------------
