@@ -229,25 +229,36 @@ class AbstractRosenbrock(diffrax.AbstractAdaptiveSolver):
         h = t1 - t0
         f = lambda t, y: terms.vf(t, y, args)
         factor, f_t = self.stage_matrix.factor(f, t0, y0, 1.0 / (h * tab.gamma), args)
-        ks = []  # the sums are written out: fused by XLA, and in one order on every lane
-        for i in range(tab.stages):
-            u = y0
-            for j in range(i):
-                if tab.a[i, j] != 0.0:
-                    u = u + tab.a[i, j] * ks[j]
-            rhs = f(t0 + tab.c[i] * h, u)
-            if tab.d[i] != 0.0:
-                rhs = rhs + (h * tab.d[i]) * f_t
-            for j in range(i):
-                if tab.C[i, j] != 0.0:
-                    rhs = rhs + (tab.C[i, j] / h) * ks[j]
-            ks.append(self.stage_matrix.solve(factor, rhs))
+        ks = self._stages(f, factor, f_t, t0, h, y0)
         y1 = y0 + _combine(tab.b, ks)
         y_error = _combine(tab.b_error, ks)
         dense = dict(y0=y0, y1=y1, k=jnp.stack([_combine(row, ks) for row in tab.H]))
         # a singular or non-finite W gives non-finite increments: diffrax turns a NaN
         # error into inf and rejects the step, and the controller shrinks h.
         return y1, y_error, dense, None, diffrax.RESULTS.successful
+
+    def _stages(self, f, factor, f_t, t0, h, y0):
+        """The increments k_1 … k_s, stacked (s, n), by a loop over the stages: the field
+        and the stage solve appear once in the program, not s times, which is most of
+        what XLA has to compile. Stage i adds the terms of every j < s − 1 in order: those
+        with j ≥ i or a zero coefficient add an exact zero (k_j = 0 until computed), so
+        the sums are the written-out ones, in one order on every lane (`jaxclunk.lanewise`)."""
+        tab = self.tableau
+        s = tab.stages
+        a, C, c, d = (jnp.asarray(x, dtype=y0.dtype) for x in (tab.a, tab.C, tab.c, tab.d))
+
+        def stage(ks, row):
+            i, a_i, C_i, c_i, d_i = row
+            u = y0
+            for j in range(s - 1):
+                u = u + a_i[j] * ks[j]
+            rhs = f(t0 + c_i * h, u) + (h * d_i) * f_t
+            for j in range(s - 1):
+                rhs = rhs + (C_i[j] / h) * ks[j]
+            return ks.at[i].set(self.stage_matrix.solve(factor, rhs)), None
+
+        ks, _ = jax.lax.scan(stage, jnp.zeros((s, *y0.shape), y0.dtype), (jnp.arange(s), a, C, c, d))
+        return [ks[i] for i in range(s)]
 
 
 @eqx.filter_jit
