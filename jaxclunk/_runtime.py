@@ -131,3 +131,17 @@ def install() -> bool:
     except (TypeError, ValueError):
         return False
     return True
+
+
+def rounds_products_twice() -> bool:
+    """Whether the compiled a·b + c of the default device rounds twice (product, then sum),
+    as IEEE arithmetic written out does: False where XLA fuses it into one FMA (an
+    x86-64 cap that allows FMA, AArch64). A variant's bits are the same in every sweep
+    layout only if True. Probes 4096 lanes of random float64 against numpy."""
+    import jax
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    a, b, c = (rng.standard_normal((4096, 3)) for _ in range(3))
+    got = np.asarray(jax.jit(jax.vmap(lambda a, b, c: a * b + c))(a, b, c))
+    return bool(np.array_equal(got, a * b + c))

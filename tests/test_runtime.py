@@ -58,14 +58,10 @@ def test_a_client_with_two_cpu_devices_keeps_xlas_pool():
 
 CAP_SCRIPT = r"""
 import os
-import platform
-import numpy as np
-import jaxclunk, jax, jax.numpy as jnp
+import jaxclunk
+from jaxclunk._runtime import rounds_products_twice
 print("flags", repr(os.environ.get("XLA_FLAGS", "")).replace(" ", "_"))
-rng = np.random.default_rng(0)
-a, b, c = (rng.standard_normal((4096, 3)) for _ in range(3))
-got = np.asarray(jax.jit(jax.vmap(lambda a, b, c: a * b + c))(a, b, c))
-print("twice_rounded", bool(np.array_equal(got, a * b + c)))
+print("twice_rounded", rounds_products_twice())
 """
 
 

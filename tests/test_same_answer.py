@@ -17,12 +17,19 @@ import pytest
 
 import jaxclunk  # noqa: F401  (float64)
 from jaxclunk.batch import Variants, sweep
+from jaxclunk._runtime import rounds_products_twice
 from jaxclunk.lanewise import audit
 from jaxclunk.scenario import hill_crest, set_parameters, short_hill_crest
 from jaxclunk.simulate import simulate, solve_surrogates
 from jaxclunk.solver import SolverOptions
 from jaxclunk.surrogates import Surrogates
 from jaxclunk.sweep_io import load
+
+#: The guarantee is for arithmetic that rounds a·b + c twice (jaxclunk's default on x86-64):
+#: where the user's XLA_FLAGS allow FMA, XLA contracts by the kernel's loop shape and a
+#: variant's last bits follow its batch (documented, not promised); the audit tests hold anyway.
+needs_twice_rounded = pytest.mark.skipif(not rounds_products_twice(),
+                                         reason="a·b + c is fused here (FMA allowed): layout-free bits not promised")
 
 GRID = {"lash_transmission": (1.5e-3, 2.5e-3, 3), "turbine_drag": (0.5, 2.0, 2)}
 #: The CLI's spelling of the short crest (`short_hill_crest(t1=1.0)`) and of GRID.
@@ -72,6 +79,7 @@ def check_layouts(base, cli_horizon, chunks, tmp_path):
     return reference
 
 
+@needs_twice_rounded
 def test_short_crest_same_answer_in_every_layout(tmp_path):
     """Short crest through its rattle: chunks of 1, 3 and 8 (padded) in process, 6 over two
     devices, 3 on two Dask workers: every metric and step count of every variant is the
@@ -81,6 +89,7 @@ def test_short_crest_same_answer_in_every_layout(tmp_path):
 
 
 @pytest.mark.slow
+@needs_twice_rounded
 def test_crest_same_answer_in_every_layout(tmp_path):
     """The issue's acceptance: the 6-variant grid on the crest to 4.6 s as chunks of 1, 2,
     3, 6 and 8 (padded), over two devices and on two workers, and each variant alone."""
