@@ -1,8 +1,9 @@
 """JAX's persistent compilation cache, switched on for jaxclunk's programs.
 
-A crest solve compiles for ~15 s; with the cache a second process that runs the same
-program (same shapes, solver and scenario structure: parameter values and tolerances
-are traced, so they do not matter) loads it from disk in a second or two. The
+A crest solve compiles for ~16 s (cold: tracing and XLA); with the cache a second
+process that runs the same program (same shapes, solver and scenario structure:
+parameter values and tolerances are traced, so they do not matter) loads it from disk
+in a second or two. The
 directory is `$JAXCLUNK_CACHE_DIR`, else `$XDG_CACHE_HOME/jaxclunk/jax` (default
 `~/.cache/jaxclunk/jax`); `JAXCLUNK_CACHE_DIR=off` leaves the cache alone, and a cache
 directory the user has set for JAX already is kept. Sweeps on several workers that

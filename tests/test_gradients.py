@@ -17,13 +17,13 @@ from jaxclunk.batch import Variants, sweep
 from jaxclunk.design import optimise
 from jaxclunk.global_sensitivity import indices_from_evaluations, saltelli_rows, sobol_indices
 from jaxclunk.metrics import measure
-from models import small_driveline
 from jaxclunk.scenario import get_parameter, set_parameter, set_parameters, short_hill_crest
 from jaxclunk.simulate import simulate
 from jaxclunk.sensitivity import GRADIENT_EPSILON, GRADIENT_OPTIONS, gradient, gradients, metric_names, sensitivity_map
 from jaxclunk.smoothing import Smoothing
 from jaxclunk.surrogates import Surrogates
 from jaxclunk.solver import SolverOptions, result_name
+from models import small_driveline
 
 #: Finite-difference checks. The gradient is that of the discrete solve with its step
 #: sequence held fixed; a finite difference re-adapts the steps, which adds noise of the

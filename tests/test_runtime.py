@@ -10,7 +10,6 @@ import pytest
 
 SCRIPT = r"""
 import os
-import platform
 mask = os.sched_getaffinity(0)
 import jaxclunk, jax, jax.numpy as jnp
 from jaxclunk import _runtime
@@ -24,9 +23,11 @@ print("threads", len(os.listdir("/proc/self/task")))
 """
 
 
-def _run(env_extra):
-    env = {**os.environ, **env_extra}
-    proc = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True, timeout=300, env=env)
+def _run(env_extra, script=SCRIPT, drop=()):
+    """`script` in a fresh Python with `env_extra` added to (and `drop` removed from) the
+    environment; its "key value" lines as a dict."""
+    env = {**{k: v for k, v in os.environ.items() if k not in drop}, **env_extra}
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300, env=env)
     assert proc.returncode == 0, proc.stderr[-2000:]
     return dict(line.split() for line in proc.stdout.splitlines() if line.count(" ") == 1)
 
@@ -66,11 +67,7 @@ print("twice_rounded", rounds_products_twice())
 
 
 def _run_cap(env_extra):
-    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "JAXCLUNK_XLA_CPU_ISA")}
-    proc = subprocess.run([sys.executable, "-c", CAP_SCRIPT], capture_output=True, text=True, timeout=300,
-                          env={**env, **env_extra})
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    return dict(line.split() for line in proc.stdout.splitlines() if line.count(" ") == 1)
+    return _run(env_extra, CAP_SCRIPT, drop=("XLA_FLAGS", "JAXCLUNK_XLA_CPU_ISA"))
 
 
 @pytest.mark.skipif(platform.machine().lower() not in ("x86_64", "amd64"), reason="the cap is for x86-64")
