@@ -93,6 +93,16 @@ def sample_grid(t0: float, t1: float, sample_dt: float) -> np.ndarray:
     return np.arange(t0, t1 + 0.5 * sample_dt, sample_dt).clip(t0, t1)
 
 
+def padded_grid(grid: np.ndarray) -> jnp.ndarray:
+    """`grid` [s] padded with its last time to the next power of two of its length (at
+    least 64): the length is a shape of the compiled segment, so horizons and sample
+    intervals of the same bucket (4601 and 5001 samples: 8192) run one program. The
+    padding is sampled at the last time, and only by a segment that reaches it."""
+    n = len(grid)
+    size = max(64, 1 << (n - 1).bit_length())
+    return jnp.asarray(np.concatenate([grid, np.full(size - n, grid[-1])]))
+
+
 def _lash_force(scenario: Scenario, law: str, modes):
     if law == "exact":
         k, c, lash = lash_parameters(scenario.model)
@@ -224,7 +234,8 @@ def event_driven_solve(
     m = scenario.model
     names = mesh_names(scenario)
     t0, t1 = float(scenario.t0), float(scenario.t1)
-    grid = jnp.asarray(sample_grid(t0, t1, sample_dt))
+    grid_np = sample_grid(t0, t1, sample_dt)
+    grid = padded_grid(grid_np)
     if law == "exact":
         y, _ = quasi_static_state(scenario)
     else:
@@ -233,7 +244,7 @@ def event_driven_solve(
     if extra is not None:
         y = jnp.concatenate([y, jnp.zeros_like(extra.atol)])
     t = t0
-    n_grid = grid.shape[0]
+    n_grid = grid_np.shape[0]
     ys = np.full((n_grid, y.shape[0]), np.nan)
     mode_samples = np.zeros((n_grid, len(modes)), dtype=int)
     transitions: list[Transition] = []
@@ -245,7 +256,6 @@ def event_driven_solve(
     event_code = result_code("event_occurred")
     root_find_codes = {result_code("nonlinear_max_steps_reached"), result_code("nonlinear_divergence")}
     root_find_failures = 0
-    grid_np = np.asarray(grid)
     n_guards = 2 * len(modes)
     while t < t1:
         # diffrax locates the first triggered guard in list order, not in time: if
@@ -263,7 +273,7 @@ def event_driven_solve(
         n_segments += 1
         n_steps += int(steps)
         t_end = float(t_end)
-        seg_ys = np.asarray(seg_ys)
+        seg_ys = np.asarray(seg_ys)[:n_grid]
         sel = (grid_np >= t) & (grid_np <= t_end) if t_end < t1 else (grid_np >= t)
         ys[sel] = seg_ys[sel]
         mode_samples[sel] = modes

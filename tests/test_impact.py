@@ -257,3 +257,15 @@ def test_clipped_restitution_smoothed(bounces, zeta, eps):
     assert onset.velocity == pytest.approx(V_IMPACT, rel=1e-2)
     assert sep.t - onset.t == pytest.approx(t_e + t_back, rel=1e-2)
     assert -sep.velocity / V_IMPACT == pytest.approx(e, rel=1e-2)
+
+
+def test_sample_grids_of_one_bucket_share_a_shape():
+    """The segment's sample times are padded to a power of two (at least 64) with the last
+    time: 4601 and 5001 samples both run the 8192-sample program, and the padding never
+    precedes a real sample (diffrax needs non-decreasing times)."""
+    for n, size in ((1, 64), (64, 64), (65, 128), (851, 1024), (4601, 8192), (5001, 8192)):
+        grid = np.linspace(0.0, 1.0, n)
+        padded = np.asarray(reference.padded_grid(grid))
+        assert padded.shape == (size,), n
+        np.testing.assert_array_equal(padded[:n], grid)
+        assert np.all(padded[n:] == grid[-1]) and np.all(np.diff(padded) >= 0)
