@@ -52,7 +52,7 @@ from diffrax._root_finder import use_stepsize_tol
 from ._exported import cached_program
 from .contact import GAP, NEG_CONTACT, POS_CONTACT
 from .dynamics import deformations, split_state
-from .reference import REFERENCE_OPTIONS, EventSolution, Transition, sample_grid
+from .reference import REFERENCE_OPTIONS, EventSolution, Transition, bucket_size, padded, padded_grid, sample_grid
 from .scenario import Scenario
 from .simulate import NoAccumulators, _diffeqsolve, lash_properties, mesh_names, smoothed_problem
 from .solver import SolverOptions, result_name
@@ -218,18 +218,6 @@ def _retake_steps(scenario: Scenario, options: SolverOptions, t_start, t_end, y_
     return times, onset, velocity, mismatch, samples
 
 
-def _bucket(n: int) -> int:
-    """The smallest size ≥ n of the form {4, 5, 6, 7}·2ᵏ (≥ 64): few compiled shapes,
-    at most 25 % padding."""
-    size = 64
-    while size < n:
-        size *= 2
-    for quarter in (4, 5, 6, 7):
-        if quarter * size // 8 >= n:
-            return max(64, quarter * size // 8)
-    return size
-
-
 def _in_order(values: dict, names) -> dict:
     """`values` as floats, keys in the order of `names` first (a program's output dict
     comes back with its keys sorted)."""
@@ -287,17 +275,17 @@ def crossing_solve(
     ys = np.full((grid.shape[0], n_base), np.nan)
     info = {"n_accepted": n, "double_crossings": 0, "interpolant_mismatch": 0.0, "mode_inconsistencies": 0}
     if n > 0:
-        size = _bucket(n)
-        pad = lambda a: np.concatenate([a, np.repeat(a[-1:], size - a.shape[0], axis=0)])  # noqa: E731
+        size = bucket_size(n)
+        pad = lambda a: jnp.asarray(padded(a, size))  # noqa: E731
         covered = grid <= t_last
+        n_covered = int(np.sum(covered))
         sample_step = np.clip(np.searchsorted(step_ts[1:], grid[covered]), 0, n - 1)
         times, onset, velocity, mismatch, samples = _retake_steps(
-            scenario, options, jnp.asarray(pad(step_ts[:-1])), jnp.asarray(pad(step_ts[1:])),
-            jnp.asarray(pad(step_ys[:-1])), jnp.asarray(pad(step_ys[1:])),
-            jnp.asarray(sample_step), jnp.asarray(grid[covered]),
+            scenario, options, pad(step_ts[:-1]), pad(step_ts[1:]), pad(step_ys[:-1]), pad(step_ys[1:]),
+            jnp.asarray(padded(sample_step, bucket_size(n_covered))), padded_grid(grid[covered]),
         )
         times, onset, velocity = (np.asarray(a)[:n] for a in (times, onset, velocity))
-        ys[covered] = np.asarray(samples)
+        ys[covered] = np.asarray(samples)[:n_covered]
         info["interpolant_mismatch"] = float(np.max(np.asarray(mismatch)[:n]))
         found = np.isfinite(times)
         info["double_crossings"] = int(np.sum(np.sum(found, axis=2) >= 2))

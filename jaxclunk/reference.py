@@ -93,14 +93,29 @@ def sample_grid(t0: float, t1: float, sample_dt: float) -> np.ndarray:
     return np.arange(t0, t1 + 0.5 * sample_dt, sample_dt).clip(t0, t1)
 
 
+def bucket_size(n: int) -> int:
+    """The smallest size ≥ n of the form {4, 5, 6, 7}·2ᵏ (≥ 64). Array lengths are shapes
+    of a compiled program: padded to these, lengths of one bucket run one program (few
+    compiled shapes, at most 25 % padding)."""
+    size = 64
+    while size < n:
+        size *= 2
+    for quarter in (4, 5, 6, 7):
+        if quarter * size // 8 >= n:
+            return max(64, quarter * size // 8)
+    return size
+
+
+def padded(a: np.ndarray, size: int) -> np.ndarray:
+    """`a` with its last row repeated up to `size` rows."""
+    return np.concatenate([a, np.repeat(a[-1:], size - a.shape[0], axis=0)])
+
+
 def padded_grid(grid: np.ndarray) -> jnp.ndarray:
-    """`grid` [s] padded with its last time to the next power of two of its length (at
-    least 64): the length is a shape of the compiled segment, so horizons and sample
-    intervals of the same bucket (4601 and 5001 samples: 8192) run one program. The
-    padding is sampled at the last time, and only by a segment that reaches it."""
-    n = len(grid)
-    size = max(64, 1 << (n - 1).bit_length())
-    return jnp.asarray(np.concatenate([grid, np.full(size - n, grid[-1])]))
+    """Sample times `grid` [s] padded with the last one to `bucket_size`: 4601 and 5001
+    samples both run the 5120-sample segment. The padding is sampled at the last time,
+    and only by a segment that reaches it."""
+    return jnp.asarray(padded(grid, bucket_size(len(grid))))
 
 
 def _lash_force(scenario: Scenario, law: str, modes):

@@ -17,7 +17,8 @@ import pytest
 
 import jaxclunk  # noqa: F401  (float64)
 from jaxclunk import _exported
-from jaxclunk.crossings import PIECES, _bucket, flank_crossings
+from jaxclunk.crossings import PIECES, flank_crossings
+from jaxclunk.reference import bucket_size
 from jaxclunk.metrics import measure
 from jaxclunk.scenario import hill_crest
 
@@ -108,7 +109,7 @@ def test_flank_crossings_vmaps_over_steps():
 
 @pytest.mark.parametrize("n", [1, 63, 64, 65, 100, 13062, 400_000])
 def test_bucket(n):
-    size = _bucket(n)
+    size = bucket_size(n)
     assert size >= n and size >= 64
     assert n < 64 or size <= 1.25 * n + 1
 
@@ -198,22 +199,35 @@ def half_tolerance_json():
     return _simulate_json("--tolerance-scale", "0.5")
 
 
+def _states_its_solve(out, scale):
+    s = out["solver"]
+    assert (s["method"], s["solver"], s["n_segments"], s["result"]) == ("crossings", "rodas5p", 1, "successful")
+    assert s["rtol"] == pytest.approx(1e-6 * scale, rel=1e-12)  # the scaling itself: exact but for rounding
+    assert s["atol_angle"] == pytest.approx(1e-9 * scale, rel=1e-12)
+    for mesh in out["meshes"].values():  # 50 ms into the crest both stay on the drive flank
+        assert mesh["n_impacts"] == 0 and mesh["first_separation"] is None
+        assert mesh["time_in_clearance"] == 0.0
+
+
 def test_simulate_json_states_its_solve(half_tolerance_json):
     """One smoothed solve whose method, solver and tolerances are in metrics['solver'];
-    --tolerance-scale scales `SolverOptions()`, by SIMULATE_TOLERANCE_SCALE by default;
-    --no-surrogates leaves their block out."""
+    --tolerance-scale scales `SolverOptions()`, by SIMULATE_TOLERANCE_SCALE by default
+    (tolerances are values of the program: both runs are one compiled solve)."""
     from jaxclunk.cli import SIMULATE_TOLERANCE_SCALE
 
-    default = _simulate_json("--no-surrogates")
-    assert "surrogates" not in default and "surrogates" in half_tolerance_json
-    for out, scale in ((half_tolerance_json, 0.5), (default, SIMULATE_TOLERANCE_SCALE)):
-        s = out["solver"]
-        assert (s["method"], s["solver"], s["n_segments"], s["result"]) == ("crossings", "rodas5p", 1, "successful")
-        assert s["rtol"] == pytest.approx(1e-6 * scale, rel=1e-12)  # the scaling itself: exact but for rounding
-        assert s["atol_angle"] == pytest.approx(1e-9 * scale, rel=1e-12)
-        for mesh in out["meshes"].values():  # 50 ms into the crest both stay on the drive flank
-            assert mesh["n_impacts"] == 0 and mesh["first_separation"] is None
-            assert mesh["time_in_clearance"] == 0.0
+    assert "surrogates" in half_tolerance_json
+    _states_its_solve(half_tolerance_json, 0.5)
+    _states_its_solve(_simulate_json(), SIMULATE_TOLERANCE_SCALE)
+
+
+@pytest.mark.slow  # 30 s: the solve without the accumulators is a program of its own
+def test_simulate_json_without_surrogates():
+    """--no-surrogates leaves their block out, and the solve is stated as with them."""
+    from jaxclunk.cli import SIMULATE_TOLERANCE_SCALE
+
+    out = _simulate_json("--no-surrogates")
+    assert "surrogates" not in out
+    _states_its_solve(out, SIMULATE_TOLERANCE_SCALE)
 
 
 def test_simulate_json_surrogates_come_from_the_same_solve(half_tolerance_json):
