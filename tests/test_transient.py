@@ -8,8 +8,6 @@ the spec's with the tip-out and the brake moved 3.7 s earlier (tip-out and tap a
 release at 0.78 s, horizon 1.3 s): the same events after a shorter quasi-static start.
 """
 
-import equinox as eqx
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -31,8 +29,12 @@ FULL = {"throttle_tip_out_time": 4.0, "brake_tap_time": 4.0, "brake_release_time
 
 
 def scenario(*, drag=2.0, eps=DEFAULT_EPS, short=False):
-    s = set_parameters(hill_crest(), {"turbine_drag": drag, "epsilon": eps, **(SHORT if short else FULL)})
-    return eqx.tree_at(lambda s: s.t1, s, jnp.asarray(1.3 if short else 5.0))
+    """The crest at `drag` and `eps`, full or short; built as every other test builds a
+    crest (`hill_crest(t1=...)`: strongly typed float64 leaves), so its solves share their
+    compiled programs with the other files' (a weakly typed `jnp.asarray(5.0)` horizon is
+    another program: 15 s of XLA for `simulate` alone)."""
+    return set_parameters(hill_crest(t1=1.3 if short else 5.0),
+                          {"turbine_drag": drag, "epsilon": eps, **(SHORT if short else FULL)})
 
 
 def solve(s, law, options=None):
@@ -109,12 +111,18 @@ def test_several_clunk_events_within_a_quarter_second(high_drag, mesh):
 
 @pytest.mark.parametrize("mesh", MESHES)
 def test_low_drag_gives_more_clunk(high_drag, low_drag, mesh):
-    """D = 0.5 damps shuffle less: more clunk events, and the gears already separate
-    from the tip-out, before the brake release."""
-    n_high = high_drag[1]["meshes"][mesh]["n_events"]
-    n_low = low_drag[1]["meshes"][mesh]["n_events"]
-    assert n_low > n_high
+    """D = 0.5 damps shuffle less: the gears separate from the tip-out and clunk before
+    the brake release, where at D = 2 nothing has separated yet. Compared by what happens
+    before the release: the totals over the rattle are chaotic single solves (clunk
+    events at D = 0.5, native and AVX2 arithmetic: transmission 22 and 33, final drive 7
+    and 6; at D = 2: 7 and 4 in both), a count that moved by half with the last bits.
+    Before the release, measured on both paths: transmission 7 and 8 events, final drive
+    2 and 2 (the first at 4.302 s, 3.4 cm/s), against none at D = 2."""
+    def before_release(solved):
+        return [e for e in solved[1]["meshes"][mesh]["events"] if e["t"] < RELEASE]
+
     assert low_drag[1]["meshes"][mesh]["first_separation"] < RELEASE
+    assert len(before_release(low_drag)) >= 1 and before_release(high_drag) == []
 
 
 def test_group_bursts_reengagement_and_energy():
