@@ -150,6 +150,11 @@ def central_differences(scenario, level):
     return out
 
 
+#: The pointwise derivative against central differences of every metric to 1e-3: slow (2.5
+#: min, two programs and six tangent solves of the crest). The default run checks the same
+#: derivative on the crest against the exact reference's differences (below), and the
+#: smoothed sensitivities, the default, against theirs (tests/test_smoothing.py).
+@pytest.mark.slow
 @pytest.mark.parametrize("metric", METRICS)
 def test_gradient_matches_central_differences(tight, rounding, central_differences, level, metric):
     """|mean ∂m/∂p − FD| ≤ 1e-3 |FD| + 2 |FD(h₁) − FD(h₂)| + 2 s.e.: 1e-3 relative, widened
@@ -173,6 +178,7 @@ def test_gradient_matches_central_differences(tight, rounding, central_differenc
     assert checked >= 2
 
 
+@pytest.mark.slow  # with the test above: its fixtures
 def test_impact_energy_gradient_without_widening(rounding, central_differences, level):
     """The headline metric against the relative criterion (×1.5) and the rounding-level
     standard error alone, without the finite difference's spread: the transmission's
@@ -292,26 +298,33 @@ SHORT = ["--t1", "0.85", "--set", "throttle_tip_out_time=0.3", "--set", "brake_t
          "--set", "brake_release_time=0.78"]
 
 
+#: The CLI check's parameters and samples: 2 × (16 + 1) = 34 lanes, the design study's
+#: batch below (two parameters at the default 16 samples), so the two run one compiled
+#: program (20 s of XLA less).
+CLI_NAMES, CLI_SAMPLES = ("turbine_drag", "brake_release_time"), 16
+
+
 def test_cli_sensitivity_json_matches_the_api(capsys, scenario):
     """`jaxclunk sensitivity --json` at the short crest: the keys the issue names, with
     the smoothing's standard errors, and every gradient and elasticity equal to the API's
     at the same smoothing, to 1e-9 (the same program: equal but for the JSON's rounding)."""
-    argv = ["sensitivity", "--metric", "final_drive.time_in_clearance", *SHORT, "--json", "--samples", "8"]
-    for name in NAMES:
+    argv = ["sensitivity", "--metric", "final_drive.time_in_clearance", *SHORT, "--json",
+            "--samples", str(CLI_SAMPLES)]
+    for name in CLI_NAMES:
         argv += ["--param", name]
     code = cli.main(argv)
     out = json.loads(capsys.readouterr().out)
     assert code == 0
     assert set(out) >= {"metric", "value", "gradients", "elasticities", "standard_errors", "smoothing"}
-    assert out["smoothing"] == {"scale": 0.01, "samples": 8, "estimator": "zeroth_order", "seed": 0,
+    assert out["smoothing"] == {"scale": 0.01, "samples": CLI_SAMPLES, "estimator": "zeroth_order", "seed": 0,
                                 "design": "separate"}
-    assert list(out["gradients"]) == list(NAMES) == list(out["standard_errors"]) == list(out["elasticities"])
+    assert list(out["gradients"]) == list(CLI_NAMES) == list(out["standard_errors"]) == list(out["elasticities"])
     assert out["mode"] == "none" and out["solver"]["result"] == "successful"  # a regression: no tangents
     assert "pointwise" not in out and all(0 <= r <= 1 for r in out["roughness"].values())
     assert out["epsilon"] == GRADIENT_EPSILON  # not the scenario default: see GRADIENT_EPSILON
-    ref = gradient(scenario, "final_drive.time_in_clearance", NAMES, smoothing=Smoothing(samples=8))
+    ref = gradient(scenario, "final_drive.time_in_clearance", CLI_NAMES, smoothing=Smoothing(samples=CLI_SAMPLES))
     assert abs(out["value"] - ref.metric_value[0]) < 1e-9 * ref.metric_value[0]
-    for i, name in enumerate(NAMES):
+    for i, name in enumerate(CLI_NAMES):
         assert abs(out["gradients"][name] - ref.gradient[0, i]) < 1e-9 * np.abs(ref.gradient[0]).max(), name
         assert out["standard_errors"][name] == pytest.approx(ref.standard_error[0, i], rel=1e-9, abs=1e-300)
         e = ref.gradient[0, i] * float(get_parameter(scenario, name)) / ref.metric_value[0]

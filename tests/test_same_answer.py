@@ -6,7 +6,8 @@ The horizons include the brake release, so the rattle (a chaotic phase that turn
 last-bit difference into tens of per cent of the totals) is in: bitwise equality of the
 totals is the check, `assert_array_equal`, with no tolerance. The full check of the
 issue (the crest to 4.6 s, chunks 1, 2, 3, 6 and 8, two devices, two workers) is slow; the
-default run checks the same on the short crest (release at 0.78 s, t1 = 1.0 s).
+default run checks the same on the short crest (release at 0.78 s, t1 = 1.0 s), but for
+the workers.
 """
 
 import subprocess
@@ -62,7 +63,7 @@ def cli_sweep(tmp_path, *argv):
     return load(nc), proc.stdout
 
 
-def check_layouts(base, cli_horizon, chunks, tmp_path):
+def check_layouts(base, cli_horizon, chunks, tmp_path, workers=True):
     variants = Variants.linspace(GRID)
     reference = alone(base, variants)
     assert np.all(reference[2] == 0)
@@ -73,18 +74,23 @@ def check_layouts(base, cli_horizon, chunks, tmp_path):
     two, out = cli_sweep(tmp_path, *GRID_CLI, *cli_horizon, "--chunk", "6", "--devices", "2")
     assert "on 2 device(s)" in out
     assert_same(two, reference)
-    workers, out = cli_sweep(tmp_path, *GRID_CLI, *cli_horizon, "--chunk", "3", "--workers", "2")
-    assert "on 2 worker process(es)" in out
-    assert_same(workers, reference)
+    if workers:
+        on_workers, out = cli_sweep(tmp_path, *GRID_CLI, *cli_horizon, "--chunk", "3", "--workers", "2")
+        assert "on 2 worker process(es)" in out
+        assert_same(on_workers, reference)
     return reference
 
 
 @needs_twice_rounded
 def test_short_crest_same_answer_in_every_layout(tmp_path):
-    """Short crest through its rattle: chunks of 1, 3 and 8 (padded) in process, 6 over two
-    devices, 3 on two Dask workers: every metric and step count of every variant is the
-    one `simulate` gives it alone."""
-    metrics, _, _ = check_layouts(short_hill_crest(t1=1.0), SHORT_CLI, (1, 3, 8), tmp_path)
+    """Short crest through its rattle: chunks of 1 (the unbatched program) and 3 in
+    process, 6 over two devices: every metric and step count of every variant is the one
+    `simulate` gives it alone. Left to the slow test below, each 20-45 s: padding (a
+    padded lane alone equals it in a batch: tests/test_batch.py) and Dask workers (they
+    run the in-process program on unpickled inputs; that they give its bits is checked by
+    tests/test_distributed.py before the rattle, where an input one ulp off would still
+    show in the last bits)."""
+    metrics, _, _ = check_layouts(short_hill_crest(t1=1.0), SHORT_CLI, (1, 3), tmp_path, workers=False)
     assert np.all(metrics["transmission.onsets"] > 1)  # the rattle is in
 
 
