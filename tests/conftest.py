@@ -38,14 +38,15 @@ SOLVES = {"test_same_answer.py", "test_transient.py", "test_rosenbrock.py", "tes
 
 #: Files by their time in a cold run (compiles included), longest first: pytest-xdist hands
 #: whole files (`--dist loadfile`) to whichever worker is free in collection order, so the
-#: longest start first and the short ones fill in at the end (measured 2026-12-19, cold,
-#: seconds: gradients 434, transient 239, energy 189, same_answer 180, studies 158,
-#: crossings 140, smoothing 120, rosenbrock 104, batch 97, cache 72, distributed 58,
-#: notebooks 42; the rest below 30). In xdist's default order (most tests first) the 434 s
-#: file started late: 1146 s of wall time for about 1880 s of test time on two workers.
-LONGEST_FIRST = ("test_gradients.py", "test_transient.py", "test_energy.py", "test_same_answer.py",
-                 "test_studies.py", "test_crossings.py", "test_smoothing.py", "test_rosenbrock.py",
-                 "test_batch.py", "test_cache.py", "test_distributed.py", "test_notebooks.py")
+#: longest start first and the short ones fill in at the end (measured in a fresh clone at
+#: b35c947, seconds: transient 228, gradients 216, energy 191, studies 157, rosenbrock 114,
+#: same_answer 85, batch 69, smoothing 68, crossings 66, distributed 60, notebooks 44; the
+#: rest below 45). In xdist's default order (most tests first) a 434 s file once started
+#: late: 1146 s of wall time for about 1880 s of test time on two workers.
+LONGEST_FIRST = ("test_transient.py", "test_gradients.py", "test_energy.py", "test_rosenbrock.py",
+                 "test_studies.py", "test_same_answer.py", "test_batch.py", "test_crossings.py",
+                 "test_distributed.py", "test_notebooks.py", "test_field_derivatives.py", "test_smoothing.py",
+                 "test_cache.py")
 
 
 def pytest_collection_modifyitems(config, items):

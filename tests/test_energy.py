@@ -195,7 +195,11 @@ def test_short_hill_crest_laws_agree(short_balances):
     assert smoothed["dissipated_total"] == pytest.approx(exact["dissipated_total"], rel=1e-3)
 
 
-@pytest.mark.parametrize("law,events", [("exact", None), ("smoothed", None), ("smoothed", True)])
+#: The smoothed law in the event loop is slow (40 s: a segment program of its own): the
+#: default run closes the balance of the smoothed law in one solve and of the exact law in
+#: the event loop, the two pieces it combines.
+@pytest.mark.parametrize("law,events", [("exact", None), ("smoothed", None),
+                                        pytest.param("smoothed", True, marks=pytest.mark.slow)])
 def test_full_hill_crest_balance(law, events):
     r = energy.energy_balance(hill_crest(), law, events=events)
     assert r["result"] == "successful"

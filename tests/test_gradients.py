@@ -241,8 +241,7 @@ def test_smoothed_gradient_agrees_with_exact_reference_differences(scenario):
         assert m["solver"]["result"] == "successful"
         exact.append(m["meshes"]["final_drive"]["time_in_clearance"])
     fd_exact = (exact[1] - exact[0]) / (2 * h)
-    g = gradient(scenario, metric_names(scenario, POINTWISE), NAMES, smoothing=None,
-                 surrogates=POINTWISE)[metric].gradient[0, NAMES.index(name)]
+    g = gradient(scenario, metric, [name], smoothing=None, surrogates=POINTWISE).gradient[0, 0]  # one tangent
     assert np.sign(g) == np.sign(fd_exact) and abs(g - fd_exact) <= 0.2 * abs(fd_exact), (g, fd_exact)
 
 

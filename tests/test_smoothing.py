@@ -295,6 +295,8 @@ def test_a_settled_top_is_reported_as_such():
     assert two[-1].startswith("the top 2 is NOT settled") and two[-2].endswith("≈ next") and not two[-3].endswith("≈ next")
 
 
+@pytest.mark.slow  # 35 s: a 65-lane program of its own; the joint design is checked on analytic
+# functions above, and on the crest by the slow blend test below
 def test_every_parameter_jointly_on_the_crest(crest):
     """`gradient` with no parameter list and a smoothing takes every default parameter
     but those that are 0 (a relative jitter of 0 is none: the right driveshaft's damping),

@@ -158,6 +158,8 @@ def test_convergence_study(tmp_path):
     assert "ε = 1e-08 m" in md
 
 
+@pytest.mark.slow  # 40 s: the script's own run. The default run keeps one study end to end (the crest,
+# above), the response lag is smooth, and its clunk claim compares two single chaotic solves
 def test_brake_release_study(tmp_path):
     rows, _ = _run_quick("brake_release", tmp_path,
                          ("release_duration", "tap_level", "deceleration", "mesh_displacement_fast_vs_slow"))
@@ -172,6 +174,8 @@ def test_brake_release_study(tmp_path):
     assert energy[0] > 0.1 and energy[1] < 0.5 * energy[0]
 
 
+@pytest.mark.slow  # 40 s: the script's own run; its modal claims are checked in the default run by
+# tests/test_linear.py (drag damps shuffle; damping ratios against the element dampings)
 def test_drag_vs_axle_damping_study(tmp_path):
     rows, _ = _run_quick("drag_vs_axle_damping", tmp_path,
                          ("clunk_vs_damping", "modal_damping", "mesh_displacement_axle_damping"))
