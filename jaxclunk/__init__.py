@@ -9,6 +9,8 @@ thread pool (`jaxclunk._runtime`: 2× faster for jaxclunk's loops of tiny kernel
 `JAXCLUNK_XLA_CPU_POOL=default` opts out).
 """
 
+from typing import TYPE_CHECKING
+
 import jax
 
 jax.config.update("jax_enable_x64", True)
@@ -20,23 +22,53 @@ _install_runtime()
 
 enable_compilation_cache()
 
-from .elements import Damper, GearMesh, Inertia, Shaft, Spring  # noqa: E402
-from .model import Model  # noqa: E402
-from .presets import at_second_gear  # noqa: E402
-from .linear import Modes, modal_analysis, damping_ratios, undamped_modes  # noqa: E402
-from .calibration import calibrate_damping  # noqa: E402
+from .elements import Damper as Damper, GearMesh as GearMesh, Inertia as Inertia, Shaft as Shaft  # noqa: E402
+from .elements import Spring as Spring  # noqa: E402
+from .model import Model as Model  # noqa: E402
+from .presets import at_second_gear as at_second_gear  # noqa: E402
+from .linear import Modes as Modes, damping_ratios as damping_ratios, modal_analysis as modal_analysis  # noqa: E402
+from .linear import undamped_modes as undamped_modes  # noqa: E402
+from .calibration import calibrate_damping as calibrate_damping  # noqa: E402
 
-__all__ = [
-    "Damper",
-    "GearMesh",
-    "Inertia",
-    "Shaft",
-    "Spring",
-    "Model",
-    "at_second_gear",
-    "Modes",
-    "modal_analysis",
-    "damping_ratios",
-    "undamped_modes",
-    "calibrate_damping",
-]
+#: The rest of the public API, {name: module}, imported on first use (`jc.simulate`):
+#: the solver modules build their default `SolverOptions` (arrays) when imported, which
+#: starts XLA's CPU client, and the CLI must set the device count (`--devices`) before.
+_LAZY = {
+    "Scenario": "scenario", "hill_crest": "scenario", "short_hill_crest": "scenario", "get_parameter": "scenario",
+    "set_parameter": "scenario", "set_parameters": "scenario",
+    "SolverOptions": "solver", "Surrogates": "surrogates", "Simulation": "simulate", "simulate": "simulate",
+    "measure": "metrics", "SweepResult": "batch", "Variants": "batch", "sweep": "batch", "Smoothing": "smoothing",
+    "gradient": "sensitivity", "gradients": "sensitivity", "sensitivity_map": "sensitivity",
+    "sobol_indices": "global_sensitivity", "optimise": "design", "energy_balance": "energy",
+}
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'jaxclunk' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
+
+
+if TYPE_CHECKING:  # for type checkers and editors: the same names, eagerly
+    from .batch import SweepResult as SweepResult, Variants as Variants, sweep as sweep
+    from .design import optimise as optimise
+    from .energy import energy_balance as energy_balance
+    from .global_sensitivity import sobol_indices as sobol_indices
+    from .metrics import measure as measure
+    from .scenario import Scenario as Scenario, get_parameter as get_parameter, hill_crest as hill_crest
+    from .scenario import set_parameter as set_parameter, set_parameters as set_parameters
+    from .scenario import short_hill_crest as short_hill_crest
+    from .sensitivity import gradient as gradient, gradients as gradients, sensitivity_map as sensitivity_map
+    from .simulate import Simulation as Simulation, simulate as simulate
+    from .smoothing import Smoothing as Smoothing
+    from .solver import SolverOptions as SolverOptions
+    from .surrogates import Surrogates as Surrogates
