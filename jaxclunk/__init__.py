@@ -29,6 +29,9 @@ from .presets import at_second_gear as at_second_gear  # noqa: E402
 from .linear import Modes as Modes, damping_ratios as damping_ratios, modal_analysis as modal_analysis  # noqa: E402
 from .linear import undamped_modes as undamped_modes  # noqa: E402
 from .calibration import calibrate_damping as calibrate_damping  # noqa: E402
+# eager, as its name is also its module's: once `jaxclunk.simulate` (the module) is imported,
+# the package attribute would be the module, and `__getattr__` never asked
+from .simulate import Simulation as Simulation, simulate as simulate  # noqa: E402
 
 #: The rest of the public API, {name: module}, imported on first use (`jc.simulate`):
 #: the solver modules build their default `SolverOptions` (arrays) when imported, which
@@ -36,7 +39,7 @@ from .calibration import calibrate_damping as calibrate_damping  # noqa: E402
 _LAZY = {
     "Scenario": "scenario", "hill_crest": "scenario", "short_hill_crest": "scenario", "get_parameter": "scenario",
     "set_parameter": "scenario", "set_parameters": "scenario",
-    "SolverOptions": "solver", "Surrogates": "surrogates", "Simulation": "simulate", "simulate": "simulate",
+    "SolverOptions": "solver", "Surrogates": "surrogates",
     "measure": "metrics", "SweepResult": "batch", "Variants": "batch", "sweep": "batch", "Smoothing": "smoothing",
     "gradient": "sensitivity", "gradients": "sensitivity", "sensitivity_map": "sensitivity",
     "sobol_indices": "global_sensitivity", "optimise": "design", "energy_balance": "energy",
@@ -68,7 +71,6 @@ if TYPE_CHECKING:  # for type checkers and editors: the same names, eagerly
     from .scenario import set_parameter as set_parameter, set_parameters as set_parameters
     from .scenario import short_hill_crest as short_hill_crest
     from .sensitivity import gradient as gradient, gradients as gradients, sensitivity_map as sensitivity_map
-    from .simulate import Simulation as Simulation, simulate as simulate
     from .smoothing import Smoothing as Smoothing
     from .solver import SolverOptions as SolverOptions
     from .surrogates import Surrogates as Surrogates

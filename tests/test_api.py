@@ -22,6 +22,8 @@ PUBLIC = {
 
 
 def test_public_names_are_the_modules_objects():
+    for module in set(PUBLIC.values()):  # submodules imported first: their names must not shadow the API's
+        importlib.import_module(f"jaxclunk.{module}")
     for name, module in PUBLIC.items():
         assert getattr(jc, name) is getattr(importlib.import_module(f"jaxclunk.{module}"), name), name
 
