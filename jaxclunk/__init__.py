@@ -33,7 +33,7 @@ from .calibration import calibrate_damping as calibrate_damping  # noqa: E402
 # the package attribute would be the module, and `__getattr__` never asked
 from .simulate import Simulation as Simulation, simulate as simulate  # noqa: E402
 
-#: The rest of the public API, {name: module}, imported on first use (`jc.simulate`):
+#: The rest of the public API, {name: module}, imported on first use (`jc.sweep`):
 #: the solver modules build their default `SolverOptions` (arrays) when imported, which
 #: starts XLA's CPU client, and the CLI must set the device count (`--devices`) before.
 _LAZY = {
