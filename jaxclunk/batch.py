@@ -16,8 +16,9 @@ With several XLA host devices (`jax.config.update("jax_num_cpu_devices", 2)` rig
 importing JAX, or `XLA_FLAGS=--xla_force_host_platform_device_count=2`; `jaxclunk sweep
 --devices`) each chunk is split across them: an equal share of the lanes per device, each
 device looping over its own share until its lanes are done (`solve_lanes`, `jax.shard_map`).
-A Rosenbrock solver (fixed work per step) then uses both cores; with Kvaerno5 the nested Newton loops stalled, so sweeps with the
-other solvers stay on the first device unless `devices` says otherwise.
+A Rosenbrock solver (fixed work per step) then uses both cores; with Kvaerno5 the nested
+Newton loops stalled, so sweeps with the other solvers stay on the first device unless
+`devices` says otherwise.
 
 A variant whose solve fails keeps its diffrax result code and is flagged; its metrics
 are NaN and `SweepResult.ok` is False there, so statistics can exclude it.

@@ -52,7 +52,7 @@ from diffrax._root_finder import use_stepsize_tol
 from ._exported import cached_program
 from .contact import GAP, NEG_CONTACT, POS_CONTACT
 from .dynamics import deformations, split_state
-from .reference import REFERENCE_OPTIONS, EventSolution, Transition, bucket_size, padded, padded_grid, sample_grid
+from .reference import REFERENCE_OPTIONS, EventSolution, Transition, bucket_size, padded, sample_grid
 from .scenario import Scenario
 from .simulate import NoAccumulators, _diffeqsolve, lash_properties, mesh_names, smoothed_problem
 from .solver import SolverOptions, result_name
@@ -282,7 +282,7 @@ def crossing_solve(
         sample_step = np.clip(np.searchsorted(step_ts[1:], grid[covered]), 0, n - 1)
         times, onset, velocity, mismatch, samples = _retake_steps(
             scenario, options, pad(step_ts[:-1]), pad(step_ts[1:]), pad(step_ys[:-1]), pad(step_ys[1:]),
-            jnp.asarray(padded(sample_step, bucket_size(n_covered))), padded_grid(grid[covered]),
+            jnp.asarray(padded(sample_step)), jnp.asarray(padded(grid[covered])),
         )
         times, onset, velocity = (np.asarray(a)[:n] for a in (times, onset, velocity))
         ys[covered] = np.asarray(samples)[:n_covered]

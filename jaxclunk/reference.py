@@ -106,16 +106,12 @@ def bucket_size(n: int) -> int:
     return size
 
 
-def padded(a: np.ndarray, size: int) -> np.ndarray:
-    """`a` with its last row repeated up to `size` rows."""
+def padded(a: np.ndarray, size: int | None = None) -> np.ndarray:
+    """`a` with its last row repeated up to `size` rows (default `bucket_size(len(a))`):
+    padded sample times (4601 and 5001 samples: both 5120) run one compiled segment; the
+    padding is sampled at the last time, and only by a segment that reaches it."""
+    size = bucket_size(len(a)) if size is None else size
     return np.concatenate([a, np.repeat(a[-1:], size - a.shape[0], axis=0)])
-
-
-def padded_grid(grid: np.ndarray) -> jnp.ndarray:
-    """Sample times `grid` [s] padded with the last one to `bucket_size`: 4601 and 5001
-    samples both run the 5120-sample segment. The padding is sampled at the last time,
-    and only by a segment that reaches it."""
-    return jnp.asarray(padded(grid, bucket_size(len(grid))))
 
 
 def _lash_force(scenario: Scenario, law: str, modes):
@@ -250,7 +246,7 @@ def event_driven_solve(
     names = mesh_names(scenario)
     t0, t1 = float(scenario.t0), float(scenario.t1)
     grid_np = sample_grid(t0, t1, sample_dt)
-    grid = padded_grid(grid_np)
+    grid = jnp.asarray(padded(grid_np))
     if law == "exact":
         y, _ = quasi_static_state(scenario)
     else:

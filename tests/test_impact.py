@@ -260,12 +260,12 @@ def test_clipped_restitution_smoothed(bounces, zeta, eps):
 
 
 def test_sample_grids_of_one_bucket_share_a_shape():
-    """The segment's sample times are padded to `bucket_size` with the last time: 4601 and
-    5001 samples both run the 5120-sample program, and the padding never precedes a real
-    sample (diffrax needs non-decreasing times)."""
+    """Sample times are padded to `bucket_size` with the last time: 4601 and 5001 samples
+    both run the 5120-sample program, and the padding never precedes a real sample
+    (diffrax needs non-decreasing times)."""
     for n, size in ((1, 64), (64, 64), (65, 80), (851, 896), (4601, 5120), (5001, 5120)):
         grid = np.linspace(0.0, 1.0, n)
-        padded = np.asarray(reference.padded_grid(grid))
+        padded = reference.padded(grid)
         assert padded.shape == (size,) and reference.bucket_size(n) == size, n
         np.testing.assert_array_equal(padded[:n], grid)
         assert np.all(padded[n:] == grid[-1]) and np.all(np.diff(padded) >= 0)

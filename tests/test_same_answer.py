@@ -7,7 +7,7 @@ last-bit difference into tens of per cent of the totals) is in: bitwise equality
 totals is the check, `assert_array_equal`, with no tolerance. The full check of the
 issue (the crest to 4.6 s, chunks 1, 2, 3, 6 and 8, two devices, two workers) is slow; the
 default run checks the same on the short crest (release at 0.78 s, t1 = 1.0 s), but for
-the workers.
+padding and the workers.
 """
 
 import subprocess
