@@ -1,17 +1,17 @@
 """Baseline for benchmarks/batch.py: jaxclunk's smoothed model written as a CasADi SX
 expression and integrated by CVODES (SUNDIALS) through `casadi.integrator`.
 
-The translator reads the numbers of a `jaxclunk.scenario.Scenario` and writes the same
-vector field as `jaxclunk.simulate._solve` integrates, term by term:
+The translator reads the numbers of a `jaxclunk.scenario.scenario.Scenario` and writes the same
+vector field as `jaxclunk.solve.smoothed.integrate` integrates, term by term:
 
-- `jaxclunk.dynamics.vector_field`: twist coordinates, element forces F = k x + c ẋ with
-  B, k, c from the `Model`, the smoothed lash law of `jaxclunk.contact` on the lash
+- `jaxclunk.solve.dynamics.vector_field`: twist coordinates, element forces F = k x + c ẋ with
+  B, k, c from the `Model`, the smoothed lash law of `jaxclunk.model.contact` on the lash
   elements, J θ̈ = τ_ext − Bᵀ F; engine map (bilinear, clamped: written as a sum of
   tensor-product hat functions, which is bilinear interpolation), firing harmonics,
   turbine drag and its mean-speed low-pass, brake and throttle knot profiles
   (`jnp.interp`, held at the ends: a sum of clipped ramps), parabolic hill, road load;
-- the online surrogates of `jaxclunk.surrogates.Surrogates.rates`, with the vehicle jerk
-  of `jaxclunk.simulate.wheel_jerk` (directional derivatives by `casadi.jtimes`).
+- the online surrogates of `jaxclunk.metrics.surrogates.Surrogates.rates`, with the vehicle jerk
+  of `jaxclunk.solve.smoothed.wheel_jerk` (directional derivatives by `casadi.jtimes`).
 
 Swept parameters (named scenario parameters, e.g. lash_transmission, turbine_drag,
 brake_release_time) are CasADi parameters `p`, so one integrator, built once, solves
@@ -39,13 +39,14 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxclunk  # noqa: F401  (float64)
-from jaxclunk.dynamics import quasi_static_state, vector_field
-from jaxclunk.excitations import GRAVITY, RAD_S_TO_RPM, PiecewiseLinear
-from jaxclunk.presets import MESHES
-from jaxclunk.scenario import get_parameter, set_parameters
-from jaxclunk.simulate import SurrogateRates, augmented_field, lash_properties, mesh_names, smoothed_lash_force
-from jaxclunk.solver import SolverOptions
-from jaxclunk.surrogates import Surrogates
+from jaxclunk.solve.dynamics import quasi_static_state, vector_field
+from jaxclunk.scenario.excitations import GRAVITY, RAD_S_TO_RPM, PiecewiseLinear
+from jaxclunk.model.presets import MESHES
+from jaxclunk.scenario.parameters import get_parameter, set_parameters
+from jaxclunk.metrics.surrogates import SurrogateRates
+from jaxclunk.solve.smoothed import augmented_field, lash_properties, mesh_names, smoothed_lash_force
+from jaxclunk.solve.options import SolverOptions
+from jaxclunk.metrics.surrogates import Surrogates
 
 
 # --- smooth functions, written so that neither they nor their derivatives overflow ----
@@ -61,7 +62,7 @@ def sigmoid(z):
 
 
 def sp_over_sigmoid(z):
-    """sp(z)/σ(z) as `jaxclunk.contact._sp_over_sigmoid`."""
+    """sp(z)/σ(z) as `jaxclunk.model.contact._sp_over_sigmoid`."""
     neg = z < 0
     u = ca.exp(ca.fmin(z, 0))
     small = u < 1e-8
@@ -249,7 +250,7 @@ class CasadiModel:
             self.atol = np.asarray(self.options.atol_vector(n), dtype=float)
             return
 
-        # vehicle jerk (jaxclunk.simulate.wheel_jerk): d/dt of the wheel's torque balance
+        # vehicle jerk (jaxclunk.solve.smoothed.wheel_jerk): d/dt of the wheel's torque balance
         xs, xds, dxs, dxds = (ca.SX.sym(nm, B.shape[0]) for nm in ("xs", "xds", "dxs", "dxds"))
         Fdot_fn = ca.Function("Fdot", [xs, xds, dxs, dxds, p],
                               [ca.jtimes(forces(xs, xds), ca.vertcat(xs, xds), ca.vertcat(dxs, dxds))])
@@ -265,7 +266,7 @@ class CasadiModel:
         tau_dot = taudot_fn(t, theta, omega, pos, wbar, 1.0, omega, acc, s_dot, wbar_dot, p)
         jerk = r_w * (tau_dot - ca.mtimes(ca.DM(B[:, w]).T, Fdot)) / J[w]
 
-        # surrogates (jaxclunk.surrogates.Surrogates.rates)
+        # surrogates (jaxclunk.metrics.surrogates.Surrogates.rates)
         wid, pexp = float(sg.width), float(sg.exponent)
         vs, js = float(sg.velocity_scale), float(sg.jerk_scale)
         Jn = J

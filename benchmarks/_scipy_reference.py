@@ -3,15 +3,15 @@ scipy's Radau with event location and restarts (`ScipyRadauExact`) — and for
 benchmarks/batch.py — the smoothed model with the online surrogates, one Radau solve
 per variant (`ScipyRadauSmoothed`, at the end of this docstring).
 
-The model is jaxclunk's own: the right-hand side is `jaxclunk.dynamics.vector_field`
+The model is jaxclunk's own: the right-hand side is `jaxclunk.solve.dynamics.vector_field`
 with the exact lash force of the current contact modes
-(`jaxclunk.reference._lash_force(s, "exact", modes)`), jitted with `jax.jit` and
+(`jaxclunk.solve.reference.mode_lash_force(s, "exact", modes)`), jitted with `jax.jit` and
 called from scipy with numpy arrays; the Jacobian is `jax.jacfwd` of the same
 function, jitted, passed to Radau's `jac=`. The contact guards are
-`jaxclunk.reference._guards(s, "exact", y, modes)`, one scipy terminal event per guard
+`jaxclunk.solve.reference._guards(s, "exact", y, modes)`, one scipy terminal event per guard
 (direction −1: a guard crossing zero downward ends the mode, as in
-`jaxclunk.contact.exact_mode_guards`); at an event the modes switch by
-`jaxclunk.contact.next_mode` and `solve_ivp` restarts from the located event state.
+`jaxclunk.model.contact.exact_mode_guards`); at an event the modes switch by
+`jaxclunk.model.contact.next_mode` and `solve_ivp` restarts from the located event state.
 Same rtol and per-component atol vector as jaxclunk (`SolverOptions`), same start
 state (`quasi_static_state`) and initial modes (`_initial_modes`).
 
@@ -19,7 +19,7 @@ The modes are a traced argument, so each jitted function compiles once; `warm_up
 compiles them before anything is timed.
 
 `ScipyRadauSmoothed` integrates the state and right-hand side of
-`jaxclunk.simulate._solve` (`smoothed_field`: `vector_field` with the smoothed law,
+`jaxclunk.solve.smoothed.integrate` (`smoothed_field`: `vector_field` with the smoothed law,
 then the surrogate rates), rhs and `jax.jacfwd` Jacobian jitted once for all variants
 of a sweep (the scenario is a jit argument).
 """
@@ -36,12 +36,12 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 import jaxclunk  # noqa: F401  (float64)
-from jaxclunk import contact
-from jaxclunk.contact import GAP
-from jaxclunk.dynamics import deformations, quasi_static_state, split_state, vector_field
-from jaxclunk.reference import Transition, _guards, _initial_modes, _lash_force
-from jaxclunk.simulate import mesh_names
-from jaxclunk.solver import SolverOptions
+from jaxclunk.model import contact
+from jaxclunk.model.contact import GAP
+from jaxclunk.solve.dynamics import deformations, quasi_static_state, split_state, vector_field
+from jaxclunk.solve.reference import Transition, _guards, _initial_modes, mode_lash_force
+from jaxclunk.solve.smoothed import lash_properties, mesh_names
+from jaxclunk.solve.options import SolverOptions
 
 
 @dataclasses.dataclass
@@ -74,7 +74,7 @@ class ScipyRadauExact:
         self.n_guards = 2 * len(m.lash_elements)
 
         def f(t, y, modes):
-            return vector_field(s, t, y, _lash_force(s, "exact", modes))[0]
+            return vector_field(s, t, y, mode_lash_force(s, "exact", modes))[0]
 
         def g(y, modes):
             return jnp.stack(_guards(s, "exact", y, modes))
@@ -262,7 +262,7 @@ class ScipyRadauExact:
 
 class ScipyRadauSmoothed:
     """scipy Radau on jaxclunk's smoothed model with the online surrogates: the state and
-    right-hand side `jaxclunk.simulate._solve` integrates (`vector_field` with
+    right-hand side `jaxclunk.solve.smoothed.integrate` integrates (`vector_field` with
     `smoothed_lash_force`, then `Surrogates.rates` with `wheel_jerk`), one solve from
     t0 to t1 with no events, same rtol, per-component atol (`atol_vector` with the
     surrogates' atol), first step and start state.
@@ -272,7 +272,7 @@ class ScipyRadauSmoothed:
     `set_parameters`) share one compiled version; `warm_up` compiles them."""
 
     def __init__(self, s, options: SolverOptions | None = None, surrogates=None):
-        from jaxclunk.surrogates import Surrogates
+        from jaxclunk.metrics.surrogates import Surrogates
 
         self.s = s
         self.options = SolverOptions() if options is None else options
@@ -287,7 +287,7 @@ class ScipyRadauSmoothed:
         self._jac = eqx.filter_jit(jax.jacfwd(lambda t, y, sc: smoothed_field(sc, sg, t, y), argnums=1))
 
     def initial(self, sc):
-        from jaxclunk.simulate import smoothed_lash_force
+        from jaxclunk.solve.smoothed import smoothed_lash_force
 
         y0, _ = quasi_static_state(sc, smoothed_lash_force(sc))
         return np.concatenate([np.asarray(y0, dtype=np.float64), np.zeros(self.atol.size - self.n_base)])
@@ -329,8 +329,9 @@ class ScipyRadauSmoothed:
 
 def smoothed_field(sc, surrogates, t, y):
     """d/dt of [base state, surrogate accumulators] for the smoothed law: the field
-    `jaxclunk.simulate._solve` integrates."""
-    from jaxclunk.simulate import SurrogateRates, augmented_field
+    `jaxclunk.solve.smoothed.integrate` integrates."""
+    from jaxclunk.metrics.surrogates import SurrogateRates
+    from jaxclunk.solve.smoothed import augmented_field
 
     return augmented_field(sc, SurrogateRates(sc, surrogates), t, y)
 
@@ -360,7 +361,7 @@ def main(argv=None):
     import argparse
     import json
 
-    from jaxclunk.scenario import hill_crest
+    from jaxclunk.scenario.crest import hill_crest
 
     ap = argparse.ArgumentParser(description=main.__doc__)
     ap.add_argument("--t1", type=float, default=5.0)

@@ -5,7 +5,7 @@ tolerances and at half of them (issue 10), pointwise and over a batched drag sca
 
 For each turbine drag D, four batched sweeps of the same `--points` drags D(1 + u),
 u evenly spaced in ±`--rel` (the middle one is D itself), all surrogate metrics, full
-0–5 s crest (`jaxclunk.batch.sweep`):
+0–5 s crest (`jaxclunk.sweeps.engine.sweep`):
 
 - `rodas5p`: the default (`SolverOptions()`), `rodas5p x0.1`: the CLI's `simulate` tolerances;
 - `kvaerno5`: `SolverOptions(solver="kvaerno5")`, `kvaerno5 x0.5`: its tolerances halved;
@@ -45,9 +45,10 @@ import _checkout  # noqa: F401  (this checkout's jaxclunk first on sys.path)
 import numpy as np
 
 import jaxclunk  # noqa: F401  (float64, runtime set-up)
-from jaxclunk.batch import Variants, sweep
-from jaxclunk.scenario import hill_crest
-from jaxclunk.solver import SolverOptions
+from jaxclunk.sweeps.variants import Variants
+from jaxclunk.sweeps.engine import sweep
+from jaxclunk.scenario.crest import hill_crest
+from jaxclunk.solve.options import SolverOptions
 
 CONFIGS = {
     "rodas5p": SolverOptions(),

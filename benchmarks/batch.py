@@ -3,7 +3,7 @@
     python benchmarks/batch.py [--sizes 1,64,256,1024] [--t1 5.0] [--baseline-samples 4]
                                [--solvers kvaerno5,tsit5] [--devices 1] [--chunk 256] [--out out.json]
 
-Variants: `jaxclunk.scenario.hill_crest()` (D = 2, default ε) with lash_transmission ×
+Variants: `jaxclunk.scenario.crest.hill_crest()` (D = 2, default ε) with lash_transmission ×
 turbine_drag × brake_release_time on an 8 × 8 × 16 grid (1.0–3.0 mm × 0.5–2.5 N m s/rad
 × 4.30–4.70 s) for 1024 variants; a smaller size takes a strided sub-grid (the longest
 axis halved until the size fits: 256 = 8 × 8 × 4, 64 = 4 × 4 × 4), 1 the grid point
@@ -11,7 +11,7 @@ nearest the default scenario. With --t1 below 5 s the manoeuvre (tip-out, brake 
 release axis) is moved earlier by 4.7 − t1 s, as the quick crest of tests/test_batch.py.
 
 1. jaxclunk: each (solver, size) runs in its own subprocess (its own peak RSS; XLA
-   host devices set by --devices) as `jaxclunk.batch.sweep` of the variants, `--chunk`
+   host devices set by --devices) as `jaxclunk.sweeps.engine.sweep` of the variants, `--chunk`
    variants per vmapped jit program. Compile time: a first sweep of the same variants
    with the horizon set to t0 + 1 ms (t1 is an array leaf, so the program is the same;
    the 1 ms solve takes a few steps); run time: the second, warm sweep of the full
@@ -56,60 +56,16 @@ import time
 import _checkout  # noqa: F401  (this checkout's jaxclunk first on sys.path)
 
 import numpy as np
+from _variants import FULL_AXES, PARAMS, axes_for, base_scenario, sample_indices
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
-PARAMS = ("lash_transmission", "turbine_drag", "brake_release_time")
-FULL_AXES = {
-    "lash_transmission": np.linspace(1.0e-3, 3.0e-3, 8),
-    "turbine_drag": np.linspace(0.5, 2.5, 8),
-    "brake_release_time": np.linspace(4.30, 4.70, 16),
-}
-DEFAULT = {"lash_transmission": 2.0e-3, "turbine_drag": 2.0, "brake_release_time": 4.48}
 CHECK_METRICS = {  # metric: relative tolerance of the baseline-vs-jaxclunk check
     "transmission.time_in_clearance": 0.05,
     "final_drive.time_in_clearance": 0.05,
     "vehicle.jerk_lp": 0.05,
 }
-
-
-def shift_for(t1: float) -> float:
-    """How much earlier the manoeuvre runs for a horizon t1 < 5 s (0 for the full crest)."""
-    return 0.0 if t1 >= 5.0 else 4.7 - t1
-
-
-def base_scenario(t1: float):
-    import jaxclunk  # noqa: F401
-    from jaxclunk.scenario import hill_crest, set_parameters
-
-    s = hill_crest(t1=t1)
-    d = shift_for(t1)
-    if d:
-        s = set_parameters(s, {"throttle_tip_out_time": 4.0 - d, "brake_tap_time": 4.0 - d})
-    return s
-
-
-def axes_for(size: int, t1: float) -> dict:
-    """The sub-grid of `size` variants (strided), release times moved by `shift_for`."""
-    counts = [len(v) for v in FULL_AXES.values()]
-    if size > math.prod(counts) or size & (size - 1):
-        raise SystemExit(f"batch.py: sizes must be powers of two up to {math.prod(counts)}, got {size}")
-    while math.prod(counts) > size:
-        big = max(counts)
-        i = max(k for k, c in enumerate(counts) if c == big)  # ties: the later axis
-        counts[i] //= 2
-    out = {}
-    for (name, full), c in zip(FULL_AXES.items(), counts):
-        if c == 1:
-            idx = [int(np.argmin(np.abs(full - DEFAULT[name])))]
-        else:
-            idx = np.round(np.linspace(0, len(full) - 1, c)).astype(int)
-        vals = np.asarray(full)[idx]
-        if name == "brake_release_time":
-            vals = vals - shift_for(t1)
-        out[name] = vals
-    return out
 
 
 def peak_rss_mb() -> float:
@@ -123,8 +79,9 @@ def worker(spec: dict) -> dict:
     import jax.numpy as jnp
 
     import jaxclunk  # noqa: F401
-    from jaxclunk.batch import Variants, sweep
-    from jaxclunk.solver import SolverOptions
+    from jaxclunk.sweeps.variants import Variants
+    from jaxclunk.sweeps.engine import sweep
+    from jaxclunk.solve.options import SolverOptions
 
     t1 = spec["t1"]
     base = base_scenario(t1)
@@ -223,11 +180,6 @@ def run_worker(solver, size, args, order=None) -> dict:
 
 
 # --- baselines ----------------------------------------------------------------------------
-def sample_indices(n: int, k: int) -> list[int]:
-    k = min(k, n)
-    return sorted(set(np.round(np.linspace(0, n - 1, k)).astype(int).tolist()))
-
-
 def run_cvodes(base, values_list, t1) -> dict:
     """The CVODES user's baseline (benchmarks/cvodes_user.py): 22 states, metrics from root
     finding. Build (translate, generate, compile) and one warm-up run are not timed; per
@@ -281,7 +233,7 @@ def run_cvodes_surrogates(base, values_list, t1, jit=False) -> dict:
 
 def run_scipy(base, values_list) -> dict:
     from _scipy_reference import ScipyRadauSmoothed
-    from jaxclunk.scenario import set_parameters
+    from jaxclunk.scenario.parameters import set_parameters
 
     scen = [set_parameters(base, dict(zip(PARAMS, map(float, v)))) for v in values_list]
     b = ScipyRadauSmoothed(scen[0])
@@ -431,7 +383,7 @@ def main(argv=None):
                 json.dump(report, f, indent=1)
 
     import jaxclunk  # noqa: F401
-    from jaxclunk.batch import Variants
+    from jaxclunk.sweeps.variants import Variants
 
     largest = max(sizes)
     # sample from the smallest size that has enough variants: the strided sub-grids are

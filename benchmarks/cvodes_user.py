@@ -4,7 +4,7 @@ smoothed model, clunk metrics from CVODES' root finding on the flank crossings.
     python benchmarks/cvodes_user.py [--samples 4] [--size 64] [--repeat 1] [--check-rhs]
                                      [--reference exact.json] [--out out.json]
 
-What is integrated: the right-hand side of `jaxclunk.dynamics.vector_field` (the 2n + 2
+What is integrated: the right-hand side of `jaxclunk.solve.dynamics.vector_field` (the 2n + 2
 base states, no surrogate accumulators), written as a CasADi SX expression by the
 translator of benchmarks/_casadi_model.py (`CasadiModel(..., accumulators=False)`), and
 its Jacobian by CasADi's AD (dense, 22 × 22). Both are generated as C code and compiled,
@@ -41,7 +41,7 @@ clearance): g₊ = x − δ/2 and g₋ = −x − δ/2. CVODES reports each sign
 direction (`CVodeGetRootInfo`): g rising through 0 is a contact onset (|x| crossing δ/2
 outward), g falling a separation. At each root the driver records t, the guard, the
 direction, and x, ẋ of every lash element (the state CVODES returns at the root). From
-these, per mesh (the definitions of `jaxclunk.metrics.clunk_metrics`):
+these, per mesh (the definitions of `jaxclunk.metrics.exact.clunk_metrics`):
 
     onsets                count of onsets
     impacts               [{'t', 'velocity' = |ẋ| at the onset}]
@@ -54,7 +54,7 @@ reported as `<mesh>.<name>`, the names of jaxclunk's sweep where they exist. The
 jerk is not a root-finding metric and is not reported. Same names, not all the same
 definitions: the sweep reports jaxclunk's surrogates, whose onsets and energy count
 crossings of a band 4w = 20 µm inside the gap and whose peak is a p = 8 norm
-(`jaxclunk.surrogates`); these are the exact crossing definitions of the reference
+(`jaxclunk.metrics.surrogates`); these are the exact crossing definitions of the reference
 (`jaxclunk.metrics`), so batch.py's agreement check compares time_in_clearance only.
 
 Timing (`CvodesUser.solve`): wall (`time.perf_counter`) and CPU (`time.process_time`)
@@ -394,10 +394,10 @@ class CvodesUser:
 
 def compare_reference(metrics: dict, reference: dict) -> dict:
     """Per mesh, CVODES' metrics (`CvodesUser.metrics(..., impacts=True)`) next to a
-    reference in the shape of `jaxclunk.metrics.clunk_metrics` (e.g. `jaxclunk simulate
+    reference in the shape of `jaxclunk.metrics.exact.clunk_metrics` (e.g. `jaxclunk simulate
     --exact --json`): first separation, peak impact velocity, onsets, impact energy, time
-    in clearance, and the clunk events (bursts, `jaxclunk.metrics.group_bursts`) of both."""
-    from jaxclunk.metrics import group_bursts
+    in clearance, and the clunk events (bursts, `jaxclunk.metrics.exact.group_bursts`) of both."""
+    from jaxclunk.metrics.exact import group_bursts
 
     out = {}
     for mesh, ref in reference["meshes"].items():
@@ -456,9 +456,10 @@ def main(argv=None):
     _one_core()
 
     import jaxclunk  # noqa: F401
-    from batch import PARAMS, axes_for, sample_indices
-    from jaxclunk.batch import Variants
-    from jaxclunk.scenario import get_parameter, hill_crest
+    from _variants import PARAMS, axes_for, sample_indices
+    from jaxclunk.sweeps.variants import Variants
+    from jaxclunk.scenario.parameters import get_parameter
+    from jaxclunk.scenario.crest import hill_crest
 
     base = hill_crest()
     cu = CvodesUser(base, PARAMS)

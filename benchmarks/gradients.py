@@ -8,7 +8,7 @@ Each case runs in a subprocess of its own so that its peak memory (ru_maxrss) is
 own; inside it the compiled function runs once to compile (reported separately) and
 then `--repeat` times warm (`block_until_ready`), and the best warm time is reported.
 Ratios are against the forward solve measured in the same run, at the same tolerances
-(`jaxclunk.sensitivity.GRADIENT_OPTIONS`, what every gradient runs at by default).
+(`jaxclunk.sensitivity.derivatives.GRADIENT_OPTIONS`, what every gradient runs at by default).
 """
 
 from __future__ import annotations
@@ -40,12 +40,15 @@ def _worker(case: str, t1: float, batch: int, repeat: int, checkpoints, params: 
     import jax.numpy as jnp
     import numpy as np
 
-    from jaxclunk.scenario import hill_crest, short_hill_crest
+    from jaxclunk.scenario.crest import hill_crest, short_hill_crest
     import dataclasses
 
-    from jaxclunk.sensitivity import GRADIENT_OPTIONS, _batched, _options, _single, check_request, default_parameters
-    from jaxclunk.simulate import SurrogateRates, _solve
-    from jaxclunk.surrogates import Surrogates
+    from jaxclunk.sensitivity.derivatives import _options
+    from jaxclunk.sensitivity.kernels import GRADIENT_OPTIONS, jacobian_at, jacobian_batch
+    from jaxclunk.sensitivity.vocabulary import check_request, default_parameters
+    from jaxclunk.metrics.surrogates import SurrogateRates
+    from jaxclunk.solve.smoothed import integrate
+    from jaxclunk.metrics.surrogates import Surrogates
 
     scenario = hill_crest(t1=t1) if t1 > 1.5 else short_hill_crest(t1=t1)
     names, p0 = check_request(scenario, METRIC, default_parameters(scenario) if params == "all" else PARAMETERS)
@@ -55,9 +58,9 @@ def _worker(case: str, t1: float, batch: int, repeat: int, checkpoints, params: 
     ps = jnp.asarray(p0 * (1 + 0.05 * rng.uniform(-1, 1, (batch, len(p0)))))
 
     if case == "solve":
-        fn = lambda: _solve(scenario, SurrogateRates(scenario, surrogates), base, None)  # noqa: E731
+        fn = lambda: integrate(scenario, SurrogateRates(scenario, surrogates), base, None)  # noqa: E731
     elif case == "solve_batch":
-        from jaxclunk.batch import lane_inputs, solve_lanes
+        from jaxclunk.sweeps.lanes import lane_inputs, solve_lanes
 
         inputs = lane_inputs(scenario, names, np.asarray(ps), surrogates, base)
         fn = lambda: solve_lanes(inputs)  # noqa: E731
@@ -65,9 +68,9 @@ def _worker(case: str, t1: float, batch: int, repeat: int, checkpoints, params: 
         mode, _, kind = case.partition("_")
         options = _options(base, mode)
         if kind == "batch":
-            fn = lambda: _batched(scenario, names, (METRIC,), surrogates, options, ps)  # noqa: E731
+            fn = lambda: jacobian_batch(scenario, names, (METRIC,), surrogates, options, ps)  # noqa: E731
         else:
-            fn = lambda: _single(scenario, names, (METRIC,), surrogates, options, jnp.asarray(p0))  # noqa: E731
+            fn = lambda: jacobian_at(scenario, names, (METRIC,), surrogates, options, jnp.asarray(p0))  # noqa: E731
     t = time.perf_counter()
     out = jax.block_until_ready(fn())
     first = time.perf_counter() - t

@@ -7,14 +7,14 @@ own output every iteration, so nothing is hoisted), `jax.vmap`-ed over `--lanes`
 of the full-crest augmented state at t = 4.5 s (in the rattle), compiled first, then timed as the
 best of 3 calls with `block_until_ready`:
 
-- `vector_field`: the dynamics alone (22 states), `jaxclunk.dynamics.vector_field`;
+- `vector_field`: the dynamics alone (22 states), `jaxclunk.solve.dynamics.vector_field`;
 - `augmented_field`: dynamics + the surrogate rates (the field the solve integrates);
 - `jacobian`: `vector_field_jacobian`, the structural Jacobian of the dynamics rows;
 - `factor`: the stage matrix's factorisation (reduced 12×12 matrix, Gauss–Jordan inverse);
 - `step`: one whole Rodas5P step (8 stages) of the augmented state.
 
 With one lane the numbers are XLA's per-kernel overhead (a step is a few hundred kernels);
-with many, the arithmetic. `jaxclunk._runtime` decides how the CPU client runs the
+with many, the arithmetic. `jaxclunk._jax.runtime` decides how the CPU client runs the
 kernels; `JAXCLUNK_XLA_CPU_POOL=default` measures XLA's own thread pool for comparison.
 """
 
@@ -32,11 +32,13 @@ import jax
 import jax.numpy as jnp
 
 import jaxclunk  # noqa: F401  (float64, runtime set-up)
-from jaxclunk.dynamics import vector_field, vector_field_jacobian
-from jaxclunk.scenario import hill_crest
-from jaxclunk.simulate import SurrogateRates, augmented_field, simulate, smoothed_lash_force, smoothed_problem
-from jaxclunk.solver import SolverOptions
-from jaxclunk.surrogates import Surrogates
+from jaxclunk.solve.dynamics import vector_field, vector_field_jacobian
+from jaxclunk.scenario.crest import hill_crest
+from jaxclunk.metrics.surrogates import SurrogateRates
+from jaxclunk.solve.smoothed import augmented_field, smoothed_lash_force, smoothed_problem
+from jaxclunk.metrics.simulation import simulate
+from jaxclunk.solve.options import SolverOptions
+from jaxclunk.metrics.surrogates import Surrogates
 
 
 def state_in_the_rattle(scenario):

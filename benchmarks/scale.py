@@ -1,13 +1,14 @@
+from jaxclunk.sweeps.io import save_sweep
 """Measurements behind the scale plan (README "Sweeps beyond one process: the scale plan").
 
     python benchmarks/scale.py [--tasks 1000] [--lanes 16,64,256] [--out scale.json]
 
-1. Scheduler and client overhead per task: `jaxclunk.batch.map_chunks` on a two-worker
+1. Scheduler and client overhead per task: `jaxclunk.sweeps.chunks.map_chunks` on a two-worker
    `LocalCluster` with a stand-in chunk function (returns its rows; no JAX program), 1
    row per chunk, `--tasks` chunks, with and without the chunk journal
-   (`jaxclunk.store.ChunkStore.write`): wall time per task.
+   (`jaxclunk.sweeps.store.ChunkStore.write`): wall time per task.
 2. What a task carries: the pickled chunk program of the crest sweep (scenario, solver
-   options, surrogates and the chunk functions; `jaxclunk.distributed.solve_chunks` sends
+   options, surrogates and the chunk functions; `jaxclunk.sweeps.distributed.solve_chunks` sends
    it with every task) and the rows.
 3. Store size per variant: a synthetic 3-parameter grid result of 10⁴ variants (the
    crest sweep's 9 metrics, random values) as NetCDF4 and Zarr, and a journal chunk file
@@ -41,7 +42,7 @@ def _journal(tmp):
     """A chunk journal in `tmp` without a manifest: only its writes are measured."""
     from pathlib import Path
 
-    from jaxclunk.store import ChunkStore
+    from jaxclunk.sweeps.store import ChunkStore
 
     store = ChunkStore(Path(tmp) / "s.nc", manifest={})
     store.journal.mkdir(exist_ok=True)
@@ -51,8 +52,8 @@ def _journal(tmp):
 def task_overhead(n_tasks: int) -> dict:
     import numpy as np
 
-    from jaxclunk.batch import map_chunks
-    from jaxclunk.distributed import cluster
+    from jaxclunk.sweeps.chunks import map_chunks
+    from jaxclunk.sweeps.distributed import cluster
 
     values = np.arange(float(n_tasks)).reshape(-1, 1)
     out = {}
@@ -76,10 +77,11 @@ def payload() -> dict:
     import cloudpickle
     import numpy as np
 
-    from jaxclunk.batch import lane_inputs, run_chunk, solve_lanes
-    from jaxclunk.scenario import hill_crest
-    from jaxclunk.solver import SolverOptions
-    from jaxclunk.surrogates import Surrogates
+    from jaxclunk.sweeps.lanes import lane_inputs, solve_lanes
+    from jaxclunk.sweeps.chunks import run_chunk
+    from jaxclunk.scenario.crest import hill_crest
+    from jaxclunk.solve.options import SolverOptions
+    from jaxclunk.metrics.surrogates import Surrogates
 
     base, names, sur, opt = hill_crest(), ("lash_transmission", "turbine_drag", "brake_release_time"), \
         Surrogates(), SolverOptions()
@@ -92,26 +94,27 @@ def payload() -> dict:
 def store_size() -> dict:
     import numpy as np
 
-    from jaxclunk.batch import SweepResult, Variants
-    from jaxclunk.scenario import hill_crest
-    from jaxclunk.surrogates import metric_names
+    from jaxclunk.sweeps.result import SweepResult
+    from jaxclunk.sweeps.variants import Variants
+    from jaxclunk.scenario.crest import hill_crest
+    from jaxclunk.metrics.names import metric_names
 
     rng = np.random.default_rng(0)
     v = Variants.grid({"lash_transmission": np.linspace(1e-3, 3e-3, 25), "turbine_drag": np.linspace(0.5, 2.5, 20),
                        "brake_release_time": np.linspace(4.3, 4.7, 20)})
     n = len(v)
     metrics = {m: rng.random(n) for m in metric_names(("transmission", "final_drive"))}
-    from jaxclunk.batch import scenario_defaults
+    from jaxclunk.sweeps.result import scenario_defaults
 
     r = SweepResult(v, metrics, np.zeros(n, int), rng.integers(10000, 20000, n), rng.integers(0, 4000, n), 1.0, 0.1,
                     defaults=scenario_defaults(hill_crest()))
     out = {"n_variants": n, "n_metrics": len(metrics)}
     with tempfile.TemporaryDirectory() as tmp:
-        r.to_netcdf(os.path.join(tmp, "s.nc"))
-        r.to_zarr(os.path.join(tmp, "s.zarr"))
+        save_sweep(r, os.path.join(tmp, "s.nc"))
+        save_sweep(r, os.path.join(tmp, "s.zarr"))
         out["netcdf4_bytes_per_variant"] = _dir_size(os.path.join(tmp, "s.nc")) / n
         out["zarr_bytes_per_variant"] = _dir_size(os.path.join(tmp, "s.zarr")) / n
-        from jaxclunk.simulate import simulate
+        from jaxclunk.metrics.simulation import simulate
 
         n_state = int(simulate(hill_crest(t1=0.001)).y1.shape[0])
         _journal(tmp).write(0, [rng.random((256, n_state)), np.zeros(256, np.int64), np.ones(256, np.int64),
@@ -131,9 +134,10 @@ def _peak_rss_mb() -> float:
 def worker_memory(lanes: list[int]) -> dict:
     import numpy as np
 
-    from jaxclunk.batch import Variants, sweep
-    from jaxclunk.distributed import cluster
-    from jaxclunk.scenario import hill_crest
+    from jaxclunk.sweeps.variants import Variants
+    from jaxclunk.sweeps.engine import sweep
+    from jaxclunk.sweeps.distributed import cluster
+    from jaxclunk.scenario.crest import hill_crest
 
     base = hill_crest(t1=0.05)
     out = {}

@@ -2,7 +2,7 @@
 
     python benchmarks/transient.py [--t1 5.0] [--repeats 2] [--tight-factor 0.01] [--json out.json]
 
-1. jaxclunk smoothed online run, `jaxclunk.simulate.simulate(s)`: compile time (first
+1. jaxclunk smoothed online run, `jaxclunk.metrics.simulation.simulate(s)`: compile time (first
    call minus the median warm call) and warm wall time, steps.
 2. jaxclunk exact event-driven reference, `event_driven_solve(s, "exact")`: first-call
    and warm wall time, segments, steps. (2b) The same with every tolerance scaled by
@@ -36,10 +36,11 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import jaxclunk  # noqa: E402,F401  (float64)
-from jaxclunk.reference import event_driven_solve  # noqa: E402
-from jaxclunk.scenario import hill_crest  # noqa: E402
-from jaxclunk.simulate import mesh_names, simulate  # noqa: E402
-from jaxclunk.solver import SolverOptions, result_name  # noqa: E402
+from jaxclunk.solve.reference import event_driven_solve  # noqa: E402
+from jaxclunk.scenario.crest import hill_crest  # noqa: E402
+from jaxclunk.solve.smoothed import mesh_names  # noqa: E402
+from jaxclunk.metrics.simulation import simulate  # noqa: E402
+from jaxclunk.solve.options import SolverOptions, result_name  # noqa: E402
 
 from _scipy_reference import ScipyRadauExact, summarise_transitions  # noqa: E402
 
@@ -260,7 +261,7 @@ def print_comparison(label_a, label_b, c, names):
 
 
 def final_deflections(s, y):
-    from jaxclunk.dynamics import deformations, split_state
+    from jaxclunk.solve.dynamics import deformations, split_state
 
     m = s.model
     q, qd, _, _ = split_state(m, jax.numpy.asarray(y))

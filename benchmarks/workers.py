@@ -7,7 +7,7 @@ against a two-process Dask `LocalCluster` (one device and one thread per worker)
 Variants: the lash × drag × brake-release crest sub-grid of `benchmarks/batch.py`
 (`axes_for(size)`, default 256 = 8 × 8 × 4, the full 5 s horizon), `--sort-by
 turbine_drag`. Each configuration runs in its own subprocess and calls
-`jaxclunk.batch.sweep` twice on the same variants: the first run compiles (or loads the
+`jaxclunk.sweeps.engine.sweep` twice on the same variants: the first run compiles (or loads the
 program from the persistent cache; `JAXCLUNK_CACHE_DIR` is taken from the environment),
 the second is warm. Reported per run: wall time, CPU time of the process and every child
 it has (the workers; psutil, sampled before and after), CPU use = CPU / wall, the
@@ -60,8 +60,9 @@ def run_config(config: str, size: int, t1: float, chunk: int, worker_chunk: int)
 
     import numpy as np
 
-    from batch import axes_for, base_scenario
-    from jaxclunk.batch import Variants, sweep
+    from _variants import axes_for, base_scenario
+    from jaxclunk.sweeps.variants import Variants
+    from jaxclunk.sweeps.engine import sweep
 
     base = base_scenario(t1)
     variants = Variants.grid({k: np.asarray(v) for k, v in axes_for(size, t1).items()})
@@ -70,7 +71,7 @@ def run_config(config: str, size: int, t1: float, chunk: int, worker_chunk: int)
     if config == "inproc-1dev":
         kwargs["devices"] = jax.devices()[:1]
     elif config == "workers-2":
-        from jaxclunk.distributed import cluster
+        from jaxclunk.sweeps.distributed import cluster
 
         engine = cluster(workers=2)
         kwargs["chunk"] = worker_chunk

@@ -3,8 +3,8 @@ scenario, timed exact/smoothed runs, flat clunk records, and CSV + Markdown tabl
 
 Not a study: `python studies/NAME.py` puts this folder on `sys.path` (and each study
 inserts it when loaded by path, as the tests do), so `import _common` works from both.
-The solving, metrics, sweeps and figures are the package's (`jaxclunk.metrics.measure`,
-`jaxclunk.batch.sweep`, `jaxclunk.plotting`); this module only wires them up.
+The solving, metrics, sweeps and figures are the package's (`jaxclunk.metrics.measure.measure`,
+`jaxclunk.sweeps.engine.sweep`, `jaxclunk.plot.time_histories`); this module only wires them up.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ QUICK_NOTE = "shortened manoeuvre (--quick): tip-out and tap at 0.3 s, release a
 HIGH_DRAG = 2.0  # N m s/rad
 LOW_DRAG = 0.5
 
-# per-mesh clunk metrics of spec §7 as `jaxclunk.metrics.clunk_metrics` names them
+# per-mesh clunk metrics of spec §7 as `jaxclunk.metrics.exact.clunk_metrics` names them
 MESH_METRICS = (
     ("first_separation", "first separation", "s"),
     ("n_events", "clunk events", "-"),
@@ -52,7 +52,7 @@ def positive(text: str) -> float:
 
 def writable_directory(text: str) -> str:
     """argparse type: a directory the study can write into (created if missing)."""
-    from jaxclunk._validation import check_writable
+    from jaxclunk import check_writable
 
     try:
         check_writable("--out", text, directory=True)
@@ -108,7 +108,8 @@ def report(name: str, paths: list[str], start: float, claims: list[dict] = ()) -
 def base_scenario(args, drag: float = HIGH_DRAG):
     """The spec §6 hill crest at turbine drag `drag` on the horizon `args.t1`, the
     manoeuvre shortened with `args.quick`."""
-    from jaxclunk.scenario import hill_crest, set_parameters
+    from jaxclunk import hill_crest
+    from jaxclunk import set_parameters
 
     s = hill_crest(turbine_drag=drag, t1=args.t1)
     if args.quick:
@@ -126,8 +127,8 @@ def horizon_note(scenario) -> str:
 
 
 def measure_run(scenario, law: str, sample_dt: float, label: str, *, options=None, **info) -> dict:
-    """`jaxclunk.metrics.measure` timed and logged; `info` is kept in the result."""
-    from jaxclunk.metrics import measure
+    """`jaxclunk.metrics.measure.measure` timed and logged; `info` is kept in the result."""
+    from jaxclunk import measure
 
     start = time.perf_counter()
     sol, metrics = measure(scenario, law, options=options, sample_dt=sample_dt)
@@ -242,9 +243,9 @@ def log_ticks(ax, values) -> None:
 
 
 def mesh_comparison(out: Path, first: dict, second: dict, labels: list[str], name: str) -> list[str]:
-    """`jaxclunk.plotting.plot_mesh_displacement` of two runs (clearance band, clunk
+    """`jaxclunk.plot.time_histories.plot_mesh_displacement` of two runs (clearance band, clunk
     events, whole run + 4–5 s zoom); nothing when they are the same run."""
-    from jaxclunk import plotting
+    from jaxclunk import plot as plotting
 
     if second is first:
         return []

@@ -12,7 +12,7 @@ release ends, 800 N m hold) is the spec's §6.
 Clunk: per mesh the §7 metrics (first separation, clunk events, peak impact velocity,
 impact energy, time in clearance) and the vehicle's peak fore-aft jerk.
 Response, from the vehicle deceleration a = −dv/dt with v = r_w θ̇_vehicle (the wheel /
-vehicle DOF speed of the solution, `jaxclunk.dynamics.split_state` + `absolute`):
+vehicle DOF speed of the solution, `jaxclunk.solve.dynamics.split_state` + `absolute`):
 
 - release lag: time from the start of the release until the deceleration has dropped by
   half the tap's rigid-body deceleration (tap level × r_w / J_eq, J_eq the driveline's
@@ -60,7 +60,7 @@ HOLD_FRACTION = 0.9
 
 # --- running ---------------------------------------------------------------------------
 def run(base, duration: float, tap: float, sample_dt: float) -> dict:
-    from jaxclunk.scenario import set_parameters
+    from jaxclunk import set_parameters
 
     s = set_parameters(base, {"brake_release_duration": duration, "brake_tap_level": tap})
     res = common.measure_run(s, "exact", sample_dt, f"release {duration:g} s, tap {tap:g} N m",
@@ -76,7 +76,7 @@ def deceleration(scenario, sol):
     import jax
     import numpy as np
 
-    from jaxclunk.dynamics import absolute, split_state
+    from jaxclunk.solve import absolute, split_state
 
     m = scenario.model
     ok = np.all(np.isfinite(sol.ys), axis=1)
@@ -95,7 +95,7 @@ def equivalent_inertia(scenario) -> float:
     """Rigid-body inertia of the whole driveline referred to the wheel DOF [kg m²]."""
     import numpy as np
 
-    from jaxclunk.dynamics import rigid_twist_basis
+    from jaxclunk.solve import rigid_twist_basis
 
     m = scenario.model
     rho = np.asarray(rigid_twist_basis(m)[0])

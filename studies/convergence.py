@@ -11,7 +11,7 @@ peak impact velocity, total impact energy, time in clearance) of
 
 1. the exact event-driven reference at solver tolerances × 0.5, × 2 and × 100 (`.scaled(f)`:
    rtol and every atol) of the event-driven default options (`measure`'s
-   `options=None`: `jaxclunk.reference.REFERENCE_OPTIONS`, which is
+   `options=None`: `jaxclunk.solve.reference.REFERENCE_OPTIONS`, which is
    Kvaerno5 at `SolverOptions()`'s tolerances × 1e-2; plain `SolverOptions()` where that
    name is absent), against those defaults; × 100 gives the plain tolerances;
 2. the exact reference with the maximum step `dtmax` capped (a halving series),
@@ -75,10 +75,9 @@ def run(scenario, law: str, sample_dt: float, *, group: str, label: str, options
 
 def reference_options():
     """The options `measure` uses when given none (the event-driven default)."""
-    from jaxclunk import reference
-    from jaxclunk.solver import SolverOptions
+    from jaxclunk.solve import REFERENCE_OPTIONS
 
-    return getattr(reference, "REFERENCE_OPTIONS", SolverOptions())
+    return REFERENCE_OPTIONS
 
 
 def describe(options) -> str:
@@ -91,7 +90,7 @@ def run_all(args) -> tuple[dict, list[dict]]:
     """The reference and every variant."""
     import dataclasses
 
-    from jaxclunk.scenario import set_parameters
+    from jaxclunk import set_parameters
 
     s = common.base_scenario(args)
     base = reference_options()

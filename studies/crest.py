@@ -7,7 +7,7 @@ meshes, with several single-sided impacts over the next 0.2 s; low drag
 (D = 0.5 N m s/rad) gives more impacts.
 
 Each claim is checked against the located contact events of
-`jaxclunk.reference.event_driven_solve(law="exact")` and reported with its numbers:
+`jaxclunk.solve.reference.event_driven_solve(law="exact")` and reported with its numbers:
 
 1. high drag: first separation in each mesh at or after the brake release (≥ 4.48 s);
 2. both meshes separate after the brake release (each drag);
@@ -15,7 +15,7 @@ Each claim is checked against the located contact events of
    the release, all on one flank (single-sided);
 4. more clunk events (both meshes together) with low drag than with high drag.
 
-Writes into `--out` (default out/crest): the figures of `jaxclunk.plotting` (forcing,
+Writes into `--out` (default out/crest): the figures of `jaxclunk.plot.time_histories` (forcing,
 road, speeds, input-shaft / driveshaft / output-shaft twist, mesh displacement with the
 clearance band), `impacts.csv` (every contact onset), `metrics.md` and `metrics.csv`
 (a table per drag with a column saying whether each number agrees with the claim).
@@ -43,7 +43,7 @@ DEFAULT_OUT = "out/crest"
 # --- running ---------------------------------------------------------------------------
 def run(drag: float, law: str, t1: float, sample_dt: float, epsilon: float) -> dict:
     """Solve the default hill crest at turbine drag `drag` with `law`; metrics + timing."""
-    from jaxclunk.scenario import hill_crest
+    from jaxclunk import hill_crest
 
     scenario = hill_crest(turbine_drag=drag, epsilon=epsilon, t1=t1)
     return common.measure_run(scenario, law, sample_dt, f"D = {drag:g} N m s/rad, {law} law", drag=drag)
@@ -179,7 +179,7 @@ def write_impacts(results: list[dict], out: Path) -> list[str]:
     import numpy as np
 
     from jaxclunk.metrics import group_bursts
-    from jaxclunk.simulate import lash_properties
+    from jaxclunk.solve import lash_properties
 
     path = out / "impacts.csv"
     with open(path, "w", newline="") as fh:
@@ -201,7 +201,7 @@ def write_impacts(results: list[dict], out: Path) -> list[str]:
 
 
 def write_figures(results: list[dict], out: Path) -> list[str]:
-    from jaxclunk import plotting
+    from jaxclunk import plot as plotting
 
     exact = {r["drag"]: r for r in results if r["law"] == "exact"}
     hi, lo = exact[HIGH_DRAG], exact[LOW_DRAG]

@@ -12,7 +12,7 @@ right and left driveshafts and tyres (`element.{right,left}_{driveshaft,tyre}.da
 the right driveshaft's default damping is 0, so scaling leaves it at 0). For each run:
 
 - modal damping ratios ζ of shuffle (mode 1) and the axle modes (modes 2–3) from
-  `jaxclunk.linear.modal_analysis(model, turbine_drag=D, drag_node="turbine")`;
+  `jaxclunk.model.linear.modal_analysis(model, turbine_drag=D, drag_node="turbine")`;
 - the clunk metrics of spec §7 per mesh (first separation, clunk events, peak impact
   velocity, impact energy, time in clearance) and the vehicle's peak jerk.
 
@@ -56,7 +56,7 @@ LIMITED_EVENTS = 1
 
 def variant(base, drag: float, axle_scale: float):
     """`base` with turbine drag D and the axle element dampings × `axle_scale`."""
-    from jaxclunk.scenario import get_parameter, set_parameters
+    from jaxclunk import get_parameter, set_parameters
 
     values = {"turbine_drag": drag}
     for name in AXLE_ELEMENTS:
@@ -69,7 +69,7 @@ def variant(base, drag: float, axle_scale: float):
 def modal_damping(scenario) -> dict:
     import numpy as np
 
-    from jaxclunk.linear import modal_analysis
+    from jaxclunk import modal_analysis
 
     modes = modal_analysis(scenario.model, turbine_drag=scenario.turbine_drag.drag, drag_node=scenario.engine_node)
     zeta = np.asarray(modes.damping_ratios)

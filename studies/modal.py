@@ -30,8 +30,8 @@ def analyse(drags=DRAGS) -> dict:
     """Undamped modes (D = 0) and damping ratios / damped frequencies for each drag."""
     import numpy as np
 
-    from jaxclunk import presets
-    from jaxclunk.linear import modal_analysis
+    from jaxclunk.model import presets
+    from jaxclunk import modal_analysis
 
     model = presets.at_second_gear()
     runs = {d: modal_analysis(model, turbine_drag=d, drag_node="turbine") for d in drags}
@@ -46,7 +46,7 @@ def analyse(drags=DRAGS) -> dict:
 
 
 def table(result: dict) -> list[dict]:
-    from jaxclunk import presets
+    from jaxclunk.model import presets
 
     rows = []
     f = result["frequencies_hz"]
@@ -144,7 +144,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     if args.modes < 1:
         parser().error("--modes must be at least 1")
-    from jaxclunk import plotting, presets
+    from jaxclunk import plot as plotting
+    from jaxclunk.model import presets
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -11,11 +11,11 @@ mesh's first re-engagement, the vehicle's jerk, the time in clearance) moves smo
 
 On the hill crest (D = 2 and 0.5 N m s/rad) this study:
 
-1. scans every surrogate metric (`jaxclunk.sensitivity.metric_names`: per mesh time in
+1. scans every surrogate metric (`jaxclunk.metric_names`: per mesh time in
    clearance, onsets, impact energy, peak impact velocity, first re-engagement time /
    velocity / energy; the vehicle's L^p jerk) against each main parameter (turbine drag,
    both lashes, brake release time and duration, tap level) at ±1 % and ±10 % (`--points`
-   each, one batched `jaxclunk.batch.sweep` per drag for everything), with the
+   each, one batched `jaxclunk.sweeps.engine.sweep` per drag for everything), with the
    least-squares slope and its standard error, the roughness index R (below), the
    pointwise derivative and central difference quotients at relative steps 1e-4, 1e-3,
    1e-2; and the exact reference (`measure(s, "exact")`) over a reduced turbine-drag scan
@@ -68,6 +68,9 @@ import sys
 import time
 from pathlib import Path
 
+from jaxclunk.metrics import CHAOTIC_ROUGHNESS, SMOOTH_ROUGHNESS, metric_unit
+from jaxclunk.sensitivity import line_fit
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _common as common  # noqa: E402
 
@@ -83,12 +86,8 @@ SCALES = (0.01, 0.10)  # relative half-widths of the roughness scans
 STEPS = (1e-4, 1e-3, 1e-2)  # relative steps of the difference quotients (1e-2: the ±1 % scan's ends)
 T1_CUTS = (4.51, 4.53, 4.56, 4.6, 4.7, 5.0)
 QUICK_T1_CUTS = (0.81, 0.86, 1.0)
-SMOOTH_MAX, CHAOTIC_MIN = 0.3, 0.7
 FLAT_SPREAD = 1e-4  # relative std of the ±1 % scan under which a rough metric is flat (solver-noise level)
 FALLBACK_RELEASE_SCALE = 0.001  # σ of brake_release_time if 1 % (45 ms) breaks the knot order
-UNITS = {"time_in_clearance": "s", "onsets": "-", "impact_energy": "J", "peak_impact_velocity": "m/s",
-         "first_reengagement_time": "s", "first_reengagement_velocity": "m/s", "first_reengagement_energy": "J",
-         "jerk_lp": "m/s³"}
 # exact metric (jaxclunk.metrics) per surrogate key
 EXACT_KEYS = {"time_in_clearance": "time_in_clearance", "onsets": "n_impacts", "impact_energy": "impact_energy",
               "peak_impact_velocity": "peak_impact_velocity", "first_reengagement_time": "first_reengagement_time",
@@ -97,7 +96,7 @@ EXACT_KEYS = {"time_in_clearance": "time_in_clearance", "onsets": "n_impacts", "
 
 
 def unit(metric: str) -> str:
-    return UNITS[metric.split(".")[-1]]
+    return metric_unit(metric)
 
 
 def param_unit(name: str) -> str:
@@ -107,49 +106,23 @@ def param_unit(name: str) -> str:
 
 
 # --- statistics ------------------------------------------------------------------------
-def fit(x, y) -> dict:
-    """Least-squares line of y on x over the finite points: slope with its classical
-    standard error √(SS_res / (n − 2) / Sxx), the value at the centre, R = √(SS_res/SS_tot),
-    the relative spread std(y)/|mean(y)| and n."""
-    import numpy as np
-
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    ok = np.isfinite(y)
-    x, y = x[ok], y[ok]
-    out = {"slope": math.nan, "slope_se": math.nan, "intercept": math.nan, "x0": math.nan, "R": math.nan,
-           "spread": math.nan, "n": int(ok.sum())}
-    if x.size < 3:
-        return out
-    x0 = float(np.mean(x))
-    xc, yc = x - x0, y - y.mean()
-    sxx = float(np.sum(xc**2))
-    slope = float(np.sum(xc * yc) / sxx)
-    ss_res = float(np.sum((yc - slope * xc) ** 2))
-    ss_tot = float(np.sum(yc**2))
-    scale = abs(float(y.mean()))
-    out.update(slope=slope, slope_se=math.sqrt(ss_res / (x.size - 2) / sxx), intercept=float(y.mean()), x0=x0,
-               R=math.sqrt(ss_res / ss_tot) if ss_tot > 0 else math.nan,
-               spread=float(np.std(y)) / scale if scale > 0 else float(np.std(y)))
-    return out
-
-
 def classify(f: dict) -> str:
     if f["n"] < 3:
         return "n/a"
     if not math.isfinite(f["R"]) or f["spread"] == 0:
         return "constant"
-    if f["R"] <= SMOOTH_MAX:
+    if f["R"] <= SMOOTH_ROUGHNESS:
         return "smooth"
     if f["spread"] < FLAT_SPREAD:
         return "flat"
-    return "chaotic" if f["R"] >= CHAOTIC_MIN else "rough"
+    return "chaotic" if f["R"] >= CHAOTIC_ROUGHNESS else "rough"
 
 
 # --- scans -----------------------------------------------------------------------------
 def valid_scale(base, name: str, scale: float) -> float:
     """The largest of scale x (1, 0.9, …, 0.1) at whose ends `name` is still a valid
     scenario (brake_release_time − 10 % falls before the end of the tap)."""
-    from jaxclunk.scenario import get_parameter, set_parameters
+    from jaxclunk import get_parameter, set_parameters
 
     p0 = float(get_parameter(base, name))
     for f in (1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1):
@@ -169,7 +142,7 @@ def plan(base, names, params, points: int, accept: dict) -> tuple[list[dict], "n
     {kind, param, scale, rel, rows slice} and the rows."""
     import numpy as np
 
-    from jaxclunk.scenario import get_parameter
+    from jaxclunk import get_parameter
 
     p0 = np.array([float(get_parameter(base, n)) for n in names])
     u = np.linspace(-1.0, 1.0, points)
@@ -213,7 +186,8 @@ def sweep_chunk(n_main: int, points: int) -> int:
 
 def run_sweep(base, names, rows, chunk: int, label: str):
     """One batched sweep (every call the same names and padded chunk: one compiled program)."""
-    from jaxclunk.batch import Variants, sweep
+    from jaxclunk import Variants
+    from jaxclunk import sweep
     from jaxclunk.sensitivity import SMOOTHED_OPTIONS
 
     t0 = time.perf_counter()
@@ -230,7 +204,7 @@ def block_values(res, block, metric):
 
 # --- runs ------------------------------------------------------------------------------
 def at_epsilon(scenario, eps):
-    from jaxclunk.scenario import set_parameters
+    from jaxclunk import set_parameters
 
     return set_parameters(scenario, {"epsilon": eps})
 
@@ -245,8 +219,8 @@ def at_horizon(scenario, t1: float):
 def smoothed_sensitivity(sc, metrics, params, seed: int = 0):
     """`gradient` with the default Smoothing (σ = 1 %); if that jitter breaks the brake
     knot order, σ = FALLBACK_RELEASE_SCALE for brake_release_time (said in the note)."""
-    from jaxclunk.sensitivity import gradient
-    from jaxclunk.smoothing import Smoothing
+    from jaxclunk import gradient
+    from jaxclunk import Smoothing
 
     try:
         return gradient(sc, list(metrics), list(params), smoothing=Smoothing(seed=seed)), "default Smoothing() (σ = 1 %)"
@@ -261,7 +235,8 @@ def smoothed_sensitivity(sc, metrics, params, seed: int = 0):
 
 def pointwise_derivative(sc, metrics, params):
     """{metric: Sensitivity} of the pointwise derivative at the smoothed lanes' settings."""
-    from jaxclunk.sensitivity import SMOOTHED_OPTIONS, gradient
+    from jaxclunk.sensitivity import SMOOTHED_OPTIONS
+    from jaxclunk import gradient
 
     return gradient(sc, list(metrics), list(params), smoothing=None, options=SMOOTHED_OPTIONS, epsilon=None)
 
@@ -269,7 +244,7 @@ def pointwise_derivative(sc, metrics, params):
 def warm_up(sc, metrics, params):
     """Compile the smoothed-sensitivity and simulate programs on a 10 ms horizon (the
     horizon is a traced leaf: the same programs run the full crest)."""
-    from jaxclunk.simulate import simulate
+    from jaxclunk import simulate
 
     short = at_horizon(sc, float(sc.t0) + 0.01)
     t0 = time.perf_counter()
@@ -289,7 +264,7 @@ def warm_up(sc, metrics, params):
 
 def time_simulate(sc, repeats: int = 2) -> dict:
     """Warm `simulate(sc)` wall time (best of `repeats`) and its steps."""
-    from jaxclunk.simulate import simulate
+    from jaxclunk import simulate
 
     best, steps = math.inf, None
     for _ in range(repeats):
@@ -305,7 +280,7 @@ def exact_scan(base, drag: float, n: int, sample_dt: float) -> list[dict]:
     """The exact reference over n turbine-drag points p0 (1 ± 10 %)."""
     import numpy as np
 
-    from jaxclunk.scenario import set_parameters
+    from jaxclunk import set_parameters
 
     out = []
     for d in np.linspace(drag * 0.9, drag * 1.1, n):
@@ -325,8 +300,9 @@ def exact_scan(base, drag: float, n: int, sample_dt: float) -> list[dict]:
 def run_drag(args, drag: float, first: bool) -> dict:
     """Everything at one drag: the sensitivity, the main sweep, the ε = 1 nm check, the
     horizon cuts and the exact scan (the last two at the first drag only)."""
-    from jaxclunk.scenario import get_parameter
-    from jaxclunk.sensitivity import GRADIENT_EPSILON, metric_names
+    from jaxclunk import get_parameter
+    from jaxclunk.sensitivity import GRADIENT_EPSILON
+    from jaxclunk import metric_names
 
     base = common.base_scenario(args, drag)
     sc = at_epsilon(base, GRADIENT_EPSILON)
@@ -392,7 +368,7 @@ def roughness_rows(run: dict) -> list[dict]:
                    "p0": p0}
             fits = []
             for b, tag in zip(scans, ("1pct", "10pct")):
-                f = fit(p0 * (1 + b["rel"]), block_values(res, b, m))
+                f = line_fit(p0 * (1 + b["rel"]), block_values(res, b, m))
                 fits.append(f)
                 rec.update({f"scale_{tag}": b["scale"], f"slope_{tag}": f["slope"], f"slope_se_{tag}": f["slope_se"],
                             f"R_{tag}": f["R"], f"spread_{tag}": f["spread"], f"n_{tag}": f["n"]})
@@ -423,7 +399,7 @@ def acceptance_rows(run: dict) -> list[dict]:
         for m in ACCEPT_METRICS:
             if m not in sens:
                 continue
-            f = fit(b["p0"] * (1 + b["rel"]), block_values(res, b, m))
+            f = line_fit(b["p0"] * (1 + b["rel"]), block_values(res, b, m))
             s = sens[m]
             i = list(s.names).index(p)
             e = s.estimate
@@ -451,7 +427,7 @@ def horizon_rows(run: dict) -> list[dict]:
         for b in (b for b in cut["blocks"] if b["kind"] == "scan" and b["scale"] == SCALES[0]
                   and b["param"] in run["t1_params"]):
             for m in run["metrics"]:
-                f = fit(b["p0"] * (1 + b["rel"]), block_values(cut["sweep"], b, m))
+                f = line_fit(b["p0"] * (1 + b["rel"]), block_values(cut["sweep"], b, m))
                 rows.append({"drag": run["drag"], "t1": cut["t1"], "parameter": b["param"], "metric": m,
                              "R_1pct": f["R"], "spread_1pct": f["spread"], "slope_1pct": f["slope"],
                              "slope_se_1pct": f["slope_se"], "class": classify(f), "n": f["n"]})
@@ -488,7 +464,7 @@ def exact_rows(run: dict) -> tuple[list[dict], list[dict]]:
             sur41 = block_values(res, scan, m)
             sur41_eps = block_values(run["eps_sweep"], eps_scan, m)
             sur = sur41[idx] if same else np.full(len(exact), np.nan)
-            fe, fs = fit(d, ex), fit(d, sur)
+            fe, fs = line_fit(d, ex), line_fit(d, sur)
             summary.append({"drag": run["drag"], "metric": m, "unit": unit(m), "n_exact": len(exact),
                             "exact_mean": float(np.nanmean(ex)), "exact_std": float(np.nanstd(ex)),
                             "surrogate_mean_same_points": float(np.nanmean(sur)),
@@ -508,8 +484,9 @@ def exact_rows(run: dict) -> tuple[list[dict], list[dict]]:
 def ranking(args, drag: float) -> dict:
     """Top-5 of transmission impact energy over every default parameter (non-zero ones:
     a relative jitter of 0 is none) for seeds 0 and 1."""
-    from jaxclunk.sensitivity import GRADIENT_EPSILON, default_parameters, gradient
-    from jaxclunk.smoothing import Smoothing
+    from jaxclunk.sensitivity import GRADIENT_EPSILON, gradient
+    from jaxclunk.sensitivity import default_parameters
+    from jaxclunk import Smoothing
 
     sc = at_epsilon(common.base_scenario(args, drag), GRADIENT_EPSILON)
     allp = default_parameters(sc)
@@ -613,19 +590,19 @@ def claims(rough, accept, horizon, exact_sum, rank, cost, runs, honest=None) -> 
         firsts = [r for r in sel if r["metric"].split(".")[-1] in ("first_reengagement_velocity",
                                                                     "first_reengagement_energy")]
         out.append({"claim": f"the burst totals (impact energy, peak impact velocity, onsets) are chaotic in turbine "
-                             f"drag at D = {d0:g} (R ≥ {CHAOTIC_MIN:g} on the ±1 % scan)",
+                             f"drag at D = {d0:g} (R ≥ {CHAOTIC_ROUGHNESS:g} on the ±1 % scan)",
                     "numbers": ", ".join(f"{r['metric']} R = {fmt(r['R_1pct'])}" for r in totals),
                     "agrees": yes(all(r["class"] == "chaotic" for r in totals))})
         out.append({"claim": f"the first re-engagement (velocity, energy) is smooth in turbine drag at D = {d0:g} "
-                             f"(R ≤ {SMOOTH_MAX:g} on the ±1 % scan)",
+                             f"(R ≤ {SMOOTH_ROUGHNESS:g} on the ±1 % scan)",
                     "numbers": ", ".join(f"{r['metric']} R = {fmt(r['R_1pct'])}" for r in firsts),
                     "agrees": yes(all(r["class"] == "smooth" for r in firsts))})
     if exact_sum:
         tot = [r for r in exact_sum if r["metric"].split(".")[-1] in ("impact_energy", "peak_impact_velocity")]
-        ok = all(r["R_exact"] > SMOOTH_MAX and r["scatter_exact"] >= 0.05 for r in tot)
+        ok = all(r["R_exact"] > SMOOTH_ROUGHNESS and r["scatter_exact"] >= 0.05 for r in tot)
         out.append({"claim": "the exact reference is rough too (the roughness is the model's physics, not the "
                              "smoothing): over the reduced drag scan its burst totals are not smooth, R > "
-                             f"{SMOOTH_MAX:g} and a residual scatter about their line ≥ 5 % of their mean (the "
+                             f"{SMOOTH_ROUGHNESS:g} and a residual scatter about their line ≥ 5 % of their mean (the "
                              "surrogate's at the same points beside it)",
                     "numbers": ", ".join(f"{r['metric']} scatter exact {100 * r['scatter_exact']:.3g} % (R "
                                          f"{fmt(r['R_exact'])}) / surrogate {100 * r['scatter_surrogate']:.3g} % (R "
@@ -647,12 +624,12 @@ def claims(rough, accept, horizon, exact_sum, rank, cost, runs, honest=None) -> 
     if accept:
         n_pass = sum(r["passes"] == "yes" for r in accept)
         n_sig = sum(r["passes"] == "yes" and abs(r["smoothed"]) > 2 * r["smoothed_se"] for r in accept)
-        n_smooth = sum(r["passes"] == "yes" and r["scan_R"] <= SMOOTH_MAX for r in accept)
+        n_smooth = sum(r["passes"] == "yes" and r["scan_R"] <= SMOOTH_ROUGHNESS for r in accept)
         fails = [r for r in accept if r["passes"] != "yes"]
         out.append({"claim": "acceptance (issue 11): smoothed sensitivity = least-squares slope over ±2σ within "
                              "2 combined SE + 10 %",
                     "numbers": f"{n_pass} of {len(accept)} pairs pass ({n_sig} of them with a significant "
-                               f"sensitivity, |g| > 2 SE, {n_smooth} on a smooth scan, R ≤ {SMOOTH_MAX:g})" + (
+                               f"sensitivity, |g| > 2 SE, {n_smooth} on a smooth scan, R ≤ {SMOOTH_ROUGHNESS:g})" + (
                         "; failing: " + "; ".join(f"D = {r['drag']:g} {r['metric']} / {r['parameter']}: "
                                                    f"{fmt(r['smoothed'])} ± {fmt(r['smoothed_se'])} vs "
                                                    f"{fmt(r['scan_slope'])} ± {fmt(r['scan_slope_se'])}"
@@ -702,7 +679,7 @@ def write_tables(out: Path, runs, rough, accept, horizon, exact_pts, exact_sum, 
           f"Surrogates at ε = 10 nm (`GRADIENT_EPSILON`) with `SMOOTHED_OPTIONS` (Rodas5P, value tolerances); "
           f"scans of {args.points} points at ±1 % and ±10 % (brake_release_time at the widest valid scale: its "
           f"−10 % falls before the end of the brake tap). Roughness R = √(SS_res/SS_tot) about the least-squares "
-          f"line (0 straight, ≈ 1 noise); smooth R ≤ {SMOOTH_MAX:g}, chaotic R ≥ {CHAOTIC_MIN:g} on the ±1 % "
+          f"line (0 straight, ≈ 1 noise); smooth R ≤ {SMOOTH_ROUGHNESS:g}, chaotic R ≥ {CHAOTIC_ROUGHNESS:g} on the ±1 % "
           f"scan; flat: not smooth, but the ±1 % scan's relative spread std/|mean| < {FLAT_SPREAD:g} (solver-noise level). Slopes ± their classical least-squares standard "
           f"error. Pointwise: the one-tangent forward-mode derivative at the point; DQ: central difference "
           f"quotients at relative steps h. Smoothed: `gradient` with {runs[0]['smoothing_note']}, 16 samples, "
@@ -828,7 +805,7 @@ def plot_metric(out: Path, runs, metric: str) -> list[str]:
                 ys_all.append(y)
                 lab = ("±2σ scan" if b["kind"] == "accept" else f"±{100 * b['scale']:g} % scan")
                 ax.plot(x, y, "o" if k == 0 else "s", ms=3, color=f"C{k}", alpha=0.8, label=lab)
-                f = fit(x, y)
+                f = line_fit(x, y)
                 if math.isfinite(f["slope"]):
                     ax.plot(x, f["intercept"] + f["slope"] * (x - f["x0"]), "-", color=f"C{k}", lw=1,
                             label=f"LS slope {f['slope']:.3g} ± {f['slope_se']:.2g}")
@@ -838,7 +815,7 @@ def plot_metric(out: Path, runs, metric: str) -> list[str]:
             pad = 0.15 * (hi - lo) if hi > lo else max(abs(hi), 1e-12) * 0.01
             ref = group[-1] if col == 0 else group[0]
             x = ref["p0"] * (1 + np.linspace(ref["rel"].min(), ref["rel"].max(), 50))
-            f = fit(ref["p0"] * (1 + ref["rel"]), block_values(res, ref, metric))
+            f = line_fit(ref["p0"] * (1 + ref["rel"]), block_values(res, ref, metric))
             y0 = f["intercept"] + f["slope"] * (ref["p0"] - f["x0"]) if math.isfinite(f["slope"]) else 0.5 * (lo + hi)
             if math.isfinite(g) and math.isfinite(se):
                 ax.fill_between(x, y0 + (g - 2 * se) * (x - ref["p0"]), y0 + (g + 2 * se) * (x - ref["p0"]),
@@ -873,8 +850,8 @@ def plot_horizon(out: Path, horizon, runs) -> list[str]:
                 sel = sorted((r for r in horizon if r["parameter"] == p and r["metric"] == m), key=lambda r: r["t1"])
                 ax.plot([r["t1"] for r in sel], [r["R_1pct"] for r in sel], marker="o", color=f"C{k % 10}",
                         ls="-" if k < 10 else "--", label=m)
-            ax.axhspan(CHAOTIC_MIN, 1.05, color="C3", alpha=0.08)
-            ax.axhspan(0, SMOOTH_MAX, color="C2", alpha=0.08)
+            ax.axhspan(CHAOTIC_ROUGHNESS, 1.05, color="C3", alpha=0.08)
+            ax.axhspan(0, SMOOTH_ROUGHNESS, color="C2", alpha=0.08)
             ax.axvline(t_rel, color="0.4", ls="--", lw=0.8)
             ax.set_ylim(0, 1.05)
             ax.set_xlabel("horizon t1 [s]")

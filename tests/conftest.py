@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import jaxclunk
-from jaxclunk import presets
+from jaxclunk.model import presets
 
 
 @pytest.fixture(scope="session")

@@ -4,8 +4,8 @@
 import numpy as np
 
 import jaxclunk
-from jaxclunk.excitations import EngineMap, FiringHarmonics, Hill, PiecewiseLinear, TurbineDrag
-from jaxclunk.scenario import Scenario
+from jaxclunk.scenario.excitations import EngineMap, FiringHarmonics, Hill, PiecewiseLinear, TurbineDrag
+from jaxclunk.scenario.scenario import Scenario
 
 
 def small_driveline():

@@ -11,13 +11,20 @@ import jaxclunk as jc
 
 #: name -> the module that defines it
 PUBLIC = {
-    "Inertia": "elements", "Shaft": "elements", "GearMesh": "elements", "Spring": "elements", "Damper": "elements",
-    "Model": "model", "at_second_gear": "presets", "modal_analysis": "linear", "calibrate_damping": "calibration",
-    "Scenario": "scenario", "hill_crest": "scenario", "short_hill_crest": "scenario", "set_parameters": "scenario",
-    "get_parameter": "scenario", "SolverOptions": "solver", "Surrogates": "surrogates", "simulate": "simulate",
-    "Simulation": "simulate", "measure": "metrics", "sweep": "batch", "Variants": "batch", "SweepResult": "batch",
-    "Smoothing": "smoothing", "gradient": "sensitivity", "gradients": "sensitivity", "sensitivity_map": "sensitivity",
-    "sobol_indices": "global_sensitivity", "optimise": "design", "energy_balance": "energy",
+    "Inertia": "model.elements", "Shaft": "model.elements", "GearMesh": "model.elements",
+    "Spring": "model.elements", "Damper": "model.elements", "Model": "model.assembly",
+    "at_second_gear": "model.presets", "modal_analysis": "model.linear", "calibrate_damping": "model.calibration",
+    "Scenario": "scenario.scenario", "hill_crest": "scenario.crest", "short_hill_crest": "scenario.crest",
+    "set_parameters": "scenario.parameters", "get_parameter": "scenario.parameters",
+    "SolverOptions": "solve.options", "Surrogates": "metrics.surrogates", "simulate": "metrics.simulation",
+    "Simulation": "metrics.simulation", "measure": "metrics.measure", "energy_balance": "metrics.energy",
+    "sweep": "sweeps.engine", "Variants": "sweeps.variants", "SweepResult": "sweeps.result",
+    "to_xarray": "sweeps.io", "save_sweep": "sweeps.io", "load_sweep": "sweeps.io",
+    "metric_names": "metrics.names", "metric_unit": "metrics.names", "metric_class": "metrics.names",
+    "check_writable": "_jax.validation",
+    "Smoothing": "sensitivity.smoothing", "gradient": "sensitivity.derivatives",
+    "gradients": "sensitivity.derivatives", "sensitivity_map": "sensitivity.maps",
+    "sobol_indices": "sensitivity.sobol", "optimise": "sensitivity.design",
 }
 
 
@@ -38,12 +45,12 @@ def test_public_api_builds_a_scenario_and_rejects_bad_input():
 
 
 def test_import_leaves_xlas_client_to_the_caller():
-    """`import jaxclunk` starts no JAX backend (the CLI sets the CPU device count after it);
-    the first use of a solver name imports its module; unknown names are AttributeErrors."""
+    """`import jaxclunk` (the whole API, eagerly) starts no JAX backend: the CLI sets the
+    CPU device count after it."""
     script = ("import jaxclunk as jc\n"
               "from jax._src import xla_bridge\n"
               "assert not xla_bridge._backends, 'backend started by the import'\n"
-              "assert 'simulate' in dir(jc) and jc.simulate.__module__ == 'jaxclunk.simulate'\n"
-              "try:\n    jc.no_such_name\nexcept AttributeError:\n    print('ok')\n")
+              "assert jc.sweep.__module__ == 'jaxclunk.sweeps.engine'\n"
+              "print('ok')\n")
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr[-2000:]

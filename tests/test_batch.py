@@ -5,9 +5,11 @@ import numpy as np
 import pytest
 
 import jaxclunk  # noqa: F401  (float64)
-from jaxclunk.batch import Variants, sweep
-from jaxclunk.scenario import short_hill_crest
-from jaxclunk.solver import SolverOptions, result_code
+from jaxclunk.sweeps.variants import Variants
+from jaxclunk.sweeps.engine import sweep
+from jaxclunk.scenario.crest import short_hill_crest
+from jaxclunk.solve.options import SolverOptions, result_code
+from jaxclunk.sweeps.io import save_sweep
 
 
 @pytest.fixture(scope="module")
@@ -134,10 +136,10 @@ def test_samples_within_bounds():
 
 
 def test_netcdf_roundtrip_keeps_grid(batched, tmp_path):
-    from jaxclunk.sweep_io import load
+    from jaxclunk.sweeps.io import load_sweep as load
 
     path = tmp_path / "sweep.nc"
-    batched.to_netcdf(path)
+    save_sweep(batched, path)
     back = load(path)
     assert back.variants.grid_shape == (2, 2)
     assert back.variants.names == batched.variants.names
@@ -152,7 +154,7 @@ def test_cli_sweep_sorted_by_cost_equals_the_batch(tmp_path, capsys, batched):
     the batch's metrics in grid order, bit for bit, prints its summary with the note that
     a chaotic total is shown from single solves, and writes the NetCDF file and the heat map."""
     from jaxclunk.cli import main
-    from jaxclunk.sweep_io import load
+    from jaxclunk.sweeps.io import load_sweep as load
 
     nc = tmp_path / "s.nc"
     png = tmp_path / "map.png"
@@ -215,7 +217,7 @@ def test_sweep_devices_policy():
     and a clear error when such a split is asked for explicitly."""
     from unittest import mock
 
-    from jaxclunk import batch
+    from jaxclunk.sweeps import lanes as batch
 
     two = ["cpu0", "cpu1"]
     with mock.patch.object(batch.jax, "devices", lambda *a: two):
@@ -236,11 +238,11 @@ def test_sorted_chunks_are_dealt_to_the_devices_round_robin():
     alternately: device 0 gets the 1st, 3rd, ... cheapest, device 1 the 2nd, 4th, ..., so
     neither waits for a dearer half (256 crest variants: 22.1 s against 30.4 s). Every
     row is solved once; the last, partial chunk is dealt as well."""
-    from jaxclunk.batch import _deal
+    from jaxclunk.sweeps.chunks import deal
 
     order = np.array([7, 3, 9, 1, 0, 8, 2, 6, 5, 4])
-    dealt = _deal(order, 4, 2)
+    dealt = deal(order, 4, 2)
     assert sorted(dealt) == sorted(order)
     # chunk [7, 3, 9, 1] -> device 0 (first half) gets 7, 9; device 1 gets 3, 1
     np.testing.assert_array_equal(dealt, [7, 9, 3, 1, 0, 2, 8, 6, 5, 4])
-    np.testing.assert_array_equal(_deal(order, 5, 1), order)
+    np.testing.assert_array_equal(deal(order, 5, 1), order)

@@ -1,4 +1,4 @@
-"""The persistent compilation cache (jaxclunk._cache): where it points, and that a solve's
+"""The persistent compilation cache (jaxclunk._jax.cache): where it points, and that a solve's
 program is written by one process and loaded by the next (no host callbacks in it)."""
 
 import os
@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from jaxclunk import _cache
+from jaxclunk._jax import cache as _cache
 
 
 @pytest.mark.parametrize(
@@ -32,7 +32,7 @@ import logging, jax
 logging.basicConfig(level=logging.WARNING)
 logging.getLogger("jax._src.compiler").setLevel(logging.DEBUG)
 logging.getLogger("jax._src.compilation_cache").setLevel(logging.DEBUG)
-from jaxclunk.simulate import simulate
+from jaxclunk import simulate
 from models import small_driveline
 sim = simulate(small_driveline())
 assert bool(sim.ok)

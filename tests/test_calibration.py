@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from jaxclunk import GearMesh, Inertia, Model, Shaft, Spring, calibrate_damping, modal_analysis
-from jaxclunk import presets
+from jaxclunk.model import presets
 
 from conftest import np_
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jaxclunk import presets
+from jaxclunk.model import presets
 from jaxclunk.cli import main
 
 

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import jaxclunk  # noqa: F401  (float64)
-from jaxclunk import contact
-from jaxclunk.contact import GAP, NEG_CLIPPED, NEG_CONTACT, POS_CLIPPED, POS_CONTACT
+from jaxclunk.model import contact
+from jaxclunk.model.contact import GAP, NEG_CLIPPED, NEG_CONTACT, POS_CLIPPED, POS_CONTACT
 
 K = 5e8  # N/m
 C = 1000.0  # N s/m

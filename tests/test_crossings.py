@@ -1,6 +1,6 @@
-"""Contact changes located after one smoothed solve (jaxclunk.crossings): the crossing
+"""Contact changes located after one smoothed solve (jaxclunk.solve.crossings): the crossing
 finder on closed-form curves, double crossings within one step included; the cache of
-exported programs (jaxclunk._exported); `measure`'s method and surrogate arguments.
+exported programs (jaxclunk._jax.exported); `measure`'s method and surrogate arguments.
 
 The agreement with the event-driven loop on the short crest is in test_transient.py,
 beside that loop's fixtures."""
@@ -16,11 +16,11 @@ import numpy as np
 import pytest
 
 import jaxclunk  # noqa: F401  (float64)
-from jaxclunk import _exported
-from jaxclunk.crossings import PIECES, flank_crossings
-from jaxclunk.reference import bucket_size
-from jaxclunk.metrics import measure
-from jaxclunk.scenario import hill_crest
+from jaxclunk._jax import exported as _exported
+from jaxclunk.solve.crossings import PIECES, flank_crossings
+from jaxclunk.solve.reference import bucket_size
+from jaxclunk.metrics.measure import measure
+from jaxclunk.scenario.crest import hill_crest
 
 A = 1.2e-3  # m, amplitude
 HALF = 1.0e-3  # m, half the clearance
@@ -133,7 +133,7 @@ def test_measure_rejects_bad_arguments(kwargs, needle):
 
 
 def test_crossing_solve_rejects_bad_sample_dt():
-    from jaxclunk.crossings import crossing_solve
+    from jaxclunk.solve.crossings import crossing_solve
 
     with pytest.raises(ValueError, match="sample_dt"):
         crossing_solve(hill_crest(t1=0.01), sample_dt=-1.0)
@@ -213,7 +213,7 @@ def test_simulate_json_states_its_solve(half_tolerance_json):
     """One smoothed solve whose method, solver and tolerances are in metrics['solver'];
     --tolerance-scale scales `SolverOptions()`, by SIMULATE_TOLERANCE_SCALE by default
     (tolerances are values of the program: both runs are one compiled solve)."""
-    from jaxclunk.cli import SIMULATE_TOLERANCE_SCALE
+    from jaxclunk.cli.simulate import SIMULATE_TOLERANCE_SCALE
 
     assert "surrogates" in half_tolerance_json
     _states_its_solve(half_tolerance_json, 0.5)
@@ -223,7 +223,7 @@ def test_simulate_json_states_its_solve(half_tolerance_json):
 @pytest.mark.slow  # 30 s: the solve without the accumulators is a program of its own
 def test_simulate_json_without_surrogates():
     """--no-surrogates leaves their block out, and the solve is stated as with them."""
-    from jaxclunk.cli import SIMULATE_TOLERANCE_SCALE
+    from jaxclunk.cli.simulate import SIMULATE_TOLERANCE_SCALE
 
     out = _simulate_json("--no-surrogates")
     assert "surrogates" not in out
@@ -233,8 +233,8 @@ def test_simulate_json_without_surrogates():
 def test_simulate_json_surrogates_come_from_the_same_solve(half_tolerance_json):
     """The 'surrogates' block is `simulate`'s at the same options: the metrics' solve
     carries the accumulators (same steps, same values, to 1e-12: the JSON's rounding)."""
-    from jaxclunk.simulate import simulate
-    from jaxclunk.solver import SolverOptions
+    from jaxclunk.metrics.simulation import simulate
+    from jaxclunk.solve.options import SolverOptions
 
     out = half_tolerance_json
     sim = simulate(hill_crest(t1=0.05), options=SolverOptions().scaled(0.5))

@@ -1,7 +1,7 @@
 """Sweeps on a Dask cluster and the resumable store: the cluster changes nothing but
 where chunks run; a dead worker or an interrupted run loses no finished chunk.
 
-The tests start their own two-process `LocalCluster` (`jaxclunk.distributed.cluster`).
+The tests start their own two-process `LocalCluster` (`jaxclunk.sweeps.distributed.cluster`).
 Every comparison uses the same chunk size (2) and one device per chunk, so the cluster's
 workers and this process run the same compiled program, and the metrics agree bit for
 bit; the short crest ends at 0.5 s (tests/test_same_answer.py compares workers and
@@ -17,9 +17,13 @@ import numpy as np
 import pytest
 
 import jaxclunk  # noqa: F401  (float64)
-from jaxclunk.batch import CHUNK_FAILED, Variants, map_chunks, sweep
-from jaxclunk.scenario import short_hill_crest
-from jaxclunk.sweep_io import load
+from jaxclunk.sweeps.result import CHUNK_FAILED
+from jaxclunk.sweeps.variants import Variants
+from jaxclunk.sweeps.chunks import map_chunks
+from jaxclunk.sweeps.engine import sweep
+from jaxclunk.scenario.crest import short_hill_crest
+from jaxclunk.sweeps.io import load_sweep as load
+from jaxclunk.sweeps.io import save_sweep, to_xarray
 
 pytest.importorskip("distributed")
 
@@ -52,7 +56,7 @@ def reference(crest, grid):
 
 @pytest.fixture(scope="module")
 def client():
-    from jaxclunk.distributed import cluster
+    from jaxclunk.sweeps.distributed import cluster
 
     with cluster(workers=2) as c:
         yield c
@@ -94,11 +98,11 @@ def test_killed_worker_loses_no_variant(crest, grid, reference, client):
     def forget():
         import jax
 
-        import jaxclunk.batch
-        import jaxclunk.distributed
+        import jaxclunk.sweeps.lanes
+        import jaxclunk.sweeps.distributed
 
-        jaxclunk.distributed._PROGRAMS.clear()
-        jaxclunk.batch._batch_program.cache_clear()
+        jaxclunk.sweeps.distributed._PROGRAMS.clear()
+        jaxclunk.sweeps.lanes.batch_program.cache_clear()
         jax.clear_caches()
 
     client.run(forget, workers=[victim])
@@ -146,7 +150,8 @@ def test_cli_interrupted_then_resumed(tmp_path, capsys, monkeypatch, reference):
     two missing chunks, leaves the kept chunk's file and values untouched, and gives
     the uninterrupted sweep's metrics. A resume of another grid or scenario is refused
     with one line and changes nothing."""
-    from jaxclunk import batch, store
+    from jaxclunk.sweeps import chunks as batch
+    from jaxclunk.sweeps import store
     from jaxclunk.cli import main
 
     out = tmp_path / "s.nc"
@@ -196,14 +201,14 @@ def test_xarray_outputs_keep_grid_and_values(reference, tmp_path):
     codes and step counts bit for bit, units and the scenario's defaults as attributes."""
     import xarray as xr
 
-    ds = reference.to_xarray()
+    ds = to_xarray(reference)
     assert dict(ds.sizes) == {"lash_transmission": 2, "turbine_drag": 3}
     np.testing.assert_array_equal(ds["turbine_drag"].values, [1.5, 2.0, 2.5])
     assert ds["transmission.impact_energy"].attrs["units"] == "J"
     assert ds["turbine_drag"].attrs["units"] == "N m s/rad"
     assert ds.attrs["default.brake_release_time"] == 0.78 and ds.attrs["unit.brake_release_time"] == "s"
-    reference.to_netcdf(tmp_path / "s.nc")
-    reference.to_zarr(tmp_path / "s.zarr")
+    save_sweep(reference, tmp_path / "s.nc")
+    save_sweep(reference, tmp_path / "s.zarr")
     with open(tmp_path / "s.nc", "rb") as f:
         assert f.read(4) == b"\x89HDF"  # NetCDF4 is HDF5
     for opened in (xr.open_dataset(tmp_path / "s.nc"), xr.open_zarr(tmp_path / "s.zarr")):
@@ -221,15 +226,15 @@ def test_xarray_outputs_keep_grid_and_values(reference, tmp_path):
 
 
 def test_samples_have_a_variant_dimension(tmp_path):
-    from jaxclunk.batch import SweepResult
+    from jaxclunk.sweeps.result import SweepResult
 
     v = Variants.sample({"turbine_drag": (0.5, 2.0), "lash_final_drive": (3e-3, 5e-3)}, 4)
     r = SweepResult(v, {"vehicle.jerk_lp": np.array([1.0, 2.0, np.nan, 4.0])}, np.array([0, 0, CHUNK_FAILED, 0]),
                     np.array([5, 6, -1, 8]), np.zeros(4, int), 1.0, 0.5)
-    ds = r.to_xarray()
+    ds = to_xarray(r)
     assert dict(ds.sizes) == {"variant": 4} and ds["turbine_drag"].dims == ("variant",)
     np.testing.assert_array_equal(ds["ok"].values, [1, 1, 0, 1])
-    r.to_zarr(tmp_path / "v.zarr")
+    save_sweep(r, tmp_path / "v.zarr")
     back = load(tmp_path / "v.zarr")
     np.testing.assert_array_equal(back.variants.values, v.values)
     assert back.failures()[0]["result"] == "chunk_failed"
@@ -257,7 +262,7 @@ def test_compile_clock_counts_compiling_not_running():
     import jax
     import jax.numpy as jnp
 
-    from jaxclunk._compile_clock import CompileClock
+    from jaxclunk._jax.compile_clock import CompileClock
 
     f = jax.jit(lambda x: jnp.linalg.matrix_power(x + 0.123456, 37).sum())
     x = jnp.eye(8) * 0.5

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from jaxclunk import Damper, GearMesh, Inertia, Model, Shaft, Spring, calibrate_damping
-from jaxclunk import presets
+from jaxclunk.model import presets
 
 from conftest import np_
 

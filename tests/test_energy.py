@@ -1,4 +1,4 @@
-"""Energy balance: external work = ΔT + ΔV + dissipation (jaxclunk.energy)."""
+"""Energy balance: external work = ΔT + ΔV + dissipation (jaxclunk.metrics.energy)."""
 
 import jax
 import jax.numpy as jnp
@@ -7,12 +7,15 @@ import pytest
 from scipy.integrate import quad
 
 import jaxclunk  # noqa: F401  (float64)
-from jaxclunk import contact, energy
-from jaxclunk.dynamics import absolute, external_torques, quasi_static_state, split_state
-from jaxclunk.elements import Inertia, Shaft
-from jaxclunk.excitations import EngineMap, FiringHarmonics, Hill, PiecewiseLinear, ThrottleProfile, TurbineDrag
-from jaxclunk.model import Model
-from jaxclunk.scenario import Scenario, hill_crest, set_parameters
+from jaxclunk.model import contact
+from jaxclunk.metrics import energy
+from jaxclunk.solve.dynamics import absolute, external_torques, quasi_static_state, split_state
+from jaxclunk.model.elements import Inertia, Shaft
+from jaxclunk.scenario.excitations import EngineMap, FiringHarmonics, Hill, PiecewiseLinear, ThrottleProfile, TurbineDrag
+from jaxclunk.model.assembly import Model
+from jaxclunk.scenario.scenario import Scenario
+from jaxclunk.scenario.crest import hill_crest
+from jaxclunk.scenario.parameters import set_parameters
 
 TOLERANCE = 1e-3  # acceptance: |residual| below 1e-3 of the input work
 

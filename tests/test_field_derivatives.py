@@ -1,7 +1,7 @@
 """Derivatives of the field written out from the model's structure, against forward-mode
 differentiation of the field itself: the vehicle jerk of the surrogates
-(jaxclunk.simulate.wheel_jerk) and the Jacobian of the dynamics that the Rosenbrock
-solver factorises (jaxclunk.dynamics.vector_field_jacobian)."""
+(jaxclunk.solve.smoothed.wheel_jerk) and the Jacobian of the dynamics that the Rosenbrock
+solver factorises (jaxclunk.solve.dynamics.vector_field_jacobian)."""
 
 import jax
 import jax.numpy as jnp
@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import jaxclunk  # noqa: F401
-from jaxclunk.dynamics import quasi_static_state, vector_field, vector_field_jacobian
-from jaxclunk.scenario import hill_crest
-from jaxclunk.simulate import smoothed_lash_force, wheel_jerk
+from jaxclunk.solve.dynamics import quasi_static_state, vector_field, vector_field_jacobian
+from jaxclunk.scenario.crest import hill_crest
+from jaxclunk.solve.smoothed import smoothed_lash_force, wheel_jerk
 
 
 @pytest.mark.parametrize("wheel_node", ["vehicle", "right_hub", "ring_gear", "turbine"])

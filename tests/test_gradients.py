@@ -12,17 +12,21 @@ import numpy as np
 import pytest
 
 import jaxclunk
-from jaxclunk import cli
-from jaxclunk.batch import Variants, sweep
-from jaxclunk.design import optimise
-from jaxclunk.global_sensitivity import indices_from_evaluations, saltelli_rows, sobol_indices
-from jaxclunk.metrics import measure
-from jaxclunk.scenario import get_parameter, set_parameter, set_parameters, short_hill_crest
-from jaxclunk.simulate import simulate
-from jaxclunk.sensitivity import GRADIENT_EPSILON, GRADIENT_OPTIONS, gradient, gradients, metric_names, sensitivity_map
-from jaxclunk.smoothing import Smoothing
-from jaxclunk.surrogates import Surrogates
-from jaxclunk.solver import SolverOptions, result_name
+import jaxclunk.cli as cli
+from jaxclunk.sweeps.variants import Variants
+from jaxclunk.sweeps.engine import sweep
+from jaxclunk.sensitivity.design import optimise
+from jaxclunk.sensitivity.sobol import indices_from_evaluations, saltelli_rows, sobol_indices
+from jaxclunk.metrics.measure import measure
+from jaxclunk.scenario.parameters import get_parameter, set_parameter, set_parameters
+from jaxclunk.scenario.crest import short_hill_crest
+from jaxclunk.metrics.simulation import simulate
+from jaxclunk.sensitivity.derivatives import GRADIENT_EPSILON, GRADIENT_OPTIONS, gradient, gradients
+from jaxclunk.metrics.names import metric_names
+from jaxclunk.sensitivity.maps import sensitivity_map
+from jaxclunk.sensitivity.smoothing import Smoothing
+from jaxclunk.metrics.surrogates import Surrogates
+from jaxclunk.solve.options import SolverOptions, result_name
 from models import small_driveline
 
 #: Finite-difference checks. The gradient is that of the discrete solve with its step

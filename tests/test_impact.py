@@ -21,13 +21,14 @@ import optimistix as optx
 import pytest
 
 import jaxclunk
-from jaxclunk import contact, reference
-from jaxclunk.contact import GAP, POS_CLIPPED, POS_CONTACT
-from jaxclunk.dynamics import absolute, deformations, split_state
-from jaxclunk.excitations import EngineMap, FiringHarmonics, Hill, PiecewiseLinear, TurbineDrag
-from jaxclunk.reference import event_driven_solve
-from jaxclunk.scenario import Scenario
-from jaxclunk.solver import SolverOptions
+from jaxclunk.model import contact
+from jaxclunk.solve import reference
+from jaxclunk.model.contact import GAP, POS_CLIPPED, POS_CONTACT
+from jaxclunk.solve.dynamics import absolute, deformations, split_state
+from jaxclunk.scenario.excitations import EngineMap, FiringHarmonics, Hill, PiecewiseLinear, TurbineDrag
+from jaxclunk.solve.reference import event_driven_solve
+from jaxclunk.scenario.scenario import Scenario
+from jaxclunk.solve.options import SolverOptions
 
 J_A, J_B = 2.36e-3, 6.60e-3
 R_A, RATIO = 25.08e-3, 1.47

@@ -9,7 +9,7 @@ import pytest
 
 import jaxclunk
 from jaxclunk import GearMesh, Inertia, Model, Shaft, Spring, modal_analysis, undamped_modes
-from jaxclunk import presets
+from jaxclunk.model import presets
 
 from conftest import np_
 

@@ -1,4 +1,4 @@
-"""Rosenbrock solvers (jaxclunk.rosenbrock) and their stage matrices (jaxclunk.stage_matrix):
+"""Rosenbrock solvers (jaxclunk.solve.rosenbrock) and their stage matrices (jaxclunk.solve.stage_matrix):
 orders on closed-form problems, the stiff standard problems, the second-order reduction
 against the dense solve, and a failing member of a batch reported, not crashing it."""
 
@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import jaxclunk  # noqa: F401  (float64)
-from jaxclunk.rosenbrock import RODAS4, RODAS5P, Rodas4, Rodas5P
-from jaxclunk.solver import FirstStepPIDController, SolverOptions, result_code
-from jaxclunk.stage_matrix import DenseStageMatrix, SecondOrderStageMatrix
+from jaxclunk.solve.rosenbrock import RODAS4, RODAS5P, Rodas4, Rodas5P
+from jaxclunk.solve.options import FirstStepPIDController, SolverOptions, result_code
+from jaxclunk.solve.stage_matrix import DenseStageMatrix, SecondOrderStageMatrix
 
 SOLVERS = [(Rodas5P, 5), (Rodas4, 4)]
 #: fixed step counts in the asymptotic range of each method on the oscillator below
@@ -278,9 +278,11 @@ def test_short_crest_rodas5p_at_default_tolerances_matches_converged_kvaerno5():
       se = s * sqrt(1/6 + 1) with s the six points' standard deviation.
 
     With the 5 µm onset band: the default 0.1 µm band also counts the micro-bounces."""
-    from jaxclunk.scenario import set_parameter, short_hill_crest
-    from jaxclunk.simulate import simulate
-    from jaxclunk.surrogates import Surrogates, metric_class
+    from jaxclunk.scenario.parameters import set_parameter
+    from jaxclunk.scenario.crest import short_hill_crest
+    from jaxclunk.metrics.simulation import simulate
+    from jaxclunk.metrics.surrogates import Surrogates
+    from jaxclunk.metrics.names import metric_class
 
     s = short_hill_crest(t1=0.85)
     wide = Surrogates(width=5e-6)
@@ -305,8 +307,8 @@ def test_short_crest_rodas5p_at_default_tolerances_matches_converged_kvaerno5():
 
 def test_simulate_rejects_unordered_save_times():
     """`ts` out of order or outside [t0, t1] is refused before anything is traced."""
-    from jaxclunk.scenario import short_hill_crest
-    from jaxclunk.simulate import simulate
+    from jaxclunk.scenario.crest import short_hill_crest
+    from jaxclunk.metrics.simulation import simulate
 
     s = short_hill_crest(t1=0.1)
     for ts in ([0.05, 0.02], [0.0, 0.2], [-0.1, 0.05], [0.01, float("nan")]):

@@ -1,4 +1,4 @@
-"""`jaxclunk._runtime`: the CPU client runs a program's kernels on the calling thread,
+"""`jaxclunk._jax.runtime`: the CPU client runs a program's kernels on the calling thread,
 and the process keeps every CPU."""
 
 import os
@@ -12,7 +12,7 @@ SCRIPT = r"""
 import os
 mask = os.sched_getaffinity(0)
 import jaxclunk, jax, jax.numpy as jnp
-from jaxclunk import _runtime
+from jaxclunk._jax import runtime as _runtime
 from jax._src import xla_bridge
 print("hooked", getattr(xla_bridge._backend_factories["cpu"].factory, "jaxclunk_single_thread_pool", False))
 jax.devices()
@@ -49,7 +49,7 @@ def test_kernels_run_on_the_calling_thread_and_every_thread_keeps_all_cpus():
 @pytest.mark.skipif(not hasattr(os, "sched_getaffinity") or len(os.sched_getaffinity(0)) < 2,
                     reason="needs a Linux process allowed on at least 2 CPUs")
 def test_a_client_with_two_cpu_devices_keeps_xlas_pool():
-    """Two host devices ran slower with the narrow pool (`jaxclunk._runtime`): left alone."""
+    """Two host devices ran slower with the narrow pool (`jaxclunk._jax.runtime`): left alone."""
     flags = {"XLA_FLAGS": (os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2").strip()}
     two = _run(flags)
     two_default = _run({**flags, "JAXCLUNK_XLA_CPU_POOL": "default"})
@@ -60,7 +60,7 @@ def test_a_client_with_two_cpu_devices_keeps_xlas_pool():
 CAP_SCRIPT = r"""
 import os
 import jaxclunk
-from jaxclunk._runtime import rounds_products_twice
+from jaxclunk._jax.runtime import rounds_products_twice
 print("flags", repr(os.environ.get("XLA_FLAGS", "")).replace(" ", "_"))
 print("twice_rounded", rounds_products_twice())
 """

@@ -1,6 +1,6 @@
 """One variant, one answer: a variant's metrics, step counts and result codes do not
 depend on how a sweep is cut (chunk size, position in its chunk, padding, devices, Dask
-workers) and equal what `simulate` gives it alone, bit for bit (`jaxclunk.lanewise`).
+workers) and equal what `simulate` gives it alone, bit for bit (`jaxclunk.solve.lanewise`).
 
 The horizons include the brake release, so the rattle (a chaotic phase that turns a
 last-bit difference into tens of per cent of the totals) is in: bitwise equality of the
@@ -17,14 +17,16 @@ import numpy as np
 import pytest
 
 import jaxclunk  # noqa: F401  (float64)
-from jaxclunk.batch import Variants, sweep
-from jaxclunk._runtime import rounds_products_twice
-from jaxclunk.lanewise import audit
-from jaxclunk.scenario import hill_crest, set_parameters, short_hill_crest
-from jaxclunk.simulate import simulate, solve_surrogates
-from jaxclunk.solver import SolverOptions
-from jaxclunk.surrogates import Surrogates
-from jaxclunk.sweep_io import load
+from jaxclunk.sweeps.variants import Variants
+from jaxclunk.sweeps.engine import sweep
+from jaxclunk._jax.runtime import rounds_products_twice
+from jaxclunk.solve.lanewise import audit
+from jaxclunk.scenario.crest import hill_crest, short_hill_crest
+from jaxclunk.scenario.parameters import set_parameters
+from jaxclunk.metrics.simulation import simulate, solve_surrogates
+from jaxclunk.solve.options import SolverOptions
+from jaxclunk.metrics.surrogates import Surrogates
+from jaxclunk.sweeps.io import load_sweep as load
 
 #: The guarantee is for arithmetic that rounds a·b + c twice (jaxclunk's default on x86-64):
 #: where the user's XLA_FLAGS allow FMA, XLA contracts by the kernel's loop shape and a
@@ -57,7 +59,7 @@ def assert_same(result, reference):
 
 def cli_sweep(tmp_path, *argv):
     nc = tmp_path / "out.nc"
-    proc = subprocess.run([sys.executable, "-m", "jaxclunk.cli", "sweep", *argv, "--quiet", "--out", str(nc)],
+    proc = subprocess.run([sys.executable, "-m", "jaxclunk", "sweep", *argv, "--quiet", "--out", str(nc)],
                           capture_output=True, text=True, timeout=1800)
     assert proc.returncode == 0, proc.stderr[-2000:]
     return load(nc), proc.stdout
@@ -106,7 +108,7 @@ def test_crest_same_answer_in_every_layout(tmp_path):
 def test_the_solve_has_no_batch_dependent_arithmetic():
     """The program of one smoothed solve holds none of the operations whose result XLA's
     CPU kernels round by the batch around a lane (contractions, float reductions, atan,
-    divisions by a broadcast value: `jaxclunk.lanewise.audit`). Structural, so it holds on
+    divisions by a broadcast value: `jaxclunk.solve.lanewise.audit`). Structural, so it holds on
     any CPU and catches a new element or metric that brings one in."""
     import equinox as eqx
 
@@ -119,7 +121,7 @@ def test_audit_finds_what_a_batch_rounds_otherwise():
     scalar, and passes their lane-wise forms."""
     import jax.numpy as jnp
 
-    from jaxclunk import lanewise
+    from jaxclunk.solve import lanewise
 
     a, x, s = jnp.ones((3, 3)), jnp.ones(3), jnp.asarray(2.0)
     found = audit(lambda a, x, s: (a @ x, jnp.sum(x), jnp.arctan(x), x / s), a, x, s)

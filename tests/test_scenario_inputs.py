@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 import jaxclunk
-from jaxclunk.excitations import BrakeProfile, EngineMap, PiecewiseLinear, ThrottleProfile
-from jaxclunk.scenario import get_parameter, hill_crest, parameter_names, set_parameter, set_parameters
+from jaxclunk.scenario.excitations import BrakeProfile, EngineMap, PiecewiseLinear, ThrottleProfile
+from jaxclunk.scenario.parameters import get_parameter, parameter_names, set_parameter, set_parameters
+from jaxclunk.scenario.crest import hill_crest
 
 
 @pytest.fixture(scope="module")
@@ -219,14 +220,14 @@ def test_edited_knot_profile_revalidated_by_name(knot_scenario, part):
                                   "jerk_scale", "first_width", "arm_depth", "arm_time", "first_decay"])
 @pytest.mark.parametrize("bad", [0.0, -1e-7, float("nan"), float("inf")])
 def test_surrogate_widths_and_scales_must_be_positive(name, bad):
-    from jaxclunk.surrogates import Surrogates
+    from jaxclunk.metrics.surrogates import Surrogates
 
     with pytest.raises(ValueError, match=rf"surrogates: {name} must be positive and finite"):
         Surrogates(**{name: bad})
 
 
 def test_surrogate_clearance_offset_must_be_nonnegative():
-    from jaxclunk.surrogates import Surrogates
+    from jaxclunk.metrics.surrogates import Surrogates
 
     with pytest.raises(ValueError, match=r"surrogates: clearance_offset"):
         Surrogates(clearance_offset=-1.0)

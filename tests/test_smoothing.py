@@ -1,11 +1,11 @@
-"""Sensitivities at a declared scale (`jaxclunk.smoothing`): the estimators on functions
+"""Sensitivities at a declared scale (`jaxclunk.sensitivity.smoothing`): the estimators on functions
 whose smoothed derivative is known in closed form, the honesty of their standard errors,
 and bad input."""
 
 import numpy as np
 import pytest
 
-from jaxclunk.smoothing import ESTIMATORS, Smoothing, estimate, resolved
+from jaxclunk.sensitivity.smoothing import ESTIMATORS, Smoothing, estimate, resolved
 
 P0 = 2.0
 
@@ -169,8 +169,8 @@ def test_bad_smoothing_is_refused_by_name():
 # --- on the model: the short crest (the first re-engagements at about 0.81–0.83 s) ---------
 @pytest.fixture(scope="module")
 def crest():
-    from jaxclunk.scenario import short_hill_crest
-    from jaxclunk.sensitivity import GRADIENT_EPSILON
+    from jaxclunk.scenario.crest import short_hill_crest
+    from jaxclunk.sensitivity.derivatives import GRADIENT_EPSILON
 
     return short_hill_crest(t1=0.85, epsilon=GRADIENT_EPSILON)
 
@@ -194,8 +194,10 @@ def test_first_reengagement_derivative_matches_central_differences(crest):
       and the derivative of the discrete solve follows where the steps fall. The
       sensitivity at a declared scale (the default smoothing, 1 %, K = 16) is checked
       instead, within two standard errors plus 10 %."""
-    from jaxclunk.batch import Variants, sweep
-    from jaxclunk.sensitivity import SMOOTHED_OPTIONS, gradient
+    from jaxclunk.sweeps.variants import Variants
+    from jaxclunk.sweeps.engine import sweep
+    from jaxclunk.sensitivity.smoothed_lanes import SMOOTHED_OPTIONS
+    from jaxclunk.sensitivity.derivatives import gradient
 
     options = SMOOTHED_OPTIONS.scaled(1e-3)
     res = sweep(crest, Variants(("turbine_drag",), np.array([[2.0 * 0.99], [2.0 * 1.01]])), options=options)
@@ -220,7 +222,7 @@ def test_smoothed_standard_errors_are_honest_on_the_crest(crest):
     the spread of the five estimates matches their mean reported standard error within a
     factor of 2; the first re-engagement is smooth (not flagged), and its sensitivity
     agrees with its central difference."""
-    from jaxclunk.sensitivity import gradients
+    from jaxclunk.sensitivity.derivatives import gradients
 
     metrics = [FIRST, "transmission.impact_energy"]
     points = np.array([[2.0]])
@@ -238,7 +240,7 @@ def test_smoothed_standard_errors_are_honest_on_the_crest(crest):
 
 
 def test_smoothed_sensitivity_bad_input(crest):
-    from jaxclunk.sensitivity import gradient
+    from jaxclunk.sensitivity.derivatives import gradient
 
     with pytest.raises(ValueError, match="reverse mode applies to the pointwise derivative only"):
         gradient(crest, FIRST, ["turbine_drag"], mode="reverse")
@@ -251,8 +253,8 @@ def test_smoothed_sensitivity_bad_input(crest):
 def table_sensitivity(gradient, standard_error, roughness):
     """A zeroth-order Sensitivity of parameters a, b, c at one point, all of value 1 with a
     metric of 1 (so elasticity = gradient), K = 8."""
-    from jaxclunk.sensitivity import Sensitivity
-    from jaxclunk.smoothing import Estimate
+    from jaxclunk.sensitivity.result import Sensitivity
+    from jaxclunk.sensitivity.smoothing import Estimate
 
     g, se = np.array([gradient], dtype=float), np.array([standard_error], dtype=float)
     nan = np.full_like(g, np.nan)
@@ -302,7 +304,8 @@ def test_every_parameter_jointly_on_the_crest(crest):
     but those that are 0 (a relative jitter of 0 is none: the right driveshaft's damping),
     57 of 58; the joint design solves them in K + 1 = 65 lanes, every value finite, and
     the metric's roughness is one R for all of them."""
-    from jaxclunk.sensitivity import default_parameters, gradient
+    from jaxclunk.sensitivity.vocabulary import default_parameters
+    from jaxclunk.sensitivity.derivatives import gradient
 
     sm = gradient(crest, FIRST, None, smoothing=Smoothing(design="joint", samples=64))
     assert len(default_parameters(crest)) == 58 and len(sm.names) == 57
@@ -319,7 +322,7 @@ def test_estimators_with_tangents_on_the_crest(crest):
     pathwise and zeroth-order estimates agree within 3 combined errors, the pointwise
     derivative (lane 0) is reported, and the two designs agree on the drag sensitivity
     within 3 combined errors."""
-    from jaxclunk.sensitivity import gradient
+    from jaxclunk.sensitivity.derivatives import gradient
 
     names = ["turbine_drag", "lash_final_drive"]
     out = {}
@@ -332,3 +335,22 @@ def test_estimators_with_tangents_on_the_crest(crest):
         out[design] = s
     a, b = out["separate"], out["joint"]
     assert abs(a.gradient[0, 0] - b.gradient[0, 0]) <= 3 * np.hypot(a.standard_error[0, 0], b.standard_error[0, 0])
+
+
+def test_line_fit_of_a_scan_against_closed_forms():
+    """A straight line: its slope, R = 0; symmetric noise about a flat line: R = 1, slope 0
+    with the classical standard error √(SS_res / (n − 2) / Sxx)."""
+    from jaxclunk.metrics import roughness_class
+    from jaxclunk.sensitivity import line_fit
+
+    x = np.linspace(-1.0, 1.0, 5)
+    f = line_fit(x, 3.0 + 2.0 * x)
+    assert f["slope"] == pytest.approx(2.0, rel=1e-14) and f["R"] == pytest.approx(0.0, abs=1e-7)
+    assert f["intercept"] == pytest.approx(3.0) and f["n"] == 5
+    y = np.array([1.0, -1.0, 0.0, -1.0, 1.0])  # even in x: no slope, all residual
+    f = line_fit(x, y)
+    sxx = float(np.sum(x**2))
+    assert f["slope"] == pytest.approx(0.0, abs=1e-15) and f["R"] == pytest.approx(1.0, rel=1e-14)
+    assert f["slope_se"] == pytest.approx(np.sqrt(np.sum((y - y.mean()) ** 2) / 3 / sxx), rel=1e-14)
+    assert line_fit(x[:2], y[:2])["n"] == 2 and np.isnan(line_fit(x[:2], y[:2])["slope"])
+    assert [roughness_class(r) for r in (0.1, 0.3, 0.5, 0.7, 0.9)] == ["smooth", "smooth", "rough", "chaotic", "chaotic"]

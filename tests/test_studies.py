@@ -5,6 +5,7 @@ import importlib.util
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 STUDIES = Path(__file__).resolve().parent.parent / "studies"
@@ -99,14 +100,24 @@ def test_modal_study(tmp_path):
 
 def test_plotted_forcing_matches_the_dynamics(crest_out, tmp_path):
     # after the crest fixture the segment solve is compiled: a short run is cheap
-    from jaxclunk import plotting
-    from jaxclunk.reference import event_driven_solve
-    from jaxclunk.scenario import hill_crest
+    import jax.numpy as jnp
+
+    from jaxclunk import plot as plotting
+    from jaxclunk.scenario.crest import hill_crest
+    from jaxclunk.solve.dynamics import external_torques
+    from jaxclunk.solve.reference import event_driven_solve
 
     scenario = hill_crest(t1=0.05)
     sol = event_driven_solve(scenario, law="exact", sample_dt=1e-3)
-    assert plotting.check_forcing(scenario, sol) < 1e-9
     h = plotting.histories(scenario, sol)
+    # the plotted torques add up to the dynamics' external torques on the engine and wheel
+    m = scenario.model
+    e, w = m.dof_index(scenario.engine_node), m.dof_index(scenario.wheel_node)
+    for k in np.linspace(0, h.t.size - 1, 7).astype(int):
+        tau, _, _ = external_torques(scenario, h.t[k], jnp.asarray(h.theta[k]), jnp.asarray(h.omega[k]),
+                                     h.position[k], h.mean_speed[k])
+        assert abs(float(tau[e]) - (h.engine_mean[k] + h.engine_harmonic[k] + h.turbine_drag[k])) < 1e-9
+        assert abs(float(tau[w]) - (h.gradient[k] - h.road_load)) < 1e-9  # rounding of two sums [N m]
     assert h.x.shape == (h.t.size, len(scenario.model.elements)) and abs(h.position[0] + 50.0) < 1e-12
     paths = plotting.plot_road(scenario, sol, tmp_path)  # horizon shorter than the zoom: one column
     assert [Path(p).name for p in paths] == ["road.png"]
@@ -199,7 +210,7 @@ def test_new_studies_reject_bad_arguments():
 
 
 @pytest.mark.slow  # 90-105 s: the script's own scans; the classes it measured are what
-# jaxclunk.surrogates.METRIC_CLASSES holds, and the smoothed first re-engagement against its
+# jaxclunk.metrics.names.METRIC_CLASSES holds, and the smoothed first re-engagement against its
 # central difference is checked in the default run by test_smoothing
 def test_roughness_study(tmp_path):
     # issue 11: --quick scans turbine drag at D = 2 on the shortened crest (11 points at ±1 % and

@@ -12,13 +12,14 @@ import numpy as np
 import pytest
 
 import jaxclunk  # noqa: F401
-from jaxclunk.contact import GAP, POS_CLIPPED, POS_CONTACT
-from jaxclunk.crossings import crossing_solve
-from jaxclunk.metrics import clunk_metrics
-from jaxclunk.reference import event_driven_solve
-from jaxclunk.scenario import get_parameter, hill_crest, set_parameters
-from jaxclunk.simulate import simulate
-from jaxclunk.solver import SolverOptions
+from jaxclunk.model.contact import GAP, POS_CLIPPED, POS_CONTACT
+from jaxclunk.solve.crossings import crossing_solve
+from jaxclunk.metrics.exact import clunk_metrics
+from jaxclunk.solve.reference import event_driven_solve
+from jaxclunk.scenario.parameters import get_parameter, set_parameters
+from jaxclunk.scenario.crest import hill_crest
+from jaxclunk.metrics.simulation import simulate
+from jaxclunk.solve.options import SolverOptions
 
 MESHES = ("transmission", "final_drive")
 RELEASE = 4.48  # s, start of the brake release (spec §6)
@@ -128,7 +129,7 @@ def test_low_drag_gives_more_clunk(high_drag, low_drag, mesh):
 def test_group_bursts_reengagement_and_energy():
     """Hand-made onsets: two bursts (gap 5 ms); per burst its first onset's velocity and
     energy and the sum of ½ m v² over its onsets, with m = 2 kg."""
-    from jaxclunk.metrics import group_bursts
+    from jaxclunk.metrics.exact import group_bursts
 
     onsets = [{"t": 1.000, "velocity": 0.1}, {"t": 1.001, "velocity": 0.3}, {"t": 1.004, "velocity": 0.2},
               {"t": 1.010, "velocity": 0.05}]
@@ -268,7 +269,7 @@ def test_short_manoeuvre_smoothed_matches_exact(short_exact, short_smoothed, mes
     _compare_peak(short_exact[1], short_smoothed[DEFAULT_EPS][1], mesh)
 
 
-# --- one solve with crossings located afterwards (jaxclunk.crossings) vs the event loop ---------
+# --- one solve with crossings located afterwards (jaxclunk.solve.crossings) vs the event loop ---------
 @pytest.fixture(scope="module")
 def short_crossings():
     """The short manoeuvre, smoothed, default ε, in one solve at the event loop's options
@@ -309,7 +310,7 @@ def test_crossings_match_event_driven_metrics(short_smoothed, short_crossings, m
     """The spec §7 metrics of both before the rattle: first separation and first
     re-engagement time, velocity and energy (bounds as in the transitions' test; the energy
     goes with ẋ²). The totals over the rattle (counts, energy, peaks, time in clearance)
-    are chaotic (`jaxclunk.surrogates.METRIC_CLASSES`) and are not compared one solve
+    are chaotic (`jaxclunk.metrics.names.METRIC_CLASSES`) and are not compared one solve
     against one solve: both only have to see it (measured 17 and 12 impacts)."""
     a, b = short_crossings[1], short_smoothed[DEFAULT_EPS][1]
     ma, mb = a["meshes"][mesh], b["meshes"][mesh]
@@ -352,7 +353,7 @@ def test_surrogates_converged_in_tolerance(surrogates_by_tolerance):
     chaotic solve each: a tolerance change moves them by their spread (the transmission's
     onsets 16.27 -> 15.97 here, 15.81 under SSE4.2), so they are only required to be seen
     (finite, > 0); their statistics are checked in test_smoothing and test_same_answer."""
-    from jaxclunk.surrogates import metric_class
+    from jaxclunk.metrics.names import metric_class
 
     base, half = surrogates_by_tolerance[1.0], surrogates_by_tolerance[0.5]
     assert set(base) == set(half) and len(base) == 2 * 7 + 1  # seven per mesh, and the vehicle's

@@ -1,0 +1,162 @@
+"""Pieces the sub-commands share: the parser that reports a bad argument in one line
+(exit status 2), argument types, the scenario from `--drag`/`--set`, output-path checks
+and the metric table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+
+
+class Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, status 2
+        raise UsageError(f"{self.prog}: error: {message}")
+
+
+class UsageError(Exception):
+    pass
+
+
+def finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be finite: {text!r}")
+    return value
+
+
+def nonneg_float(text: str) -> float:
+    value = finite_float(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be non-negative: {text!r}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1: {text!r}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    value = finite_float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be positive: {text!r}")
+    return value
+
+
+def check_outputs(command: str, **paths) -> None:
+    """Every output path given (`--out`, `--figure`: {flag: (path, is a directory)}) can be
+    written, or one line and status 2, before anything is traced or solved."""
+    from .. import check_writable
+
+    for flag, (path, directory) in paths.items():
+        if path is None:
+            continue
+        try:
+            check_writable(f"--{flag.replace('_', '-')}", path, directory=directory)
+        except ValueError as exc:
+            raise UsageError(f"jaxclunk {command}: error: {exc}") from None
+
+
+# --- simulate -----------------------------------------------------------------------------
+def parse_set(items: list[str]) -> dict:
+    values = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or not name:
+            raise UsageError(f"jaxclunk: error: --set expects NAME=VALUE, got {item!r}")
+        try:
+            values[name.strip()] = finite_float(text)
+        except argparse.ArgumentTypeError as exc:
+            raise UsageError(f"jaxclunk: error: --set {name}: {exc}") from None
+    return values
+
+
+def scenario_from_args(args):
+    from ..scenario import hill_crest
+    from ..scenario import set_parameters
+
+    scenario = hill_crest(turbine_drag=args.drag, t1=args.t1)
+    values = parse_set(args.set)
+    return set_parameters(scenario, values) if values else scenario
+
+
+def print_metrics(metrics: dict, title: str) -> None:
+    print(title)
+    rows = [
+        ("onsets (impacts)", "n_impacts", "{:d}"),
+        ("clunk events", "n_events", "{:d}"),
+        ("first separation [s]", "first_separation", "{:.4f}"),
+        ("first re-engagement [s]", "first_reengagement_time", "{:.4f}"),
+        ("  its velocity [m/s]", "first_reengagement_velocity", "{:.4f}"),
+        ("  its energy [J]", "first_reengagement_energy", "{:.4g}"),
+        ("peak impact velocity [m/s]", "peak_impact_velocity", "{:.4f}"),
+        ("impact energy [J]", "impact_energy", "{:.4g}"),
+        ("time in clearance [s]", "time_in_clearance", "{:.4f}"),
+        ("peak contact force [N]", "peak_contact_force", "{:.1f}"),
+    ]
+    names = list(metrics["meshes"])
+    print(f"{'metric':<28}" + "".join(f"{n:>16}" for n in names))
+    for label, key, fmt in rows:
+        cells = []
+        for n in names:
+            v = metrics["meshes"][n][key]
+            cells.append("-" if v is None else fmt.format(v))
+        print(f"{label:<28}" + "".join(f"{c:>16}" for c in cells))
+    for n in names:
+        ev = metrics["meshes"][n]["events"]
+        listing = ", ".join(f"{e['t']:.4f} s ({e['velocity']:.3f} m/s)" for e in ev) or "none"
+        print(f"clunk events, {n}: {listing}")
+    print(f"vehicle peak jerk [m/s^3]: {metrics['vehicle']['peak_jerk']:.2f}")
+    print(f"solver: {metrics['solver']}")
+
+
+def add_solver_argument(p) -> None:
+    import dataclasses
+
+    from ..solve import SOLVERS, SolverOptions
+
+    # the field's default, without building options (their arrays would start JAX's
+    # backend before `sweep --devices` can ask for CPU devices)
+    default = next(f.default for f in dataclasses.fields(SolverOptions) if f.name == "solver")
+    p.add_argument("--solver", choices=sorted(SOLVERS), default=default,
+                   help=f"integrator of the smoothed model (default {default}; rodas5p: Rosenbrock, "
+                        "fixed work per step, fastest for sweeps)")
+
+
+# --- sweep --------------------------------------------------------------------------------
+def split_spec(flag: str, item: str, n_parts: int, command: str = "sweep") -> tuple[str, list[float]]:
+    name, sep, text = item.partition("=")
+    parts = text.split(":")
+    if not sep or not name or len(parts) != n_parts:
+        form = "START:STOP:N" if n_parts == 3 else "LOW:HIGH"
+        raise UsageError(f"jaxclunk {command}: error: {flag} expects NAME={form}, got {item!r}")
+    try:
+        values = [finite_float(p) for p in parts]
+    except argparse.ArgumentTypeError as exc:
+        raise UsageError(f"jaxclunk {command}: error: {flag} {name}: {exc}") from None
+    return name.strip(), values
+
+
+def cpu_devices(n: int | None) -> list | None:
+    """Ask JAX for `n` XLA CPU devices (default: one per CPU this process may use) before
+    its backend starts, so that a sweep can split its chunks over the cores; returns the
+    first `n` CPU devices, or None without `n` (then `sweep` picks them by solver). Where
+    the backend already runs (the CLI called in-process) it keeps the devices it has."""
+    import jax
+
+    usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    try:
+        jax.config.update("jax_num_cpu_devices", n or usable)
+    except RuntimeError:
+        pass  # backend initialised already: use the devices it has
+    return None if n is None else list(jax.devices("cpu"))[:n]

@@ -1,0 +1,44 @@
+"""`jaxclunk modes`: natural frequencies, damping ratios and mode shapes of the preset.
+"""
+
+from __future__ import annotations
+
+import json
+
+
+# --- modes ------------------------------------------------------------------------------
+def run(args) -> int:
+    import numpy as np
+
+    from ..model import presets
+    from ..model import modal_analysis, normalised_shapes
+
+    model = presets.at_second_gear()
+    modes = modal_analysis(model, turbine_drag=args.drag, drag_node="turbine")
+    f = np.asarray(modes.frequencies_hz)
+    zeta = np.asarray(modes.damping_ratios)
+    if args.json:
+        shapes = np.asarray(normalised_shapes(modes.mode_shapes))
+        out = {
+            "frequencies_hz": [float(v) for v in f],
+            "damping_ratios": [float(v) for v in zeta],
+            "mode_shapes": [[float(v) for v in shapes[:, r]] for r in range(shapes.shape[1])],
+            "dof_names": list(model.dof_names),
+            "turbine_drag": args.drag,
+        }
+        print(json.dumps(out, indent=2))
+        return 0
+    pub = presets.PUBLISHED_FREQUENCIES_HZ
+    print(f"Reduced AT powertrain, 2nd gear: turbine drag D = {args.drag:g} N m s/rad")
+    print(f"{'mode':>4}  {'description':<30} {'f [Hz]':>9} {'published':>9} {'diff':>7} {'zeta [%]':>8}")
+    for r in range(len(f)):
+        diff = (f[r] - pub[r]) / pub[r] * 100
+        print(
+            f"{r + 1:>4}  {presets.MODE_DESCRIPTIONS[r]:<30} {f[r]:9.2f} {pub[r]:9g}"
+            f" {diff:+6.2f}% {zeta[r] * 100:8.2f}"
+        )
+    print(
+        "Shuffle comes out at 7.00 Hz: the published 6.54 Hz is not reachable from the\n"
+        "published parameters (spec §3); one rigid-body mode (0 Hz) is not listed."
+    )
+    return 0

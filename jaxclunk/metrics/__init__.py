@@ -1,0 +1,20 @@
+"""Clunk-severity metrics: the online (smoothed, differentiable) surrogates and the one table
+of metric names, units and classes, the smoothed solve they measure (`simulate`), the
+exact metrics of an event solution (`measure`), and the energy balance.
+"""
+
+from .names import (
+    metric_names as metric_names,
+    metric_unit as metric_unit,
+    metric_class as metric_class,
+    METRIC_UNITS as METRIC_UNITS,
+    METRIC_CLASSES as METRIC_CLASSES,
+    SMOOTH_ROUGHNESS as SMOOTH_ROUGHNESS,
+    CHAOTIC_ROUGHNESS as CHAOTIC_ROUGHNESS,
+    roughness_class as roughness_class,
+)
+from .surrogates import Surrogates as Surrogates, SurrogateRates as SurrogateRates
+from .simulation import Simulation as Simulation, simulate as simulate
+from .exact import BURST_GAP as BURST_GAP, group_bursts as group_bursts, clunk_metrics as clunk_metrics
+from .measure import measure as measure
+from .energy import energy_balance as energy_balance

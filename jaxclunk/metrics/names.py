@@ -1,0 +1,87 @@
+"""The one table of jaxclunk's metrics: their names, SI units and classes (how they vary
+with the parameters). The exact metrics of `jaxclunk.metrics.exact`, the smoothed
+surrogates of `jaxclunk.metrics.surrogates`, the sweep results and the sensitivities all
+name, label and classify their metrics through it."""
+
+from __future__ import annotations
+
+from ..solve.smoothed import mesh_names
+
+#: Metric names `finalise` reports per lash element (`<mesh>.<name>`) and for the vehicle.
+SURROGATE_NAMES = ("time_in_clearance", "onsets", "impact_energy", "peak_impact_velocity",
+                   "first_reengagement_time", "first_reengagement_velocity", "first_reengagement_energy")
+
+
+VEHICLE_METRICS = ("vehicle.jerk_lp",)
+
+
+#: SI unit of each reported metric (by its last name part; "1": a count).
+METRIC_UNITS = {"time_in_clearance": "s", "onsets": "1", "impact_energy": "J", "peak_impact_velocity": "m/s",
+                "first_reengagement_time": "s", "first_reengagement_velocity": "m/s",
+                "first_reengagement_energy": "J", "jerk_lp": "m/s^3"}
+
+
+def metric_unit(name: str) -> str:
+    """The unit of metric `name` (e.g. "transmission.impact_energy": "J"; "" if unknown)."""
+    return METRIC_UNITS.get(name.rsplit(".", 1)[-1], "")
+
+
+#: How each metric depends on the parameters on the default hill crest (0–5 s), as the
+#: roughness study measured it (`studies/roughness.py`, studies/README.md): the roughness
+#: R = √(SS_res/SS_tot) of a 41-point scan over ±1 % of drag, both lashes, brake release
+#: duration and tap level about its line; "smooth" R ≤ 0.3, "rough" 0.3 < R < 0.7,
+#: "chaotic" R ≥ 0.7. The totals over the rattle after the brake release (an impact
+#: oscillator) are chaotic: from one solve they are one sample of a spread that the
+#: machine's floating-point path alone can move by tens of per cent, and they compare only
+#: through statistics (scan means with standard errors, smoothed sensitivities). The
+#: first re-engagement comes before any bounce: smooth on the transmission (R 0.02–0.40),
+#: rough on the final drive, which re-engages 12 ms later, into the transmission's burst
+#: (R 0.35–0.55). The vehicle jerk's Lᵖ mean is smooth (R 0.01–0.28; flat against the
+#: lashes). Against the brake release time itself every post-release metric oscillates
+#: with the firing phase the release meets (R ≥ 0.77): structure, not noise. On a horizon
+#: that ends before the first re-engagement every metric is smooth.
+#: The roughness R (above) at or below which a metric is smooth, and at or above which it is chaotic.
+SMOOTH_ROUGHNESS = 0.3
+CHAOTIC_ROUGHNESS = 0.7
+
+
+def roughness_class(R: float) -> str:
+    """"smooth" (R ≤ `SMOOTH_ROUGHNESS`), "chaotic" (R ≥ `CHAOTIC_ROUGHNESS`) or "rough"."""
+    return "smooth" if R <= SMOOTH_ROUGHNESS else ("chaotic" if R >= CHAOTIC_ROUGHNESS else "rough")
+
+
+METRIC_CLASSES = {
+    "time_in_clearance": "chaotic", "onsets": "chaotic", "impact_energy": "chaotic",
+    "peak_impact_velocity": "chaotic",
+    "transmission.first_reengagement_time": "smooth", "transmission.first_reengagement_velocity": "smooth",
+    "transmission.first_reengagement_energy": "smooth",
+    "final_drive.first_reengagement_time": "rough", "final_drive.first_reengagement_velocity": "rough",
+    "final_drive.first_reengagement_energy": "rough",
+    "first_reengagement_time": "rough", "first_reengagement_velocity": "rough", "first_reengagement_energy": "rough",
+    "vehicle.jerk_lp": "smooth",
+}
+
+
+def metric_class(name: str) -> str:
+    """"smooth", "rough" or "chaotic": how metric `name` varies with the parameters on the
+    default crest (`METRIC_CLASSES`: by full name, else by its last part; a lash element
+    the study did not measure takes the rougher class of the two preset meshes).
+    "" if unknown."""
+    return METRIC_CLASSES.get(name, METRIC_CLASSES.get(name.rsplit(".", 1)[-1], ""))
+
+
+#: The metrics of the first re-engagement (`Surrogates.first_reengagement`): the last three names.
+FIRST_METRICS = 3
+
+
+def metric_names(of, surrogates=None) -> tuple[str, ...]:
+    """The surrogate metrics, in the order `Surrogates.finalise` reports them: per lash
+    element (`of`: a `Scenario`, for its lash elements, or their names) `<mesh>.` +
+    `time_in_clearance` [s], `onsets` [1], `impact_energy` [J], `peak_impact_velocity`
+    [m/s], `first_reengagement_time` [s], `_velocity` [m/s] and `_energy` [J] (the last
+    three left out when `surrogates.first_reengagement` is False), then the vehicle's
+    `vehicle.jerk_lp` [m/s³]."""
+    meshes = mesh_names(of) if hasattr(of, "model") else list(of)
+    first = True if surrogates is None else surrogates.first_reengagement
+    names = SURROGATE_NAMES if first else SURROGATE_NAMES[:-FIRST_METRICS]
+    return tuple(f"{m}.{n}" for m in meshes for n in names) + VEHICLE_METRICS

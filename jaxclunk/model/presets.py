@@ -1,0 +1,105 @@
+"""The reduced 10-DOF automatic-transmission powertrain (second gear), spec §1–3.
+
+Built from the element library only: nothing about this model is wired by hand
+elsewhere in the package. The metadata (mode descriptions, published frequencies and
+target damping ratios) is what the linear analysis is compared against.
+"""
+
+from __future__ import annotations
+
+from .assembly import Model
+from .elements import GearMesh, Inertia, Shaft
+
+#: DOF names, in spec order (1-based numbers in the spec are these indices + 1).
+DOF_NAMES = (
+    "turbine",
+    "clutch_drum",
+    "transmission_driving",
+    "transmission_driven",
+    "universal_joint",
+    "pinion",
+    "ring_gear",
+    "right_hub",
+    "left_hub",
+    "vehicle",
+)
+
+
+#: Published natural frequencies [Hz] of the reduced model (spec §3), elastic modes 1–9.
+PUBLISHED_FREQUENCIES_HZ = (6.54, 32.3, 33.2, 142.0, 250.0, 532.0, 1405.0, 1760.0, 2500.0)
+
+
+#: Target modal damping ratios [-] with element damping only (spec §3).
+TARGET_DAMPING_RATIOS = (0.006, 0.051, 0.052, 0.038, 0.027, 0.025, 0.054, 0.018, 0.020)
+
+
+MODE_DESCRIPTIONS = (
+    "driveline shuffle",
+    "global and axle tramp",
+    "global and axle",
+    "transmission and driveline I",
+    "transmission and driveline II",
+    "transmission I",
+    "prop shaft I",
+    "prop shaft II",
+    "transmission III",
+)
+
+
+#: Lash elements of the preset, by short name used in scenario parameters and metrics.
+MESHES = {"transmission": "transmission_mesh", "final_drive": "final_drive_mesh"}
+
+
+def at_second_gear(
+    *,
+    lash_transmission: float | None = 2e-3,
+    lash_final_drive: float | None = 4e-3,
+) -> Model:
+    """The spec's reduced AT powertrain in second gear.
+
+    Lashes δ [m] are total clearances along the line of action (None: no clearance,
+    a linear mesh). Linear analysis uses the mesh stiffness regardless of lash.
+    """
+    inertias = (
+        Inertia("turbine", 0.235),
+        Inertia("clutch_drum", 1.62e-2),
+        Inertia("transmission_driving", 2.36e-3),
+        Inertia("transmission_driven", 6.60e-3),
+        Inertia("universal_joint", 8.53e-4),
+        Inertia("pinion", 3.86e-3),
+        Inertia("ring_gear", 5.33e-2),
+        Inertia("right_hub", 0.75),
+        Inertia("left_hub", 0.75),
+        Inertia("vehicle", 151.2),
+    )
+    elements = (
+        Shaft("input_shaft", "turbine", "clutch_drum", 20600.0, 2.055),
+        Shaft("forward_sun_shaft", "clutch_drum", "transmission_driving", 40700.0, 0.4951),
+        GearMesh(
+            "transmission_mesh",
+            "transmission_driving",
+            "transmission_driven",
+            base_radius=25.08e-3,
+            ratio=1.47,
+            stiffness=5e8,
+            damping=1000.0,
+            lash=lash_transmission,
+        ),
+        Shaft("output_shaft", "transmission_driven", "universal_joint", 36600.0, 0.3363),
+        Shaft("propeller_shaft", "universal_joint", "pinion", 30600.0, 0.6578),
+        GearMesh(
+            "final_drive_mesh",
+            "pinion",
+            "ring_gear",
+            base_radius=21.63e-3,
+            ratio=3.45,
+            stiffness=5e8,
+            damping=145.7,
+            lash=lash_final_drive,
+        ),
+        Shaft("right_driveshaft", "ring_gear", "right_hub", 11100.0, 0.0),
+        Shaft("left_driveshaft", "ring_gear", "left_hub", 9390.0, 1.732),
+        Shaft("right_tyre", "right_hub", "vehicle", 22000.0, 16.35),
+        Shaft("left_tyre", "left_hub", "vehicle", 22000.0, 14.06),
+    )
+    return Model(inertias, elements, reference="vehicle")

@@ -1,0 +1,27 @@
+"""The manoeuvre: excitations (engine map, firing harmonics, throttle, brake, hill, turbine
+drag), the `Scenario` that pairs them with a model, the parameter vocabulary, and the
+hill-crest presets.
+"""
+
+from .excitations import (
+    EngineMap as EngineMap,
+    FiringHarmonics as FiringHarmonics,
+    ThrottleProfile as ThrottleProfile,
+    BrakeProfile as BrakeProfile,
+    Hill as Hill,
+    TurbineDrag as TurbineDrag,
+    PiecewiseLinear as PiecewiseLinear,
+    GRAVITY as GRAVITY,
+    RAD_S_TO_RPM as RAD_S_TO_RPM,
+)
+from .scenario import Scenario as Scenario
+from .crest import DEFAULT_EPSILON as DEFAULT_EPSILON, hill_crest as hill_crest, short_hill_crest as short_hill_crest
+from .parameters import (
+    PARAMETERS as PARAMETERS,
+    parameter_names as parameter_names,
+    get_parameter as get_parameter,
+    set_parameter as set_parameter,
+    set_parameters as set_parameters,
+    check_parameter_bounds as check_parameter_bounds,
+    accessor as accessor,
+)

@@ -1,0 +1,70 @@
+"""The hill-crest manoeuvre (the model's default scenario): tip-out, brake tap, release and
+brake-and-hold over the crest of a hill, on the second-gear powertrain, and a short
+version of it for tests and quick studies.
+"""
+
+from __future__ import annotations
+
+from ..model.assembly import Model
+from ..model.presets import at_second_gear
+from .excitations import BrakeProfile, EngineMap, FiringHarmonics, Hill, ThrottleProfile, TurbineDrag
+from .parameters import (
+    set_parameters,
+)
+from .scenario import Scenario, float_leaves_as_arrays
+
+#: Default backlash smoothing width ε [m], from the ε study on the D = 2 crest against the
+#: exact law (studies/convergence.py; tested in tests/test_transient.py):
+#: the transmission peak impact velocity is off by 32 %, 11 % and 0.0 % at ε = 1e-7, 1e-8
+#: and 1e-9 m. The light kHz taps inside a burst penetrate ~1 µm, so a 10 nm law already
+#: shifts their rebounds by ~1 %, which the rattle after the release amplifies; at 1 nm
+#: the bursts follow the exact law (first separation within 3 ns). The smoothed solves
+#: take no more steps at 1 nm (full crest, plain defaults: 14.7k vs 16.6k at 10 nm).
+DEFAULT_EPSILON = 1e-9
+
+
+def hill_crest(
+    model: Model | None = None,
+    *,
+    turbine_drag: float = 2.0,
+    epsilon: float = DEFAULT_EPSILON,
+    t1: float = 5.0,
+) -> Scenario:
+    """The hill-crest manoeuvre of spec §6 on the AT powertrain (high drag by default).
+
+    Every numeric leaf is a float64 array: `eqx.filter_jit` treats Python floats as
+    static, so with floats each new value of a parameter would compile the solvers
+    again; with arrays every scenario of this structure runs one compiled program."""
+    return float_leaves_as_arrays(Scenario(
+        model=at_second_gear() if model is None else model,
+        engine=EngineMap.from_csv(),
+        harmonics=FiringHarmonics(),
+        throttle=ThrottleProfile(),
+        brake=BrakeProfile(),
+        hill=Hill(),
+        turbine_drag=TurbineDrag(drag=turbine_drag),
+        rolling_radius=0.31,
+        road_load=30.0,
+        initial_speed=12.9,
+        initial_position=-50.0,
+        t0=0.0,
+        t1=t1,
+        epsilon=epsilon,
+        engine_node="turbine",
+        brake_nodes=("right_hub", "left_hub"),
+        wheel_node="vehicle",
+    ))
+
+
+def short_hill_crest(model: Model | None = None, *, turbine_drag: float = 2.0, epsilon: float = DEFAULT_EPSILON,
+                     t1: float = 1.0) -> Scenario:
+    """The driver inputs of the hill crest moved into the first second (tip-out and brake
+    tap at 0.3 s, release at 0.78 s) for tests, quick studies and notebooks: the same
+    sequence of tip-out, tap, release and hold, about a third of the full run's steps.
+    The road is not moved: the car is still ~40 m before the crest, on a slope, where the
+    full run's release is near the crest; and the driveline is still settling from the
+    quasi-static start. A smoke-test manoeuvre, not the published one."""
+    return set_parameters(
+        hill_crest(model, turbine_drag=turbine_drag, epsilon=epsilon, t1=t1),
+        {"throttle_tip_out_time": 0.3, "brake_tap_time": 0.3, "brake_release_time": 0.78},
+    )

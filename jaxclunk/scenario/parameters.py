@@ -1,0 +1,139 @@
+"""The parameter vocabulary: one name for every number of a scenario.
+
+Named parameters (`PARAMETERS`) give the CLI, the sweeps and the gradient tools one
+vocabulary: `get_parameter(s, "lash_transmission")`, `set_parameter(s, "turbine_drag",
+0.5)`, or a dotted path for anything else, e.g. `element.input_shaft.stiffness` or
+`inertia.turbine`. Setting a parameter validates the scenario again, so a bad value is
+named before anything is traced or solved.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+
+from .._jax.validation import check_bounds
+from ..model.presets import MESHES
+from .scenario import Scenario, revalidate
+
+
+# --- named parameters ------------------------------------------------------------------
+def _mesh(short: str) -> Callable:
+    name = MESHES[short]
+    return lambda s: s.model.elements[s.model.element_index(name)]
+
+
+#: Named scalar parameters: name → (accessor, unit, description, positive?).
+PARAMETERS: dict[str, tuple[Callable, str, str]] = {
+    "lash_transmission": (lambda s: _mesh("transmission")(s).lash, "m", "transmission mesh clearance δ"),
+    "lash_final_drive": (lambda s: _mesh("final_drive")(s).lash, "m", "final-drive clearance δ"),
+    "turbine_drag": (lambda s: s.turbine_drag.drag, "N m s/rad", "turbine dynamic drag D"),
+    "turbine_time_constant": (lambda s: s.turbine_drag.time_constant, "s", "mean-speed low-pass τ"),
+    "epsilon": (lambda s: s.epsilon, "m", "backlash smoothing width ε"),
+    "brake_tap_time": (lambda s: s.brake.tap_time, "s", "start of the brake tap"),
+    "brake_tap_rise": (lambda s: s.brake.tap_rise, "s", "rise time of the tap"),
+    "brake_tap_level": (lambda s: s.brake.tap_level, "N m", "tap brake torque"),
+    "brake_release_time": (lambda s: s.brake.release_time, "s", "start of the release"),
+    "brake_release_duration": (lambda s: s.brake.release_duration, "s", "release ramp duration"),
+    "brake_reapply_delay": (lambda s: s.brake.reapply_delay, "s", "pause before reapplying"),
+    "brake_reapply_rise": (lambda s: s.brake.reapply_rise, "s", "reapply ramp duration"),
+    "brake_hold_level": (lambda s: s.brake.hold_level, "N m", "brake-and-hold torque"),
+    "throttle_initial": (lambda s: s.throttle.initial, "%", "throttle before tip-out"),
+    "throttle_final": (lambda s: s.throttle.final, "%", "throttle after tip-out"),
+    "throttle_tip_out_time": (lambda s: s.throttle.tip_out_time, "s", "start of the tip-out"),
+    "throttle_tip_out_duration": (lambda s: s.throttle.tip_out_duration, "s", "tip-out ramp duration"),
+    "hill_height": (lambda s: s.hill.height, "m", "hill height h"),
+    "hill_width": (lambda s: s.hill.width, "m", "hill width w"),
+    "road_load": (lambda s: s.road_load, "N m", "road load torque"),
+    "initial_speed": (lambda s: s.initial_speed, "m/s", "initial vehicle speed v₀"),
+    "harmonic_fraction": (lambda s: s.harmonics.fraction, "-", "firing harmonic fraction"),
+    "harmonic_offset": (lambda s: s.harmonics.offset, "N m", "firing harmonic offset"),
+    "rolling_radius": (lambda s: s.rolling_radius, "m", "tyre rolling radius"),
+}
+
+
+def _dotted(scenario: Scenario, name: str) -> Callable | None:
+    """'element.<name>.<field>' or 'inertia.<dof>' accessors."""
+    parts = name.split(".")
+    model = scenario.model
+    if len(parts) == 3 and parts[0] == "element" and parts[1] in model.element_names:
+        i = model.element_index(parts[1])
+        field = parts[2]
+        if field == "lash":
+            field = "lash"
+        if not hasattr(model.elements[i], field) or field in ("name", "nodes"):
+            return None
+        return lambda s: getattr(s.model.elements[i], field)
+    if len(parts) == 2 and parts[0] == "inertia" and parts[1] in model.dof_names:
+        i = model.dof_index(parts[1])
+        return lambda s: s.model.inertias[i].inertia
+    return None
+
+
+def parameter_names(scenario: Scenario) -> list[str]:
+    """Every name `set_parameter` accepts for `scenario` (named + dotted)."""
+    names = list(PARAMETERS)
+    for e in scenario.model.elements:
+        for field in ("stiffness", "damping", "base_radius", "ratio", "lash"):
+            if hasattr(e, field) and getattr(e, field) is not None:
+                names.append(f"element.{e.name}.{field}")
+    names += [f"inertia.{n}" for n in scenario.model.dof_names]
+    return names
+
+
+def accessor(scenario: Scenario, name: str) -> Callable:
+    if name in PARAMETERS:
+        return PARAMETERS[name][0]
+    acc = _dotted(scenario, name)
+    if acc is None:
+        valid = ", ".join(parameter_names(scenario))
+        raise ValueError(f"unknown scenario parameter {name!r}; valid names: {valid}")
+    return acc
+
+
+def _read(scenario: Scenario, name: str, acc: Callable):
+    """acc(scenario), with a named parameter that the scenario's parts do not have (e.g.
+    `brake_tap_time` when the brake is a `PiecewiseLinear`) reported as a ValueError."""
+    try:
+        return acc(scenario)
+    except AttributeError as err:
+        raise ValueError(f"scenario parameter {name!r} does not apply to this scenario: {err}") from None
+
+
+def get_parameter(scenario: Scenario, name: str):
+    value = _read(scenario, name, accessor(scenario, name))
+    if value is None:
+        raise ValueError(f"scenario parameter {name!r} is not set in this scenario (None)")
+    return value
+
+
+def set_parameter(scenario: Scenario, name: str, value) -> Scenario:
+    """A copy of `scenario` with parameter `name` = `value` (validated)."""
+    return set_parameters(scenario, {name: value})
+
+
+def set_parameters(scenario: Scenario, values: dict) -> Scenario:
+    """A copy with several parameters replaced at once, then every check re-run, so a
+    combination (e.g. knot order) is validated as a whole."""
+    for name, value in values.items():
+        acc = accessor(scenario, name)
+        if _read(scenario, name, acc) is None:
+            raise ValueError(f"scenario parameter {name!r} is not set in this scenario (None)")
+        scenario = eqx.tree_at(acc, scenario, jnp.asarray(value, dtype=float))
+    return revalidate(scenario)
+
+
+def check_parameter_bounds(scenario: Scenario, bounds: dict) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
+    """Names, lower and upper bounds; each bound finite with lo < hi, and the scenario
+    valid at both (so a negative bound of a positive parameter is refused here)."""
+    names, lo, hi = check_bounds("bounds", bounds)
+    for end in (lo, hi):  # each end alone is a valid scenario (positivity, knot order)
+        for name, v in zip(names, end):
+            try:
+                set_parameters(scenario, {name: v})
+            except ValueError as err:
+                raise ValueError(f"bounds: {v} of {name!r} is not a valid value: {err}") from None
+    return names, lo, hi

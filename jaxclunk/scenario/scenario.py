@@ -1,0 +1,106 @@
+"""A scenario: model + excitations + initial-state rule + horizon, as one pytree.
+
+Every numeric field is a leaf that may carry a batch axis (for `jax.vmap`) or be
+differentiated; `jaxclunk.scenario.parameters` names them.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import ArrayLike
+
+from .._jax.validation import check_nonnegative, check_positive, is_concrete
+from ..model.assembly import Model
+from .excitations import BrakeProfile, EngineMap, FiringHarmonics, Hill, PiecewiseLinear, ThrottleProfile, TurbineDrag
+
+
+class Scenario(eqx.Module):
+    """A transient manoeuvre of a driveline model.
+
+    Nodes (static): `engine_node` carries engine torque and turbine drag, `brake_nodes`
+    share the brake torque equally (opposing forward rotation), `wheel_node` is the
+    vehicle DOF carrying road gradient and road load.
+
+    `rolling_radius` r_w [m]; vehicle mass m = J_wheel / r_w² [kg]; `road_load` [N m]
+    (constant, opposing motion); `initial_speed` v₀ [m/s]; `initial_position` x₀ [m];
+    `t0`, `t1` [s]; `epsilon` ε [m], the smoothing width of the backlash law.
+    """
+
+    model: Model
+    engine: EngineMap
+    harmonics: FiringHarmonics
+    throttle: ThrottleProfile | PiecewiseLinear
+    brake: BrakeProfile | PiecewiseLinear
+    hill: Hill
+    turbine_drag: TurbineDrag
+    rolling_radius: ArrayLike
+    road_load: ArrayLike
+    initial_speed: ArrayLike
+    initial_position: ArrayLike
+    t0: ArrayLike
+    t1: ArrayLike
+    epsilon: ArrayLike
+    engine_node: str = eqx.field(static=True)
+    brake_nodes: tuple[str, ...] = eqx.field(static=True)
+    wheel_node: str = eqx.field(static=True)
+
+    def __check_init__(self):
+        check_positive("scenario: rolling_radius", self.rolling_radius)
+        check_nonnegative("scenario: road_load", self.road_load)
+        check_positive("scenario: epsilon", self.epsilon)
+        check_nonnegative("scenario: t0", self.t0)
+        if is_concrete((self.t0, self.t1)):
+            import numpy as np
+
+            if not np.all(np.isfinite(np.asarray(self.t1))) or np.any(np.asarray(self.t1) <= np.asarray(self.t0)):
+                raise ValueError(f"scenario: horizon t1 = {self.t1} must be finite and after t0 = {self.t0}")
+        for node in (self.engine_node, *self.brake_nodes, self.wheel_node):
+            self.model.dof_index(node)
+
+    @property
+    def vehicle_mass(self):
+        return self.model.inertias[self.model.dof_index(self.wheel_node)].inertia / self.rolling_radius**2
+
+    def validate(self) -> "Scenario":
+        """Re-run every check (after `eqx.tree_at` edits, which bypass constructors)."""
+        return revalidate(self)
+
+
+def float_leaves_as_arrays(tree):
+    def leaf(x):
+        if isinstance(x, (int, float, np.floating, np.integer)) and not isinstance(x, bool):
+            return jnp.asarray(x, dtype=float)
+        return x
+
+    return jax.tree_util.tree_map(leaf, tree)
+
+
+def revalidate(scenario: Scenario) -> Scenario:
+    """Run every constructor check of the scenario and its parts on their current values."""
+    from ..model.elements import Damper, GearMesh, Inertia, Shaft, Spring
+
+    m = scenario.model
+    for j in m.inertias:
+        Inertia(j.name, j.inertia)
+    for e in m.elements:
+        if isinstance(e, GearMesh):
+            GearMesh(e.name, *e.nodes, base_radius=e.base_radius, ratio=e.ratio,
+                     stiffness=e.stiffness, damping=e.damping, lash=e.lash)
+        elif isinstance(e, Shaft):
+            Shaft(e.name, *e.nodes, e.stiffness, e.damping)
+        elif isinstance(e, Spring):
+            Spring(e.name, *e.nodes, e.stiffness, e.damping)
+        elif isinstance(e, Damper):
+            Damper(e.name, *e.nodes, e.damping)
+    parts = {"harmonics": scenario.harmonics, "throttle": scenario.throttle, "brake": scenario.brake,
+             "hill": scenario.hill, "turbine_drag": scenario.turbine_drag}
+    for part_name, part in parts.items():
+        if hasattr(part, "__check_init__"):
+            part.__check_init__()
+        elif isinstance(part, PiecewiseLinear):
+            PiecewiseLinear(part.times, part.values, name=part_name)
+    scenario.__check_init__()
+    return scenario

@@ -1,0 +1,212 @@
+"""Solver options and result codes, shared by every simulation path.
+
+Default: Rodas5P (`jaxclunk.solve.rosenbrock`), an L-stable, stiffly accurate Rosenbrock method:
+no Newton iterations, one Jacobian and one small factorisation per step, so the lanes of
+a batch do equal work. On the short crest at the default tolerances it lies within
+6e-4 of Kvaerno5 at 100x tighter ones (Kvaerno5 at the defaults: 1.9 % off), and a
+1024-variant crest sweep costs about 0.1 s per variant on two cores (benchmarks/README.md).
+Kvaerno5 (an
+L-stable ESDIRK method) stays selectable and is what the event-driven reference
+(`jaxclunk.solve.reference.REFERENCE_OPTIONS`) and the gradients
+(`jaxclunk.sensitivity.derivatives.GRADIENT_OPTIONS`) use, where they were verified. BDF-type
+methods above order 2 are stability-limited by the lightly damped 1.4–2.5 kHz mesh modes
+of this model; L-stable implicit Runge–Kutta and Rosenbrock methods are not. Error control is per component: twist angles
+(`atol_angle`), speeds (`atol_speed`), vehicle position and turbine mean speed, plus
+the surrogate accumulators, each on its own absolute scale.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import diffrax
+import equinox as eqx
+import jax.numpy as jnp
+import jax.tree_util as jtu
+import numpy as np
+from jaxtyping import Array
+
+from .._jax.validation import as_float_array, check_positive, is_concrete
+from .lanewise import rms_norm
+from .rosenbrock import AbstractRosenbrock, Rodas4, Rodas5P
+
+SOLVERS = {
+    "kvaerno3": diffrax.Kvaerno3,
+    "kvaerno4": diffrax.Kvaerno4,
+    "kvaerno5": diffrax.Kvaerno5,
+    "rodas5p": Rodas5P,  # jaxclunk.solve.rosenbrock: no Newton iterations, fixed work per step
+    "rodas4": Rodas4,
+    "kencarp3": diffrax.KenCarp3,  # used as a plain implicit method (ODETerm)
+    "implicit_euler": diffrax.ImplicitEuler,
+    "tsit5": diffrax.Tsit5,
+    "dopri5": diffrax.Dopri5,
+    "dopri8": diffrax.Dopri8,
+}
+
+
+ADJOINTS = ("reverse", "forward")
+
+
+ROSENBROCK = {name for name, cls in SOLVERS.items() if issubclass(cls, AbstractRosenbrock)}
+
+
+RESULT_NAMES = (
+    "successful",
+    "nonlinear_max_steps_reached",
+    "nonlinear_divergence",
+    "max_steps_reached",
+    "dt_min_reached",
+    "event_occurred",
+    "max_steps_rejected",
+    "internal_error",
+)
+
+
+def result_code(name: str) -> int:
+    return int(getattr(diffrax.RESULTS, name)._value)
+
+
+def result_name(code) -> str:
+    """Human-readable name of a diffrax result code (an int)."""
+    code = int(code)
+    for name in RESULT_NAMES:
+        try:
+            if result_code(name) == code:
+                return name
+        except AttributeError:
+            continue
+    for name in ("nonlinear_max_steps_reached", "nonlinear_divergence", "singular"):
+        item = getattr(diffrax.RESULTS, name, None)
+        if item is not None and int(item._value) == code:
+            return name
+    return f"code_{code}"
+
+
+class FirstStepPIDController(diffrax.PIDController):
+    """diffrax's PID controller with the first step `first_step` [s] as its own field,
+    which rejects a non-finite candidate and stops a lane whose step has vanished.
+
+    `diffeqsolve(..., dt0=None)` then starts with that step, exactly as with
+    `dt0=first_step`, but without diffrax's check (t1 − t0)·dt0 ≥ 0, which on traced
+    times is a host callback: JAX keeps a program with a host callback out of its
+    persistent compilation cache. (t1 > t0 and dt0 > 0 are validated before tracing.)
+
+    Failed steps (see `adapt_step_size`): a candidate y₁ with an inf or NaN component is
+    rejected with the smallest factor, and a lane whose next step no longer advances t
+    (t + h == t in floating point) ends with `dt_min_reached` instead of running on to
+    `max_steps` and holding up its batch."""
+
+    first_step: float | None = None
+
+    def init(self, terms, t0, t1, y0, dt0, args, func, error_order):
+        if dt0 is None and self.first_step is not None:
+            dt0 = jnp.asarray(self.first_step, dtype=jnp.result_type(t0, float))
+        return super().init(terms, t0, t1, y0, dt0, args, func, error_order)
+
+    def adapt_step_size(self, t0, t1, y0, y1_candidate, args, y_error, error_order, controller_state):
+        """diffrax's PID update, with a non-finite candidate taken as y₁ = y₀ and an
+        infinite error. (diffrax maps a NaN error to inf but scales it by max(|y₀|, |y₁|):
+        an inf in y₁ gave inf/inf = NaN, a NaN step size, and every later step of that lane
+        was rejected, 391k of them in one lane of a 1024-variant sweep, issue 10.)"""
+        finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(leaf)) for leaf in jtu.tree_leaves(y1_candidate)]))
+        y1_candidate = jtu.tree_map(lambda a, b: jnp.where(finite, b, a), y0, y1_candidate)
+        y_error = jtu.tree_map(lambda e: jnp.where(finite, e, jnp.inf), y_error)
+        keep, next_t0, next_t1, made_jump, state, result = super().adapt_step_size(
+            t0, t1, y0, y1_candidate, args, y_error, error_order, controller_state)
+        vanished = ~(next_t1 > next_t0)  # also catches a NaN step
+        result = diffrax.RESULTS.where(vanished, diffrax.RESULTS.dt_min_reached, result)
+        return keep, next_t0, next_t1, made_jump, state, result
+
+
+class SolverOptions(eqx.Module):
+    """`solver` name (see `SOLVERS`), `rtol`, absolute tolerances `atol_angle` [rad],
+    `atol_speed` [rad/s], `atol_position` [m]; `dt0` first step [s]; `max_steps`;
+    `pcoeff`, `icoeff` of the PID step-size controller; `dtmax` [s] or None; `adjoint`
+    ("reverse" or "forward", see `make_adjoint`) and reverse-mode `checkpoints`.
+
+    PID coefficients 0.3/0.4 instead of diffrax's integral-only default: on the short
+    crest (1 s) the I-controller rejected half of its 12.8k steps; the PID takes 4.8k with
+    1.0k rejected, and its metrics change less when the tolerances are halved.
+
+    The tolerances are traced array leaves (every other option is static): programs
+    compiled for one set of tolerances run any other. (So options are not hashable.)"""
+
+    solver: str = eqx.field(static=True, default="rodas5p")
+    rtol: Array = eqx.field(converter=as_float_array, default=1e-6)
+    atol_angle: Array = eqx.field(converter=as_float_array, default=1e-9)
+    atol_speed: Array = eqx.field(converter=as_float_array, default=1e-6)
+    atol_position: Array = eqx.field(converter=as_float_array, default=1e-6)
+    dt0: float = eqx.field(static=True, default=1e-5)
+    max_steps: int = eqx.field(static=True, default=400_000)
+    pcoeff: float = eqx.field(static=True, default=0.3)
+    icoeff: float = eqx.field(static=True, default=0.4)
+    dtmax: float | None = eqx.field(static=True, default=None)
+    adjoint: str = eqx.field(static=True, default="reverse")
+    checkpoints: int | None = eqx.field(static=True, default=None)
+
+    def __check_init__(self):
+        if self.solver not in SOLVERS:
+            raise ValueError(f"solver: unknown solver {self.solver!r}; choose from {sorted(SOLVERS)}")
+        for name in ("rtol", "atol_angle", "atol_speed", "atol_position", "dt0"):
+            check_positive(f"solver: {name}", getattr(self, name))
+            if is_concrete(getattr(self, name)) and np.ndim(getattr(self, name)) != 0:
+                raise ValueError(f"solver: {name} must be a scalar, got shape {np.shape(getattr(self, name))}")
+        if not isinstance(self.max_steps, int) or self.max_steps < 1:
+            raise ValueError(f"solver: max_steps must be a positive integer, got {self.max_steps!r}")
+        if self.dtmax is not None:
+            check_positive("solver: dtmax", self.dtmax)
+        if self.adjoint not in ADJOINTS:
+            raise ValueError(f"solver: adjoint must be one of {ADJOINTS}, got {self.adjoint!r}")
+        if self.checkpoints is not None and (not isinstance(self.checkpoints, int) or self.checkpoints < 1):
+            raise ValueError(f"solver: checkpoints must be a positive integer or None, got {self.checkpoints!r}")
+
+    def make_solver(self, stage_matrix=None):
+        """The diffrax solver. `stage_matrix` (see `jaxclunk.solve.stage_matrix`) tells a
+        Rosenbrock solver the structure of the Jacobian; the other solvers ignore it."""
+        cls = SOLVERS[self.solver]
+        if self.solver in ROSENBROCK and stage_matrix is not None:
+            return cls(stage_matrix=stage_matrix)
+        return cls()
+
+    def make_adjoint(self):
+        """diffrax adjoint: "reverse" is discretise-then-optimise backpropagation with
+        recursive checkpointing (`checkpoints` states kept; None: diffrax's log(max_steps),
+        O(n log n) recomputation); "forward" enables `jax.jvp`/`jax.jacfwd` through the
+        solve (diffrax.ForwardMode)."""
+        if self.adjoint == "forward":
+            return diffrax.ForwardMode()
+        return diffrax.RecursiveCheckpointAdjoint(checkpoints=self.checkpoints)
+
+    def controller(self, atol_vector):
+        """The PID step-size controller, starting with the step `dt0` (pass dt0=None to
+        `diffeqsolve`: see `FirstStepPIDController`)."""
+        return FirstStepPIDController(
+            rtol=self.rtol,
+            atol=atol_vector,
+            pcoeff=self.pcoeff,
+            icoeff=self.icoeff,
+            dtmax=self.dtmax,
+            first_step=self.dt0,
+            norm=rms_norm,
+        )
+
+    def atol_vector(self, n_dofs: int, extra=None):
+        """Per-component absolute tolerances for [q, q̇, s, ω̄, extra...]."""
+        parts = [
+            jnp.full(n_dofs, self.atol_angle),
+            jnp.full(n_dofs, self.atol_speed),
+            jnp.array([self.atol_position, self.atol_speed]),
+        ]
+        if extra is not None:
+            parts.append(extra)
+        return jnp.concatenate(parts)
+
+    def scaled(self, factor: float) -> "SolverOptions":
+        """The same options with every tolerance multiplied by `factor` (convergence checks)."""
+        return dataclasses.replace(
+            self,
+            rtol=self.rtol * factor,
+            atol_angle=self.atol_angle * factor,
+            atol_speed=self.atol_speed * factor,
+            atol_position=self.atol_position * factor,
+        )

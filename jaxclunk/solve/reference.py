@@ -1,0 +1,328 @@
+"""Event-driven solves: the non-smooth reference, and exact crossing times of the smoothed
+model.
+
+Method: diffrax with a terminating `Event` (real-valued guards, two per lash
+element, the root found by optimistix Newton on the step's dense interpolant), chained solves from Python. Each
+segment integrates a law that is smooth within the current contact modes; when a guard
+of `jaxclunk.model.contact.exact_mode_guards` crosses zero the solve stops at the located
+root, the modes switch, the event (time, relative velocity) is recorded, and the next
+segment restarts from the event state. Restarting puts a step boundary on every
+contact change, so the implicit solver never integrates across a force
+discontinuity (the damping force jumps to c ẋ at impact) — the sound alternative to
+letting an adaptive controller grind through it. Chained solves, rather than one solve
+inside a `lax.while_loop`, keep the segment count unbounded and the event list exact;
+the segment function is compiled once and reused.
+
+The same loop, with the smoothed force and purely geometric guards (|x| = δ/2), gives
+exact onset times of the smoothed model, so smoothed and exact metrics are computed by
+one definition (`jaxclunk.metrics`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import diffrax
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+
+from ..model import contact
+from ..model.contact import GAP, NEG_CLIPPED, NEG_CONTACT, POS_CLIPPED, POS_CONTACT
+from ..scenario.scenario import Scenario
+from .dynamics import deformations, lash_parameters, quasi_static_state, split_state, vector_field
+from .options import SolverOptions, result_code, result_name
+from .smoothed import mesh_names, smoothed_lash_force
+
+#: Default options of the event-driven solves: Kvaerno5, at tolerances 100x tighter than
+#: `SolverOptions()`.
+#: At the plain defaults Kvaerno5 separates the meshes 1e-8 s late, which the rattle after
+#: the brake release amplifies (transmission peak impact velocity +22 %); at 1e-2 of them
+#: the reference agrees with scipy's Radau and with a 1e-4 run (benchmarks/README.md).
+REFERENCE_OPTIONS = SolverOptions(solver="kvaerno5").scaled(1e-2)
+
+
+@dataclasses.dataclass
+class Transition:
+    """One contact change: `t` [s], `mesh`, `before`/`after` modes, `velocity` ẋ [m/s]."""
+
+    t: float
+    mesh: str
+    before: int
+    after: int
+    velocity: float
+
+    @property
+    def is_onset(self) -> bool:
+        return self.before == GAP and self.after != GAP
+
+    @property
+    def is_separation(self) -> bool:
+        return self.after == GAP
+
+
+@dataclasses.dataclass
+class EventSolution:
+    """Result of an event-driven solve: dense samples `ts`, `ys` (base state), the
+    contact `modes` at each sample (n_samples, n_lash), every `transitions`, the diffrax
+    `result` name of the last segment, `n_segments`, `n_steps`, and `law`."""
+
+    ts: np.ndarray
+    ys: np.ndarray
+    modes: np.ndarray
+    transitions: list
+    mode_time: dict  # mesh -> {mode: total time [s]}
+    result: str
+    n_segments: int
+    n_steps: int
+    law: str
+    mesh_names: tuple
+    root_find_failures: int = 0
+    surrogates: dict | None = None  # online metrics accumulated in the same solve (`jaxclunk.solve.crossings`)
+    info: dict = dataclasses.field(default_factory=dict)  # method-specific diagnostics
+
+    @property
+    def ok(self) -> bool:
+        return self.result == "successful"
+
+
+def sample_grid(t0: float, t1: float, sample_dt: float) -> np.ndarray:
+    """The dense sample times [s]: t0, t0 + sample_dt, ... up to and including t1."""
+    return np.arange(t0, t1 + 0.5 * sample_dt, sample_dt).clip(t0, t1)
+
+
+def bucket_size(n: int) -> int:
+    """The smallest size ≥ n of the form {4, 5, 6, 7}·2ᵏ (≥ 64). Array lengths are shapes
+    of a compiled program: padded to these, lengths of one bucket run one program (few
+    compiled shapes, at most 25 % padding)."""
+    size = 64
+    while size < n:
+        size *= 2
+    for quarter in (4, 5, 6, 7):
+        if quarter * size // 8 >= n:
+            return max(64, quarter * size // 8)
+    return size
+
+
+def padded(a: np.ndarray, size: int | None = None) -> np.ndarray:
+    """`a` with its last row repeated up to `size` rows (default `bucket_size(len(a))`):
+    padded sample times (4601 and 5001 samples: both 5120) run one compiled segment; the
+    padding is sampled at the last time, and only by a segment that reaches it."""
+    size = bucket_size(len(a)) if size is None else size
+    return np.concatenate([a, np.repeat(a[-1:], size - a.shape[0], axis=0)])
+
+
+def mode_lash_force(scenario: Scenario, law: str, modes):
+    if law == "exact":
+        k, c, lash = lash_parameters(scenario.model)
+
+        def force(x, xd):
+            return contact.exact_lash_force(x, xd, k, c, lash, modes)
+
+        return force
+    return smoothed_lash_force(scenario)
+
+
+def _guards(scenario: Scenario, law: str, y, modes):
+    m = scenario.model
+    q, qd, _, _ = split_state(m, y)
+    x, xd = deformations(m, q, qd)
+    out = []
+    for j, i in enumerate(m.lash_elements):
+        e = m.elements[i]
+        if law == "exact":
+            g = contact.exact_mode_guards(x[i], xd[i], e.stiffness, e.damping, e.lash, modes[j])
+        else:  # geometric crossings of |x| = δ/2: modes GAP / POS_CONTACT / NEG_CONTACT
+            half = 0.5 * e.lash
+            mode = modes[j]
+            g = (
+                jnp.where(mode == GAP, half - x[i], jnp.where(mode == POS_CONTACT, x[i] - half, -x[i] - half)),
+                jnp.where(mode == GAP, x[i] + half, 1.0),
+            )
+        out.extend(g)
+    return out
+
+
+_CROSSING_NEXT = {(GAP, 0): POS_CONTACT, (GAP, 1): NEG_CONTACT, (POS_CONTACT, 0): GAP, (NEG_CONTACT, 0): GAP}
+
+
+def _next_mode(law: str, mode: int, guard: int) -> int:
+    if law == "exact":
+        return contact.next_mode(mode, guard, None)
+    return _CROSSING_NEXT[(int(mode), int(guard))]
+
+
+@eqx.filter_jit  # traced once per program, not at every stage of every step (simulate.py)
+def _exact_field(scenario: Scenario, law: str, modes, extra, t, y):
+    """d/dt of [base state, accumulators of `extra`] under the contact law `law` in the
+    flank modes `modes`."""
+    n_base = 2 * scenario.model.n_dofs + 2
+    dy, aux = vector_field(scenario, t, y[:n_base], mode_lash_force(scenario, law, modes))
+    return dy if extra is None else jnp.concatenate([dy, extra.rates(scenario, t, y, dy, aux)])
+
+
+@eqx.filter_jit
+def _segment(scenario: Scenario, law: str, options: SolverOptions, modes, t_start, y_start, grid, order, extra=None):
+    m = scenario.model
+    n_lash = len(m.lash_elements)
+
+    def field(t, y, args):
+        sc, md = args
+        return _exact_field(sc, law, md, extra, t, y)
+
+    def make_cond(k):
+        def cond(t, y, args, **kwargs):
+            sc, md = args
+            return jnp.stack(_guards(sc, law, y, md))[order[k]]
+
+        return cond
+
+    # One event function per guard: a guard that starts on its switching surface (the
+    # one just crossed) never masks another's crossing in the same step. Guards are
+    # lengths [m], so the Newton root find stops at |g| < 1e-13 m.
+    conds = [make_cond(k) for k in range(2 * n_lash)]
+    event = diffrax.Event(conds, root_finder=optx.Newton(rtol=1e-10, atol=1e-13), direction=False)
+    ts = jnp.clip(grid, t_start, scenario.t1)
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(field),
+        options.make_solver(),
+        t0=t_start,
+        t1=scenario.t1,
+        dt0=None,  # the controller's first step: options.dt0
+        y0=y_start,
+        args=(scenario, modes),
+        saveat=diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts), diffrax.SubSaveAt(t1=True)]),
+        stepsize_controller=options.controller(options.atol_vector(m.n_dofs, None if extra is None else extra.atol)),
+        max_steps=options.max_steps,
+        event=event,
+        throw=False,
+    )
+    y_end = sol.ys[1][0]
+    fired = order[jnp.argmax(jnp.stack([jnp.asarray(v) for v in sol.event_mask]))]
+    guards = jnp.stack(_guards(scenario, law, y_end, modes))
+    return sol.ts[1][0], sol.ys[0], y_end, fired, guards, sol.result._value, sol.stats["num_steps"]
+
+
+def _initial_modes(scenario: Scenario, law: str, y0):
+    m = scenario.model
+    q, qd, _, _ = split_state(m, y0)
+    x, xd = deformations(m, q, qd)
+    modes = []
+    for i in m.lash_elements:
+        e = m.elements[i]
+        mode = contact.initial_mode(x[i], xd[i], float(e.stiffness), float(e.damping), e.lash)
+        if law != "exact":
+            mode = {POS_CLIPPED: POS_CONTACT, NEG_CLIPPED: NEG_CONTACT}.get(mode, mode)
+        modes.append(mode)
+    return modes
+
+
+def event_driven_solve(
+    scenario: Scenario,
+    law: str = "exact",
+    *,
+    options: SolverOptions | None = None,
+    sample_dt: float = 1e-4,
+    max_events: int = 20000,
+    extra=None,
+) -> EventSolution:
+    """Chained event-located solves of `scenario` with `law` = "exact" (the non-smooth
+    reference of spec §4) or "smoothed" (the smoothed law, located |x| = δ/2 crossings).
+
+    Dense samples every `sample_dt` [s] for figures; the metrics use the located events.
+    `extra`: optional accumulators integrated alongside (e.g. `jaxclunk.metrics.energy`), an
+    object with `atol` (one absolute tolerance per extra state) and
+    `rates(scenario, t, y, dy, aux)` (their time derivatives, given the base state y and
+    `vector_field`'s output); they start at zero and are appended to `ys`.
+    """
+    if law not in ("exact", "smoothed"):
+        raise ValueError(f"event_driven_solve: law must be 'exact' or 'smoothed', got {law!r}")
+    options = REFERENCE_OPTIONS if options is None else options
+    if not sample_dt > 0:
+        raise ValueError(f"event_driven_solve: sample_dt must be positive, got {sample_dt}")
+    m = scenario.model
+    names = mesh_names(scenario)
+    t0, t1 = float(scenario.t0), float(scenario.t1)
+    grid_np = sample_grid(t0, t1, sample_dt)
+    grid = jnp.asarray(padded(grid_np))
+    if law == "exact":
+        y, _ = quasi_static_state(scenario)
+    else:
+        y, _ = quasi_static_state(scenario, smoothed_lash_force(scenario))
+    modes = _initial_modes(scenario, law, y)
+    if extra is not None:
+        y = jnp.concatenate([y, jnp.zeros_like(extra.atol)])
+    t = t0
+    n_grid = grid_np.shape[0]
+    ys = np.full((n_grid, y.shape[0]), np.nan)
+    mode_samples = np.zeros((n_grid, len(modes)), dtype=int)
+    transitions: list[Transition] = []
+    mode_time = {name: {} for name in names}
+    n_steps = 0
+    n_segments = 0
+    result = "successful"
+    done_code = result_code("successful")
+    event_code = result_code("event_occurred")
+    root_find_codes = {result_code("nonlinear_max_steps_reached"), result_code("nonlinear_divergence")}
+    root_find_failures = 0
+    n_guards = 2 * len(modes)
+    while t < t1:
+        # diffrax locates the first triggered guard in list order, not in time: if
+        # another guard has already gone negative at the located event, it crossed
+        # earlier in the same step, so solve the segment again with it first.
+        order = np.arange(n_guards)
+        for _ in range(n_guards):
+            t_end, seg_ys, y_end, fired, guards, code, steps = _segment(
+                scenario, law, options, jnp.asarray(modes), jnp.asarray(t), y, grid, jnp.asarray(order), extra
+            )
+            missed = [k for k in np.argsort(np.asarray(guards)) if guards[k] < -1e-12 and k != int(fired)]
+            if not missed:
+                break
+            order = np.array([missed[0]] + [k for k in range(n_guards) if k != missed[0]])
+        n_segments += 1
+        n_steps += int(steps)
+        t_end = float(t_end)
+        seg_ys = np.asarray(seg_ys)[:n_grid]
+        sel = (grid_np >= t) & (grid_np <= t_end) if t_end < t1 else (grid_np >= t)
+        ys[sel] = seg_ys[sel]
+        mode_samples[sel] = modes
+        for name, mode in zip(names, modes):
+            mode_time[name][mode] = mode_time[name].get(mode, 0.0) + (t_end - t)
+        y = y_end
+        code = int(code)
+        if code == done_code:
+            t = t1
+            break
+        if code in root_find_codes and t_end < t1:
+            # the event's Newton root find stopped short of its tolerance: the event was
+            # detected in this step and t_end is Newton's last iterate inside it
+            root_find_failures += 1
+        elif code != event_code:
+            result = result_name(code)
+            break
+        j, guard = divmod(int(fired), 2)
+        q, qd, _, _ = split_state(m, y)
+        _, xd = deformations(m, q, qd)
+        vel = float(xd[m.lash_elements[j]])
+        new = _next_mode(law, modes[j], guard)
+        transitions.append(Transition(t_end, names[j], int(modes[j]), int(new), vel))
+        modes = list(modes)
+        modes[j] = new
+        t = t_end
+        if len(transitions) >= max_events:
+            result = "max_events_reached"
+            break
+    return EventSolution(
+        ts=grid_np,
+        ys=ys,
+        modes=mode_samples,
+        transitions=transitions,
+        mode_time=mode_time,
+        result=result,
+        n_segments=n_segments,
+        n_steps=n_steps,
+        law=law,
+        mesh_names=names,
+        root_find_failures=root_find_failures,
+    )
