@@ -1,0 +1,101 @@
+# The documentation site: `pip install '.[docs]' && mkdocs build --strict` (as .ci/run does);
+# `mkdocs serve` to read it locally. The API pages are generated from the docstrings of
+# the names `jaxclunk/__init__.py` exports; the notebooks are rendered with their stored
+# outputs (docs/notebooks is a symlink to ../notebooks).
+site_name: jaxclunk
+site_description: Differentiable, batched driveline clunk and shuffle simulation with JAX and diffrax
+docs_dir: docs
+strict: true
+
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - navigation.top
+    - content.code.copy
+    - toc.follow
+  palette:
+    - scheme: default
+      toggle:
+        icon: material/brightness-7
+        name: Dark mode
+    - scheme: slate
+      toggle:
+        icon: material/brightness-4
+        name: Light mode
+
+# Every link and anchor between pages is checked: a broken one fails the strict build.
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
+
+exclude_docs: |
+  _ext/
+
+markdown_extensions:
+  - admonition
+  - attr_list
+  - md_in_html
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.arithmatex:
+      generic: true
+  - pymdownx.details
+  - pymdownx.highlight
+  - pymdownx.superfences
+
+extra_javascript:
+  - _static/mathjax.js
+  - https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
+
+plugins:
+  - search
+  - mkdocs-jupyter:
+      include: ["notebooks/*.ipynb"]
+      execute: false
+      include_source: true
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [.]
+          options:
+            # the docstrings are prose, not numpy/google sections
+            docstring_style: null
+            show_source: false
+            show_root_heading: true
+            show_root_full_path: true
+            show_symbol_type_heading: true
+            show_signature_annotations: false
+            separate_signature: true
+            members_order: source
+            filters: ["!^_"]
+            heading_level: 2
+            extensions:
+              - docs/_ext/public_names.py:PublicNames
+
+nav:
+  - Home: index.md
+  - Getting started: getting-started.md
+  - Command line: cli.md
+  - The model: model.md
+  - Methods:
+      - Solver and accuracy: methods/solver.md
+      - Smoothing and sensitivities: methods/sensitivities.md
+      - Sweeps and scale: methods/sweeps.md
+  - Studies: studies.md
+  - Notebooks:
+      - Batched sweeps: notebooks/sweep.ipynb
+      - Sensitivities: notebooks/sensitivity.ipynb
+  - API reference:
+      - Models and linear analysis: api/model.md
+      - Scenarios and transients: api/transient.md
+      - Sweeps: api/sweeps.md
+      - Sensitivities and design: api/sensitivities.md
+  - Developer notes:
+      - devdocs/index.md
+      - Benchmark records: devdocs/benchmarks.md
+      - Study records: devdocs/studies.md
+      - Design records: devdocs/design.md
