@@ -31,9 +31,6 @@ validation:
   unrecognized_links: warn
   anchors: warn
 
-exclude_docs: |
-  _ext/
-
 markdown_extensions:
   - admonition
   - attr_list
@@ -73,8 +70,6 @@ plugins:
             members_order: source
             filters: ["!^_"]
             heading_level: 2
-            extensions:
-              - docs/_ext/public_names.py:PublicNames
 
 nav:
   - Home: index.md
