@@ -19,15 +19,14 @@ FULL_T1 = 5.0  # s, the spec's horizon
 FULL_SAMPLE_DT = 1e-4  # s, dense samples for the response numbers and figures
 QUICK_T1 = 1.0
 QUICK_SAMPLE_DT = 1e-3
-# --quick: the spec §6 manoeuvre moved 3.7 s earlier on a 1 s horizon (tip-out and tap
+# --quick: docs/model.md §6 manoeuvre moved 3.7 s earlier on a 1 s horizon (tip-out and tap
 # at 0.3 s, release at 0.78 s); the gears are then still settling from the initial
 # state, so --quick is a smoke test of the pipeline, not the published numbers.
-SHORT_MANOEUVRE = {"throttle_tip_out_time": 0.3, "brake_tap_time": 0.3, "brake_release_time": 0.78}
 QUICK_NOTE = "shortened manoeuvre (--quick): tip-out and tap at 0.3 s, release at 0.78 s, horizon 1 s"
 HIGH_DRAG = 2.0  # N m s/rad
 LOW_DRAG = 0.5
 
-# per-mesh clunk metrics of spec §7 as `jaxclunk.metrics.exact.clunk_metrics` names them
+# per-mesh clunk metrics of docs/model.md §7 as `jaxclunk.metrics.exact.clunk_metrics` names them
 MESH_METRICS = (
     ("first_separation", "first separation", "s"),
     ("n_events", "clunk events", "-"),
@@ -106,15 +105,11 @@ def report(name: str, paths: list[str], start: float, claims: list[dict] = ()) -
 
 # --- scenarios and runs ----------------------------------------------------------------
 def base_scenario(args, drag: float = HIGH_DRAG):
-    """The spec §6 hill crest at turbine drag `drag` on the horizon `args.t1`, the
+    """The docs/model.md §6 hill crest at turbine drag `drag` on the horizon `args.t1`, the
     manoeuvre shortened with `args.quick`."""
-    from jaxclunk import hill_crest
-    from jaxclunk import set_parameters
+    from jaxclunk import hill_crest, short_hill_crest
 
-    s = hill_crest(turbine_drag=drag, t1=args.t1)
-    if args.quick:
-        s = set_parameters(s, SHORT_MANOEUVRE)
-    return s
+    return (short_hill_crest if args.quick else hill_crest)(turbine_drag=drag, t1=args.t1)
 
 
 def is_quick(scenario) -> bool:

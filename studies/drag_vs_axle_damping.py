@@ -13,7 +13,7 @@ the right driveshaft's default damping is 0, so scaling leaves it at 0). For eac
 
 - modal damping ratios ζ of shuffle (mode 1) and the axle modes (modes 2–3) from
   `jaxclunk.model.linear.modal_analysis(model, turbine_drag=D, drag_node="turbine")`;
-- the clunk metrics of spec §7 per mesh (first separation, clunk events, peak impact
+- the clunk metrics of docs/model.md §7 per mesh (first separation, clunk events, peak impact
   velocity, impact energy, time in clearance) and the vehicle's peak jerk.
 
 Checked, with the numbers:

@@ -1,4 +1,4 @@
-"""The backlash contact laws of spec §4, checked pointwise against closed forms.
+"""The backlash contact laws of docs/model.md §4, checked pointwise against closed forms.
 
 The smoothed law is evaluated on grids of (x, ẋ) covering both flanks, the clearance
 and the no-pull (clipped) region, at the transmission mesh's parameters

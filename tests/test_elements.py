@@ -124,7 +124,7 @@ def test_branched_loop_rigid_body_mode():
 
 
 def test_preset_stiffness_matrix_from_spec_table(preset):
-    """The preset's K against one built by hand from the spec §2 table."""
+    """The preset's K against one built by hand from docs/model.md §2 table."""
     k_mesh = 5e8
     r3, n3 = 25.08e-3, 1.47
     r6, n6 = 21.63e-3, 3.45

@@ -11,7 +11,7 @@ x = r_a θ_a − r_b θ_b then obeys
 so free flight is uniform motion and a flank contact is a linear spring-dashpot
 oscillator. The solves are the package's own (`event_driven_solve`, exact law and
 smoothed law); only the initial state is prescribed (x₀, ẋ₀) instead of the
-quasi-static rule of spec §6, by substituting `reference.quasi_static_state`.
+quasi-static rule of docs/model.md §6, by substituting `reference.quasi_static_state`.
 """
 
 import diffrax

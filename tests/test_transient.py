@@ -1,4 +1,4 @@
-"""The hill-crest transient (spec §6–7): acceptance of the clunk behaviour, smoothed vs
+"""The hill-crest transient (docs/model.md §6–7): acceptance of the clunk behaviour, smoothed vs
 exact law, convergence in ε and in the solver tolerances.
 
 Cost control: every event-driven solve here uses the same number of dense samples and
@@ -22,7 +22,7 @@ from jaxclunk.metrics.simulation import simulate
 from jaxclunk.solve.options import SolverOptions
 
 MESHES = ("transmission", "final_drive")
-RELEASE = 4.48  # s, start of the brake release (spec §6)
+RELEASE = 4.48  # s, start of the brake release (docs/model.md §6)
 N_SAMPLES = 5000  # dense samples per event-driven solve, whatever its horizon
 DEFAULT_EPS = float(get_parameter(hill_crest(), "epsilon"))
 SHORT = {"throttle_tip_out_time": 0.3, "brake_tap_time": 0.3, "brake_release_time": 0.78}
@@ -72,7 +72,7 @@ def short_smoothed():
     return {eps: solve(scenario(short=True, eps=eps), "smoothed") for eps in sorted({*EPS_SWEEP, DEFAULT_EPS})}
 
 
-# --- acceptance: spec §6 expected behaviour, exact law, D = 2 ----------------------------------
+# --- acceptance: docs/model.md §6 expected behaviour, exact law, D = 2 ----------------------------------
 def test_scenario_defaults():
     s = scenario()
     assert float(s.t1) == 5.0 and DEFAULT_EPS <= 1e-7
@@ -307,7 +307,7 @@ def test_crossings_match_event_driven_transitions(short_smoothed, short_crossing
 
 @pytest.mark.parametrize("mesh", MESHES)
 def test_crossings_match_event_driven_metrics(short_smoothed, short_crossings, mesh):
-    """The spec §7 metrics of both before the rattle: first separation and first
+    """The docs/model.md §7 metrics of both before the rattle: first separation and first
     re-engagement time, velocity and energy (bounds as in the transitions' test; the energy
     goes with ẋ²). The totals over the rattle (counts, energy, peaks, time in clearance)
     are chaotic (`jaxclunk.metrics.names.METRIC_CLASSES`) and are not compared one solve
