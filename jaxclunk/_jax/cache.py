@@ -1,15 +1,14 @@
 """JAX's persistent compilation cache, switched on for jaxclunk's programs.
 
-A crest solve compiles for ~16 s (cold: tracing and XLA); with the cache a second
-process that runs the same program (same shapes, solver and scenario structure:
-parameter values and tolerances are traced, so they do not matter) loads it from disk
-in a second or two. The
-directory is `$JAXCLUNK_CACHE_DIR`, else `$XDG_CACHE_HOME/jaxclunk/jax` (default
+Compiling a crest solve cold (tracing and XLA) takes far longer than loading it: with
+the cache a second process that runs the same program (same shapes, solver and scenario
+structure: parameter values and tolerances are traced, so they do not matter) loads it
+from disk. The directory is `$JAXCLUNK_CACHE_DIR`, else `$XDG_CACHE_HOME/jaxclunk/jax` (default
 `~/.cache/jaxclunk/jax`); `JAXCLUNK_CACHE_DIR=off` leaves the cache alone, and a cache
 directory the user has set for JAX already is kept. Sweeps on several workers that
 share a file system share the directory. Entries are keyed by the program, so a new
-version of jaxclunk writes new ones beside the old (a crest solve's program is 0.5–5 MB;
-this session's work left 32 MB): delete the directory to reclaim the space. JAX does not
+version of jaxclunk writes new ones beside the old (a crest solve's program takes a few
+MB): delete the directory to reclaim the space. JAX does not
 cache a program with a host callback; the solves avoid diffrax's one on traced times
 (`jaxclunk.solve.options.FirstStepPIDController`), dense output at `ts` still has them. (JAX's size
 cap, `jax_compilation_cache_max_size`, needs the `filelock` package; without it setting

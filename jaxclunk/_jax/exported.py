@@ -2,8 +2,8 @@
 
 JAX's compilation cache (`jaxclunk._jax.cache`) keeps compiled executables, but finding one
 takes the program first: tracing a crest solve (diffrax's loop around an 8-stage
-Rosenbrock step of the augmented field) costs 3–5 s in every process, more than the
-solve. `cached_program(fn)` wraps a jit-compiled function of pytrees (an
+Rosenbrock step of the augmented field) costs seconds in every process, more than the
+solve itself. `cached_program(fn)` wraps a jit-compiled function of pytrees (an
 `equinox.filter_jit` function returning a tuple of arrays): the first call for a given
 key traces it with `jax.export` and stores the serialized program in
 `program_directory()`; a later process deserializes it (milliseconds) and calls it, and
@@ -15,8 +15,8 @@ non-array leaf (its repr; a function by its qualified name) and every array's sh
 dtype: non-array leaves are compiled in, as by `equinox.filter_jit`. Called with
 tracers (inside jit, vmap or grad), with the cache off, or where the program cannot be
 exported or JAX's serialization is missing (it needs the `flatbuffers` package), the
-function runs as it is. Each source change writes new entries (0.2–0.4 MB each) beside the
-old: delete the directory to reclaim the space.
+function runs as it is. Each source change writes new entries beside the old: delete the
+directory to reclaim the space.
 """
 
 from __future__ import annotations

@@ -3,21 +3,20 @@ per operation.
 
 On x86-64, `cap_isa` (run on `import jaxclunk`) caps XLA's CPU code generation at AVX,
 which has no fused multiply-add: with FMA, whether a·b + c is rounded once or twice
-depended on the shape of the kernel's loop, so a variant's result depended on its batch.
+depends on the shape of the kernel's loop, so a variant's result would depend on its batch.
 
 XLA's CPU client runs the kernels (thunks) of a compiled program on an intra-op thread
 pool as wide as the CPUs the process may use, handing independent kernels to other
 threads. jaxclunk's programs are loops of very small kernels (a Rodas5P step of the
-crest is ~500 of them, ~0.1 µs of arithmetic each), for which the hand-over costs more
-than it saves. One full-crest solve (Rodas5P, one lane, 2-core machine, warm): 1.22 s wall
-and 1.68 CPU-seconds with the pool, 0.60 s and 0.60 CPU-seconds with the kernels run in
-order on the calling thread. Batches use both cores through XLA host devices
-(`jaxclunk.sweeps.engine`) or worker processes (`jaxclunk.sweeps.distributed`), not through the pool.
+crest is some hundreds of them, each a fraction of a microsecond of arithmetic), for
+which the hand-over costs more than it saves: a solve run in order on the calling
+thread takes less wall time, and less CPU time, than with the pool. Batches use several
+cores through XLA host devices (`jaxclunk.sweeps.engine`) or worker processes
+(`jaxclunk.sweeps.distributed`), not through the pool.
 
-Only a process with one CPU device gets the narrow pool. With two host devices the
-measurements went the other way: one lane took 1.38 s at 178 % CPU with it against 1.04 s
-without, and a 256-variant crest sweep over both devices 27.6 s against 25.5 s (warm). So a
-client asked for more than one CPU device (`jax_num_cpu_devices`, or
+Only a process with one CPU device gets the narrow pool. With several host devices the
+pool pays for itself (one lane, and a sweep over the devices, run faster with it than
+without), so a client asked for more than one CPU device (`jax_num_cpu_devices`, or
 `--xla_force_host_platform_device_count` in XLA_FLAGS) keeps XLA's pool.
 
 XLA sizes that pool from the process's CPU affinity when the CPU client is created.
@@ -90,12 +89,11 @@ def cap_isa() -> bool:
 
     Why: with FMA (AVX2 and above) LLVM contracts a·b + c into one rounding where the
     vectorised loop of a kernel allows it, and whether it does depends on the shape the
-    kernel runs over. A variant's arithmetic then depended on its batch: on the crest to
-    4.6 s one variant of six took 13,830 steps alone and in chunks of 8, 13,669 in chunks
-    of 2, 3 and 6. Without FMA every +, −, ×, ÷ is rounded once, in any loop shape: all
-    layouts gave the same bits, and the same as SSE4.2 (2-wide) gives. The price was 4–15 %
-    per step on a 16-variant crest sweep (0.312 against 0.329–0.364 ms per step). It must
-    be in `XLA_FLAGS` before the CPU client is created, as `install` is."""
+    kernel runs over. A variant's arithmetic, and with it its accepted steps, then
+    depends on the batch it is solved in. Without FMA every +, −, ×, ÷ is rounded once,
+    in any loop shape: every layout gives the same bits, the same as SSE4.2 (2-wide)
+    gives. The price is somewhat more time per step. It must be in `XLA_FLAGS`
+    before the CPU client is created, as `install` is."""
     if os.environ.get(ISA_ENV, FMA_FREE_ISA).strip().lower() == "native":
         return False
     if platform.machine().lower() not in ("x86_64", "amd64"):

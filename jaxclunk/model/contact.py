@@ -1,4 +1,5 @@
-"""Contact laws of a lash element (spec §4): the exact piecewise law and its smoothing.
+"""Contact laws of a lash element (the model, §4: docs/model.md#s4-backlash): the exact
+piecewise law and its smoothing.
 
 Deformation x [m] along the line of action, rate ẋ [m/s], total clearance δ [m],
 stiffness k [N/m], damping c [N s/m]. The flanks touch when |x| > δ/2.
@@ -18,7 +19,7 @@ i.e. the raw force k ε sp(ξ) + c ẋ σ(ξ) (softplus dead zone, damping switc
 smoothed contact indicator σ(ξ)) passed through a softplus clip whose force scale
 k ε σ(ξ) vanishes in the clearance, so the smoothed contact never pulls and carries no
 force deep in the gap. The negative flank is the mirror image, F = F₊ − F₋. With c = 0
-the spec's dead zone k ε [sp(ξ) − sp(η)] passes through the clip too: the law lies above it
+the dead zone of §4, k ε [sp(ξ) − sp(η)], passes through the clip too: the law lies above it
 by at most 0.118 k ε (near the flank, ξ ≈ 0.5) and equals it deep in contact — a smooth
 clip that never pulls cannot also be the identity on positive forces. As ε → 0 the law
 tends to the exact one at O(k ε).
@@ -105,7 +106,7 @@ def exact_lash_force(x, xdot, k, c, lash, mode):
 
 
 def exact_lash_force_stateless(x, xdot, k, c, lash):
-    """The exact law written as a function of (x, ẋ) alone (spec §4), for checks."""
+    """The exact law written as a function of (x, ẋ) alone (§4), for checks."""
     half = 0.5 * lash
     pos = jnp.maximum(k * (x - half) + c * xdot, 0.0)
     neg = jnp.minimum(k * (x + half) + c * xdot, 0.0)

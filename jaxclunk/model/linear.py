@@ -95,8 +95,8 @@ def damping_ratios(model: Model):
 
 def modal_analysis(model: Model, turbine_drag=0.0, drag_node: str | int = 0) -> Modes:
     """Undamped modes and damped ratios; `turbine_drag` D [N m s/rad] is added as an
-    absolute damper on `drag_node` (spec §5: the low-pass mean speed is constant in
-    linear analysis)."""
+    absolute damper on `drag_node` (the model, §5: docs/model.md#s5-turbine-drag; the
+    low-pass mean speed is constant in linear analysis)."""
     if not _is_zero(turbine_drag):
         model = model.with_elements(Damper("turbine_drag", drag_node, turbine_drag))
     w2, phi = undamped_modes(model)

@@ -1,4 +1,6 @@
-"""The reduced 10-DOF automatic-transmission powertrain (second gear), spec §1–3.
+"""The reduced 10-DOF automatic-transmission powertrain in second gear (the model, §1–3:
+docs/model.md#s1-degrees-of-freedom, docs/model.md#s2-elements,
+docs/model.md#s3-linear-analysis).
 
 Built from the element library only: nothing about this model is wired by hand
 elsewhere in the package. The metadata (mode descriptions, published frequencies and
@@ -10,7 +12,7 @@ from __future__ import annotations
 from .assembly import Model
 from .elements import GearMesh, Inertia, Shaft
 
-#: DOF names, in spec order (1-based numbers in the spec are these indices + 1).
+#: DOF names, in the order of §1 (its 1-based numbers are these indices + 1).
 DOF_NAMES = (
     "turbine",
     "clutch_drum",
@@ -25,11 +27,11 @@ DOF_NAMES = (
 )
 
 
-#: Published natural frequencies [Hz] of the reduced model (spec §3), elastic modes 1–9.
+#: Published natural frequencies [Hz] of the reduced model (§3), elastic modes 1–9.
 PUBLISHED_FREQUENCIES_HZ = (6.54, 32.3, 33.2, 142.0, 250.0, 532.0, 1405.0, 1760.0, 2500.0)
 
 
-#: Target modal damping ratios [-] with element damping only (spec §3).
+#: Target modal damping ratios [-] with element damping only (§3).
 TARGET_DAMPING_RATIOS = (0.006, 0.051, 0.052, 0.038, 0.027, 0.025, 0.054, 0.018, 0.020)
 
 
@@ -55,7 +57,7 @@ def at_second_gear(
     lash_transmission: float | None = 2e-3,
     lash_final_drive: float | None = 4e-3,
 ) -> Model:
-    """The spec's reduced AT powertrain in second gear.
+    """The reduced AT powertrain of §1–2 in second gear.
 
     Lashes δ [m] are total clearances along the line of action (None: no clearance,
     a linear mesh). Linear analysis uses the mesh stiffness regardless of lash.

@@ -14,12 +14,12 @@ from .parameters import (
 from .scenario import Scenario, float_leaves_as_arrays
 
 #: Default backlash smoothing width ε [m], from the ε study on the D = 2 crest against the
-#: exact law (studies/convergence.py; tested in tests/test_transient.py):
-#: the transmission peak impact velocity is off by 32 %, 11 % and 0.0 % at ε = 1e-7, 1e-8
-#: and 1e-9 m. The light kHz taps inside a burst penetrate ~1 µm, so a 10 nm law already
-#: shifts their rebounds by ~1 %, which the rattle after the release amplifies; at 1 nm
-#: the bursts follow the exact law (first separation within 3 ns). The smoothed solves
-#: take no more steps at 1 nm (full crest, plain defaults: 14.7k vs 16.6k at 10 nm).
+#: exact law (studies/convergence.py; tested in tests/test_transient.py; the results are
+#: on docs/methods/solver.md#the-smoothing-width): the transmission peak impact velocity
+#: converges to the exact law's as ε shrinks from 100 nm to 1 nm. The light kHz taps
+#: inside a burst penetrate ~1 µm, so a 10 nm law already shifts their rebounds, which
+#: the rattle after the release amplifies; at 1 nm the bursts follow the exact law. The
+#: narrower width costs the smoothed solves no more steps than 10 nm.
 DEFAULT_EPSILON = 1e-9
 
 
@@ -30,7 +30,8 @@ def hill_crest(
     epsilon: float = DEFAULT_EPSILON,
     t1: float = 5.0,
 ) -> Scenario:
-    """The hill-crest manoeuvre of spec §6 on the AT powertrain (high drag by default).
+    """The hill-crest manoeuvre on the AT powertrain (the model, §6:
+    docs/model.md#s6-hill-crest), high drag by default.
 
     Every numeric leaf is a float64 array: `eqx.filter_jit` treats Python floats as
     static, so with floats each new value of a parameter would compile the solvers

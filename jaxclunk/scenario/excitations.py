@@ -1,5 +1,6 @@
-"""Excitations of the hill-crest manoeuvre (spec §5–6), each a small pure function of
-time and state whose numeric fields are differentiable pytree leaves.
+"""Excitations of the hill-crest manoeuvre (the model, §5–6: docs/model.md#s5-turbine-drag,
+docs/model.md#s6-hill-crest), each a small pure function of time and state whose numeric
+fields are differentiable pytree leaves.
 """
 
 from __future__ import annotations
@@ -23,8 +24,8 @@ def knot_interval(knots, x):
     """Index i of the knot interval [k_i, k_{i+1}) holding x, clipped to 0 … n − 2, for a
     short non-decreasing `knots` table: the count of knots ≤ x, as one vectorised compare
     (`jnp.searchsorted(method="compare_all")`). jnp's default bisection is a while loop
-    of its own, a few kernels per level: inside a solver loop on the CPU that cost about a
-    quarter of the field (6.9 µs per crest field evaluation against 5.3 µs)."""
+    of its own, a few kernels per level: inside a solver loop on the CPU that makes a
+    sizeable part of the cost of a field evaluation."""
     i = jnp.searchsorted(knots, x, side="right", method="compare_all") - 1
     return jnp.clip(i, 0, jnp.shape(knots)[0] - 2)
 
@@ -68,7 +69,7 @@ class PiecewiseLinear(eqx.Module):
 
 class ThrottleProfile(eqx.Module):
     """Throttle [%]: `initial` until `tip_out_time` [s], linear to `final` over
-    `tip_out_duration` [s], then held (spec §6: 10 % → 5 % over 4.0–4.2 s)."""
+    `tip_out_duration` [s], then held (§6: 10 % → 5 % over 4.0–4.2 s)."""
 
     initial: ArrayLike = 10.0
     final: ArrayLike = 5.0
@@ -93,12 +94,12 @@ class ThrottleProfile(eqx.Module):
 
 
 class BrakeProfile(eqx.Module):
-    """Total brake torque [N m]: a tap, a sharp release, then brake-and-hold (spec §6).
+    """Total brake torque [N m]: a tap, a sharp release, then brake-and-hold (§6).
 
     Knots (t, T): (0, 0), (tap_time, 0), (tap_time + tap_rise, tap_level),
     (release_time, tap_level), (release_time + release_duration, 0),
     (… + reapply_delay, 0), (… + reapply_rise, hold_level), then held. Defaults give
-    the spec's (0,0) (4.0,0) (4.1,1500) (4.48,1500) (4.5,0) (4.55,0) (4.65,800).
+    the knots of §6: (0,0) (4.0,0) (4.1,1500) (4.48,1500) (4.5,0) (4.55,0) (4.65,800).
     Each timing is a scalar, so moving one moves the later knots consistently.
     """
 
@@ -176,7 +177,7 @@ class EngineMap(eqx.Module):
     @classmethod
     def from_csv(cls, path=None) -> "EngineMap":
         """Read a map: header 'throttle,<rpm>,…', then one row per throttle [%]. Lines
-        starting with '#' are comments. Default: the spec's map shipped with jaxclunk."""
+        starting with '#' are comments. Default: the map of §6 shipped with jaxclunk."""
         if path is None:
             text = resources.files("jaxclunk").joinpath("data/engine-map.csv").read_text()
         else:
@@ -210,7 +211,7 @@ class EngineMap(eqx.Module):
 
 class FiringHarmonics(eqx.Module):
     """Firing torque (a max(T_mean, 0) + b) sin(order θ) [N m]; six-cylinder four-stroke:
-    order 3, a = 0.25, b = 5 N m (spec §6)."""
+    order 3, a = 0.25, b = 5 N m (§6)."""
 
     fraction: ArrayLike = 0.25
     offset: ArrayLike = 5.0
@@ -226,7 +227,7 @@ class FiringHarmonics(eqx.Module):
 
 
 class Hill(eqx.Module):
-    """Parabolic hill y(x) = h (1 − (2x/w)²) for |x| ≤ w/2 (edges included: the spec starts on the edge at 11.31°), flat outside; `height` h [m],
+    """Parabolic hill y(x) = h (1 − (2x/w)²) for |x| ≤ w/2 (edges included: §6 starts the car on the edge, at 11.31°), flat outside; `height` h [m],
     `width` w [m]. Road angle φ = atan(dy/dx)."""
 
     height: ArrayLike = 5.0
@@ -252,7 +253,7 @@ class Hill(eqx.Module):
         """(sin φ, cos φ) of the road angle, (y', 1)/√(1 + y'²) with y' = dy/dx: the
         dynamics use these instead of `angle`. (XLA's CPU `atan` rounds differently in its
         vectorised and its scalar code, so through it the last bit of the road torque
-        depended on a lane's position in a batch; see `jaxclunk.solve.lanewise`.)"""
+        would depend on a lane's position in a batch; see `jaxclunk.solve.lanewise`.)"""
         slope = self.slope(x)
         inv_hyp = 1.0 / jnp.sqrt(1.0 + slope * slope)
         return slope * inv_hyp, inv_hyp
@@ -260,7 +261,7 @@ class Hill(eqx.Module):
 
 class TurbineDrag(eqx.Module):
     """Turbine dynamic drag T = −D (θ̇₁ − ω̄₁) [N m], ω̄₁ a first-order low-pass of θ̇₁:
-    dω̄₁/dt = (θ̇₁ − ω̄₁)/τ. `drag` D [N m s/rad], `time_constant` τ [s] (spec §5)."""
+    dω̄₁/dt = (θ̇₁ − ω̄₁)/τ. `drag` D [N m s/rad], `time_constant` τ [s] (§5)."""
 
     drag: ArrayLike = 2.0
     time_constant: ArrayLike = 0.5

@@ -9,7 +9,7 @@ contact change is a root of one of the guards
 Nothing in the dynamics changes there, so the solve need not stop (the event-driven loop
 of `jaxclunk.solve.reference` restarts one solve per contact change). Instead:
 
-1. One `diffeqsolve` of `simulate.smoothed_problem` — the term, solver, controller and
+1. One `diffeqsolve` of `jaxclunk.solve.smoothed.smoothed_problem` — the term, solver, controller and
    tolerances of `simulate`, with its accumulators, so that one solve also gives the
    online surrogates — saves the base state at t0 and after every accepted step (the
    accumulators only at t1).

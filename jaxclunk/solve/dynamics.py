@@ -187,7 +187,8 @@ def rigid_speeds(scenario: Scenario):
 
 
 def quasi_static_state(scenario: Scenario, lash_force: Callable | None = None, newton_steps: int = 12):
-    """Initial state of spec §6: rigid-body speeds, quasi-static twist, ω̄ = θ̇_e.
+    """Initial state of the model, §6 (docs/model.md#s6-hill-crest): rigid-body speeds,
+    quasi-static twist, ω̄ = θ̇_e.
 
     Solves J ρ a + Bᵀ F(Bθ, 0) = τ_ext(t₀) (harmonics left out) for θ (θ_ref = 0) and
     the common rigid-body acceleration a. With both lash elements on the drive flank

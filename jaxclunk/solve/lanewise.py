@@ -18,7 +18,7 @@ The functions here write each contraction out as elementwise operations over its
 
 so a lane's result is a function of that lane's numbers alone; XLA fuses the unrolled
 chain into one loop over the batch (at a driveline model's tens of degrees of freedom a
-128-lane crest chunk on one device ran as fast as with the kernels: 1.95 s against 2.01 s).
+crest chunk runs as fast as with the contraction kernels).
 Two more rules keep a lane's bits its own. XLA rewrites a division by a value broadcast
 from fewer elements, x / broadcast(w), as x · broadcast(1/w), in some programs and not in
 others: inside a solve a division by a scalar or a parameter is written as a product with

@@ -2,13 +2,13 @@
 
 Default: Rodas5P (`jaxclunk.solve.rosenbrock`), an L-stable, stiffly accurate Rosenbrock method:
 no Newton iterations, one Jacobian and one small factorisation per step, so the lanes of
-a batch do equal work. On the short crest at the default tolerances it lies within
-6e-4 of Kvaerno5 at 100x tighter ones (Kvaerno5 at the defaults: 1.9 % off), and a
-1024-variant crest sweep costs about 0.1 s per variant on two cores (benchmarks/README.md).
-Kvaerno5 (an
+a batch do equal work. At the default tolerances it is closer to a tight Kvaerno5
+reference than Kvaerno5 at the same tolerances is
+(docs/methods/solver.md#the-default-solver-rodas5p; the benchmark records are in
+docs/devdocs/benchmarks.md). Kvaerno5 (an
 L-stable ESDIRK method) stays selectable and is what the event-driven reference
 (`jaxclunk.solve.reference.REFERENCE_OPTIONS`) and the gradients
-(`jaxclunk.sensitivity.derivatives.GRADIENT_OPTIONS`) use, where they were verified. BDF-type
+(`jaxclunk.sensitivity.derivatives.GRADIENT_OPTIONS`) use, the paths verified with it. BDF-type
 methods above order 2 are stability-limited by the lightly damped 1.4–2.5 kHz mesh modes
 of this model; L-stable implicit Runge–Kutta and Rosenbrock methods are not. Error control is per component: twist angles
 (`atol_angle`), speeds (`atol_speed`), vehicle position and turbine mean speed, plus
@@ -106,8 +106,8 @@ class FirstStepPIDController(diffrax.PIDController):
     def adapt_step_size(self, t0, t1, y0, y1_candidate, args, y_error, error_order, controller_state):
         """diffrax's PID update, with a non-finite candidate taken as y₁ = y₀ and an
         infinite error. (diffrax maps a NaN error to inf but scales it by max(|y₀|, |y₁|):
-        an inf in y₁ gave inf/inf = NaN, a NaN step size, and every later step of that lane
-        was rejected, 391k of them in one lane of a 1024-variant sweep, issue 10.)"""
+        an inf in y₁ gives inf/inf = NaN, a NaN step size, and every later step of that lane
+        is rejected until `max_steps`, holding up its batch.)"""
         finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(leaf)) for leaf in jtu.tree_leaves(y1_candidate)]))
         y1_candidate = jtu.tree_map(lambda a, b: jnp.where(finite, b, a), y0, y1_candidate)
         y_error = jtu.tree_map(lambda e: jnp.where(finite, e, jnp.inf), y_error)
@@ -124,9 +124,9 @@ class SolverOptions(eqx.Module):
     `pcoeff`, `icoeff` of the PID step-size controller; `dtmax` [s] or None; `adjoint`
     ("reverse" or "forward", see `make_adjoint`) and reverse-mode `checkpoints`.
 
-    PID coefficients 0.3/0.4 instead of diffrax's integral-only default: on the short
-    crest (1 s) the I-controller rejected half of its 12.8k steps; the PID takes 4.8k with
-    1.0k rejected, and its metrics change less when the tolerances are halved.
+    PID coefficients 0.3/0.4 instead of diffrax's integral-only default: on the crest the
+    I-controller rejects about half of its steps, the PID takes far fewer steps with few
+    rejections, and its metrics change less when the tolerances are halved.
 
     The tolerances are traced array leaves (every other option is static): programs
     compiled for one set of tolerances run any other. (So options are not hashable.)"""

@@ -37,9 +37,10 @@ from .smoothed import mesh_names, smoothed_lash_force
 
 #: Default options of the event-driven solves: Kvaerno5, at tolerances 100x tighter than
 #: `SolverOptions()`.
-#: At the plain defaults Kvaerno5 separates the meshes 1e-8 s late, which the rattle after
-#: the brake release amplifies (transmission peak impact velocity +22 %); at 1e-2 of them
-#: the reference agrees with scipy's Radau and with a 1e-4 run (benchmarks/README.md).
+#: At the plain defaults Kvaerno5 separates the meshes slightly late, which the rattle
+#: after the brake release amplifies into a large error of the transmission peak impact
+#: velocity; at 1e-2 of them the reference agrees with scipy's Radau and with a run at
+#: 1e-4 (docs/methods/solver.md#why-the-references-run-tight).
 REFERENCE_OPTIONS = SolverOptions(solver="kvaerno5").scaled(1e-2)
 
 
@@ -153,7 +154,7 @@ def _next_mode(law: str, mode: int, guard: int) -> int:
     return _CROSSING_NEXT[(int(mode), int(guard))]
 
 
-@eqx.filter_jit  # traced once per program, not at every stage of every step (simulate.py)
+@eqx.filter_jit  # traced once per program, not at every stage of every step (as in solve/smoothed.py)
 def _exact_field(scenario: Scenario, law: str, modes, extra, t, y):
     """d/dt of [base state, accumulators of `extra`] under the contact law `law` in the
     flank modes `modes`."""
@@ -228,7 +229,8 @@ def event_driven_solve(
     extra=None,
 ) -> EventSolution:
     """Chained event-located solves of `scenario` with `law` = "exact" (the non-smooth
-    reference of spec §4) or "smoothed" (the smoothed law, located |x| = δ/2 crossings).
+    reference of the model, §4: docs/model.md#s4-backlash) or "smoothed" (the smoothed
+    law, located |x| = δ/2 crossings).
 
     Dense samples every `sample_dt` [s] for figures; the metrics use the located events.
     `extra`: optional accumulators integrated alongside (e.g. `jaxclunk.metrics.energy`), an

@@ -119,8 +119,8 @@ def augmented_field(scenario: Scenario, extra, t, y):
 
 #: `augmented_field` as its own jitted function: a solver evaluates the field at every stage,
 #: and diffrax traces a step more than once; the jitted function is traced once per
-#: program (one call site, inlined by XLA) instead of at every evaluation, which took
-#: most of the time to lower a solve (the arithmetic is the same).
+#: program (one call site, inlined by XLA) instead of at every evaluation, which would
+#: take most of the time to lower a solve (the arithmetic is the same).
 _augmented_field_traced_once = eqx.filter_jit(augmented_field)
 
 

@@ -45,12 +45,12 @@ def gauss_jordan_inverse(m):
 
     No pivoting, so no data-dependent gathers in the batched loop. On the crest's reduced
     W (α I plus stiffness, damping and small external-torque terms, in twist coordinates)
-    every pivot was found ≥ α for steps from 1e-8 to 1e-1 s, with residuals ≤ 3e-13: an
+    every pivot is ≥ α for steps from 1e-8 to 1e-1 s, with residuals ≤ 3e-13: an
     observation, not a guarantee. A zero pivot makes the inverse non-finite, the step's
     error NaN, and diffrax rejects the step; the smaller step that follows raises α and
-    with it the diagonal. Under `jax.vmap` on the CPU this measured 1.5 µs per 12×12
-    matrix against 3.4 µs for `jnp.linalg.inv` (LAPACK per matrix), and each stage solve
-    is then a matrix–vector product instead of two triangular solves."""
+    with it the diagonal. Under `jax.vmap` on the CPU it is faster than `jnp.linalg.inv`
+    (LAPACK per matrix), and each stage solve is then a matrix–vector product instead of
+    two triangular solves."""
     n = m.shape[0]
     a = jnp.concatenate([m, jnp.eye(n, dtype=m.dtype)], axis=1)
     for k in range(n):
