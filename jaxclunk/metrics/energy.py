@@ -211,8 +211,8 @@ def energy_balance(
 
     `atol_energy` [J]: absolute tolerance of the work/dissipation accumulators (their
     relative tolerance is the solver's rtol). The default 1e-3 J balances the hill crest
-    to a few parts in 10⁸ of the input work for ~10 % more steps than the bare solve;
-    1e-6 J gains a factor ~40 in residual for ~5× the steps.
+    to a few parts in 10⁸ of the input work for a few more steps than the bare solve; a
+    tighter atol_energy lowers the residual further at several times the steps.
     `events`: integrate with the event-driven loop (always for "exact"; default False
     for "smoothed", i.e. one solve like `jaxclunk.solve.smoothed`). `sample_dt` [s]: also
     return the balance terms on a time grid (default: only t0 and t1).
@@ -229,8 +229,8 @@ def energy_balance(
     if law not in LAWS:
         raise ValueError(f"energy_balance: law must be 'exact' or 'smoothed', got {law!r}")
     # a verification tool: Kvaerno5 by default, as the event-driven reference (the free
-    # shaft's dissipation is within 1e-6 of its closed form with it; Rodas5P at the same
-    # tolerances: 4.8e-6)
+    # shaft's dissipation follows its closed form more closely with it than with Rodas5P
+    # at the same tolerances)
     options = SolverOptions(solver="kvaerno5") if options is None else options
     if not atol_energy > 0:
         raise ValueError(f"energy_balance: atol_energy must be positive, got {atol_energy}")

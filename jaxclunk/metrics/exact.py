@@ -1,4 +1,5 @@
-"""Clunk metrics (spec §7) from an event-driven solution, exact or smoothed.
+"""Clunk metrics (the model, §7: docs/model.md#s7-clunk-metrics) from an event-driven
+solution, exact or smoothed.
 
 Per mesh: an impact is a contact onset (|x| crossing δ/2 outward, located exactly); its
 velocity is |ẋ| there and its energy ½ m_eff ẋ². A clunk event is a burst: an onset
@@ -9,8 +10,9 @@ contact force (over the dense samples). Vehicle: peak fore-aft jerk (dense sampl
 
 Robust metrics. After a re-engagement the flanks bounce at the mesh frequency (kHz),
 each bounce a new free flight of a few µm whose length depends on the previous one: an
-impact oscillator, whose later impacts are a chaotic function of the parameters (a 0.1 %
-change of turbine drag moves the burst totals by up to 3x on the crest). What comes
+impact oscillator, whose later impacts are a chaotic function of the parameters (a
+change of turbine drag by a fraction of a per cent can move the burst totals by a factor
+of several on the crest). What comes
 before the first bounce depends smoothly on them. So each event (burst) also reports
 its *re-engagement*, its first onset (`first_velocity` [m/s], `first_energy` [J]: the
 first impact after at least `burst_gap` without one, the clunk a driver hears at each
@@ -78,7 +80,7 @@ def _dense_forces_and_jerk(scenario: Scenario, sol: EventSolution):
 
 
 def clunk_metrics(scenario: Scenario, sol: EventSolution, burst_gap: float = BURST_GAP) -> dict:
-    """The metrics dict of spec §7 (the shape `jaxclunk simulate --json` prints)."""
+    """The metrics dict of §7 (the shape `jaxclunk simulate --json` prints)."""
     _, meff = lash_properties(scenario)
     meff = np.asarray(meff)
     F, jerk = _dense_forces_and_jerk(scenario, sol)

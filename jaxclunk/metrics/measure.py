@@ -20,12 +20,12 @@ def measure(scenario: Scenario, law: str = "exact", *, options=None, sample_dt: 
             surrogates=None):
     """Solve `scenario` with `law` and compute its clunk metrics: (EventSolution, metrics dict).
 
-    The one entry point the CLI, the studies, the notebooks and the tests use to get
-    spec §7 metrics. `method`: "events", the event-driven loop of
-    `jaxclunk.solve.reference.event_driven_solve` (one restarted solve per contact change; the
-    only method for the exact law), or "crossings", one solve of the smoothed model with
-    its |x| = δ/2 crossings located on the dense output afterwards
-    (`jaxclunk.solve.crossings.crossing_solve`; the default for the smoothed law). `options`:
+    The one entry point the CLI, the studies, the notebooks and the tests use to get the
+    metrics of the model, §7 (docs/model.md#s7-clunk-metrics). `method`: "events", the
+    event-driven loop of `jaxclunk.solve.reference.event_driven_solve` (one restarted
+    solve per contact change; the only method for the exact law), or "crossings", one
+    solve of the smoothed model with its |x| = δ/2 crossings located on the dense output
+    afterwards (`jaxclunk.solve.crossings.crossing_solve`; the default for the smoothed law). `options`:
     solver and tolerances (default `jaxclunk.solve.reference.REFERENCE_OPTIONS`), stated in
     `metrics["solver"]` with the method. `surrogates` (a `jaxclunk.metrics.surrogates.Surrogates`,
     crossings only): accumulate the online surrogates in the same solve, reported as

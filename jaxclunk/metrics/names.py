@@ -27,19 +27,20 @@ def metric_unit(name: str) -> str:
 
 
 #: How each metric depends on the parameters on the default hill crest (0–5 s), as the
-#: roughness study measured it (`studies/roughness.py`, studies/README.md): the roughness
+#: roughness study measures it (`studies/roughness.py`; results on
+#: docs/studies.md#roughnesspy-smooth-and-chaotic-clunk-metrics): the roughness
 #: R = √(SS_res/SS_tot) of a 41-point scan over ±1 % of drag, both lashes, brake release
 #: duration and tap level about its line; "smooth" R ≤ 0.3, "rough" 0.3 < R < 0.7,
 #: "chaotic" R ≥ 0.7. The totals over the rattle after the brake release (an impact
 #: oscillator) are chaotic: from one solve they are one sample of a spread that the
 #: machine's floating-point path alone can move by tens of per cent, and they compare only
 #: through statistics (scan means with standard errors, smoothed sensitivities). The
-#: first re-engagement comes before any bounce: smooth on the transmission (R 0.02–0.40),
-#: rough on the final drive, which re-engages 12 ms later, into the transmission's burst
-#: (R 0.35–0.55). The vehicle jerk's Lᵖ mean is smooth (R 0.01–0.28; flat against the
-#: lashes). Against the brake release time itself every post-release metric oscillates
-#: with the firing phase the release meets (R ≥ 0.77): structure, not noise. On a horizon
-#: that ends before the first re-engagement every metric is smooth.
+#: first re-engagement comes before any bounce: smooth on the transmission, rough on the
+#: final drive, which re-engages some milliseconds later, into the transmission's burst.
+#: The vehicle jerk's Lᵖ mean is smooth (flat against the lashes). Against the brake
+#: release time itself every post-release metric oscillates with the firing phase the
+#: release meets (chaotic by R): structure, not noise. On a horizon that ends before the
+#: first re-engagement every metric is smooth.
 #: The roughness R (above) at or below which a metric is smooth, and at or above which it is chaotic.
 SMOOTH_ROUGHNESS = 0.3
 CHAOTIC_ROUGHNESS = 0.7

@@ -30,16 +30,16 @@ reversal, which comes before any rattle and so is a smooth function of the param
 
 the weight e^{−λN₁} keeps the first armed crossing (N₁ from 0 to 1) and leaves the next
 ones e^{−λ} smaller (λ = 8: 3e-4). The band reads ẋ 0.3 µm before the flank: at 3 mm/s
-(the transmission at D = 0.5) the teeth take 0.1 ms there, and a band 1.2 µm out read
-15 % low, free flight still accelerating them (carrying ẋ to the flank at the present ẍ
-did worse: ẍ carries the shafts' kHz ringing). The price of the narrow band is its
-derivative: crossed in about a µs, within steps, the derivative of the discrete solve
-converges slowly in the tolerances (tests/test_smoothing.py). N₁ keeps counting through
-the rattle, so its error control resolves the band at every bounce, which changes the
-steps of the whole solve (`first_reengagement=False` leaves these states out; a gate
-H = 1 − e^{−λN₁} integrated in place of N₁ avoided that, but its derivative came out 6x
-off). The rates of N₁, W, V, Θ depend on other accumulators (A, N₁): a one-way chain, no
-accumulator feeds the dynamics.
+(the transmission at D = 0.5) the teeth take 0.1 ms there. A band further out reads ẋ
+low, since free flight is still accelerating the teeth; carrying ẋ to the flank at the
+present ẍ is no better, as ẍ carries the shafts' kHz ringing. The price of the narrow
+band is its derivative: crossed in about a µs, within steps, the derivative of the
+discrete solve converges slowly in the tolerances (tests/test_smoothing.py). N₁ keeps
+counting through the rattle, so its error control resolves the band at every bounce,
+which changes the steps of the whole solve (`first_reengagement=False` leaves these
+states out; a gate H = 1 − e^{−λN₁} integrated in place of N₁ would avoid that, but its
+derivative is several times off). The rates of N₁, W, V, Θ depend on other accumulators
+(A, N₁): a one-way chain, no accumulator feeds the dynamics.
 
 and for the vehicle the jerk moment Q = ∫ (|j|/j_s)^p dt, with j = r_w d³θ_wheel/dt³,
 reported as the L^p mean j_s (Q/T)^{1/p} [m/s³]. Each closing crossing of the band
@@ -49,29 +49,24 @@ and (p → ∞) peak; T_c tends to the exact time in clearance as w_c → 0.
 
 The onset band sits 4w = 0.4 µm before the flank (w = 0.1 µm): the rattle after a
 re-engagement is mostly bounces that separate by a few µm or less, and a band deeper in
-the gap never sees them. With the earlier w = 5 µm (20 µm deep) the crest's totals were
-counts of the deep bounces only: over 41 drags in 2(1 ± 10 %) (ε = 10 nm) the transmission's
-impact energy averaged 0.152 J and the final drive's 0.391 J, against 0.377 ± 0.018 and
-0.763 ± 0.063 J from the exact reference at the same drags (onsets 10.5 and 15.2 against
-57.1 and 41.2). At w = 0.25 / 0.1 / 0.05 µm: 0.359 / 0.364 / 0.378 J and 0.713 / 0.740 /
-0.738 J, converging, for 2 % more steps; the defaults as they are (w = 0.1 µm, w_p = 5 µm):
-0.361 and 0.743 J, onsets 45.4 and 39.4. The peak velocity keeps the wide band (w_p =
-5 µm): the p-norm sums every counted impact, and counting the many slow micro-bounces
-inflated it by their number^{1/p} (0.257 against the exact peak's 0.234 m/s at w = 0.1 µm;
-0.233 at 5 µm); the peak comes from the deep bounces. The price of the narrow onset band:
-it is crossed within a step, so the pointwise derivative of the discrete solve is less
-converged (short crest, transmission impact energy vs drag: 1.8 % off central differences,
-within 1e-3 at 5 µm; the pointwise-gradient tests run at `width=5e-6`), and the onset count
-includes micro-bounces that move at rounding level. On the full crest these totals are
-chaotic anyway: their sensitivities are the smoothed ones (`jaxclunk.sensitivity.smoothing`).
+the gap never sees them, so its totals count the deep bounces only and fall well short of
+the exact reference's. As w shrinks towards 0.1 µm and below, the crest's impact-energy
+totals converge to the exact ones, at a small cost in steps. The peak velocity keeps the
+wide band (w_p = 5 µm): the p-norm sums every counted impact, and counting the many slow
+micro-bounces would inflate it by their number^{1/p}; the peak comes from the deep
+bounces. The price of the narrow onset band: it is crossed within a step, so the
+pointwise derivative of the discrete solve is less converged than at a wide band (the
+pointwise-gradient tests run at `width=5e-6`), and the onset count includes
+micro-bounces that move at rounding level. On the full crest these totals are chaotic
+anyway: their sensitivities are the smoothed ones (`jaxclunk.sensitivity.smoothing`).
 
 The widths trade fidelity against gradient quality. An indicator as sharp as the
 contact law (ε = 1–10 nm) is crossed in a fraction of a µs, far inside one step: the
-integral's value is fine but its derivative (through a step sequence held fixed) was
-20–50 % off finite differences. At w_c = 1 µm the steps resolve the crossing and the
-gradients match finite differences to ~1e-3, while T_c stays within 0.2 % (final drive)
-and 3.3 % (transmission) of the exact reference on the short crest; centring the band
-2 w_c inside the flank keeps lightly loaded contact (µm deflections) out of T_c.
+integral's value is fine but its derivative (through a step sequence held fixed) is far
+off finite differences. At w_c = 1 µm the steps resolve the crossing and the gradients
+match finite differences, while T_c stays within a few per cent of the exact reference
+on the short crest; centring the band 2 w_c inside the flank keeps lightly loaded contact
+(µm deflections) out of T_c.
 Integrals of smooth functions, their gradients are stable where a max over impacts is not.
 """
 
@@ -192,14 +187,13 @@ class Surrogates(eqx.Module):
 
         The jerk is a smooth function of the state except where an input ramp has a
         corner, so the steps the dynamics take integrate its moment well: on the crest
-        the jerk Lᵖ mean is 97.6005 m/s³ against 97.5949 at 100x tighter tolerances
-        (6e-5; 97.5939 with the moment under control). Under the control, its rate
-        (|j|/j_s)⁸ jumps at every ramp corner by an amount set by the arbitrary scale j_s:
-        on the crest it cost 9 % more steps (13.6k against 12.45k), and on a model whose
-        jerk was 400x the preset's scale no step across a corner passed (dt_min_reached).
-        (With an atol of ∞ a crest solve ran on to inf: where the error is non-finite,
-        the controller's scaling gives ∞/∞ = NaN instead of ∞, and the step is not
-        rejected the way a finite atol rejects it.)"""
+        its Lᵖ mean agrees with a solve at 100× tighter tolerances to a relative 1e-4.
+        Under the control, its rate (|j|/j_s)⁸ jumps at every ramp corner by an amount
+        set by the arbitrary scale j_s, which costs steps, and on a model whose jerk is
+        far above j_s no step across a corner passes (dt_min_reached). (With an atol of ∞
+        a solve can run on to inf: where the error is non-finite, the controller's
+        scaling gives ∞/∞ = NaN instead of ∞, and the step is not rejected the way a
+        finite atol rejects it.)"""
         per = jnp.array([1e-4, 1e-1, 1e-5, 1e-1, 1e-4, 1e-2, 1e-4, 1e-6, 1e-4])[: self.per_mesh]
         return jnp.concatenate([jnp.tile(per, n_lash), jnp.array([OUT_OF_ERROR_CONTROL])])
 

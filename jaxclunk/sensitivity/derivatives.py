@@ -22,10 +22,9 @@ not the scenario default 1 nm) unless given `epsilon`: see there why.
 
 Forward mode is the default because for the few parameters a study usually asks about
 it is the cheaper: the tangents share the implicit stages' Newton iterations and linear
-solves. Measured on the full crest (benchmarks/README.md, 20,000 checkpoints): 8
-parameters, forward 3.6× one solve at the same tolerances, reverse 6.8× (compile 22 s
-and 53 s); all 58 parameters, forward 17.7×, reverse 9.3× (compile 12 s and 108 s, peak
-memory 1.1 and 2.2 GB).
+solves. Its cost grows with the number of parameters, reverse mode's does not, so
+reverse mode pays off only for many parameters, and it compiles for longer and needs
+more memory for its checkpoints (the measurements are in docs/devdocs/benchmarks.md).
 
 Elasticities e_i = ∂ ln m / ∂ ln p_i = (p_i / m) ∂m/∂p_i make parameters of different
 units comparable: a 1 % change of p_i changes m by about e_i %.
@@ -110,7 +109,7 @@ def gradient(
     (`jaxclunk.sensitivity.smoothing`), `chunk` lanes per batch; None: the pointwise derivative. The
     zeroth-order lanes are a sweep over every JAX device: a process sees one CPU device
     unless it sets `jax.config.update("jax_num_cpu_devices", n)` before JAX starts
-    (`jaxclunk sensitivity` does; 8 parameters on the full crest: 10.9 s on two, 21.4 s on one)."""
+    (`jaxclunk sensitivity` does; n devices take about 1/n of the time of one)."""
     scenario = at_epsilon(scenario, epsilon)
     if parameters is None:  # with a smoothing, a parameter that is 0 has no relative jitter: left out
         parameters = default_parameters(scenario, nonzero=smoothing is not None)

@@ -14,9 +14,9 @@ smoothed derivative: after the brake release the pointwise metric is a chaotic f
 the parameters, whose pointwise gradient would steer the search by roughness. The span
 sets the scale because the design moves over the span: the sensitivities' own default, 1 %
 of the point, jitters a 20 ms brake release by 0.2 ms, and on the chaotic impact energy that
-left the gradient noise (the sensitivity notebook's design study on the full crest:
-L-BFGS-B stopped in its line search after 17 evaluations without a better point; with the
-span jitter it reaches the bounds in 2, 0.31 J → 0). The history keeps each evaluation's
+leaves the gradient noise: L-BFGS-B stalls in its line search without a better point, where
+with the span jitter it moves straight to the better bounds (the sensitivity notebook's
+design study on the full crest). The history keeps each evaluation's
 standard error, so a reduction smaller than it is visible as noise. `smoothing` may also
 be a `Smoothing` (relative to each trial point) or None (the pointwise metric).
 """
@@ -87,7 +87,7 @@ def optimise(
 ) -> Design:
     """Minimise surrogate `metric` of `base` over `bounds` {name: (lo, hi)} from `start`
     (default: the values in `base`, clipped into the bounds; given values must lie inside),
-    at the smoothing width `epsilon` of the gradients (`sensitivity.GRADIENT_EPSILON`).
+    at the smoothing width `epsilon` of the gradients (`jaxclunk.sensitivity.GRADIENT_EPSILON`).
     `smoothing`: a fraction f of each span (the jitter f (hi − lo), module docstring), a
     `Smoothing`, or None for the pointwise metric."""
     base = at_epsilon(base, epsilon)

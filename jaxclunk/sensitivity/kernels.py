@@ -14,23 +14,21 @@ from ..scenario.parameters import set_parameters
 from ..solve.options import SolverOptions
 from ..solve.smoothed import integrate
 
-#: Default solver options of every gradient: Kvaerno5 (where the gradients were verified
-#: against finite differences), at tolerances 1000x tighter than `SolverOptions()`. The
-#: gradient is the derivative of the discrete solve, and at the value defaults it is not
-#: converged: on the short crest halving the tolerances moved the final-drive impact
-#: energy by 1e-4 but its derivative w.r.t. the brake release time from +115 to −81 J/s.
-#: At 1e-3x the gradients match central finite differences to ~1e-3 (tests/test_gradients.py)
-#: for about 2.2x the steps.
+#: Default solver options of every gradient: Kvaerno5 (the solver the gradients are
+#: verified with against finite differences), at tolerances 1000x tighter than
+#: `SolverOptions()`. The gradient is the derivative of the discrete solve, and at the
+#: value defaults it is not converged: halving the tolerances barely moves a metric but
+#: can change its derivative, even its sign. At 1e-3x the gradients match central finite
+#: differences to ~1e-3 (tests/test_gradients.py), for about twice the steps.
 GRADIENT_OPTIONS = SolverOptions(solver="kvaerno5").scaled(1e-3)
 
 
 #: Backlash smoothing width ε [m] every gradient is taken at unless told otherwise
 #: (`epsilon=None` keeps the scenario's). The scenario default (1 nm,
-#: `scenario.DEFAULT_EPSILON`) follows the exact law best, but its 5 ns flank crossings
-#: fall inside the steps, and the derivative of the discrete solve through them is off:
-#: on the short crest ∂E_transmission/∂D came out −0.2026 against central differences
-#: of −0.2118 (4.4 %; steady to 5e-4 between two steps h). At 10 nm the gradients match
-#: the differences to ~1e-3 (tests/test_gradients.py).
+#: `jaxclunk.scenario.crest.DEFAULT_EPSILON`) follows the exact law best, but its 5 ns
+#: flank crossings fall inside the steps, and the derivative of the discrete solve
+#: through them is off central differences by several per cent on the short crest. At
+#: 10 nm the gradients match the differences to ~1e-3 (tests/test_gradients.py).
 GRADIENT_EPSILON = 1e-8
 
 

@@ -2,11 +2,11 @@
 
 After the brake release the meshes rattle: each bounce is a free flight of a few µm whose
 length depends on the bounce before, an impact oscillator, and the clunk totals are a
-chaotic function of the parameters (a 0.1 % change of turbine drag moves them by up to
-3x on the crest; the exact reference is as rough as the smoothed model). A pointwise
-derivative of such a metric measures that roughness (∂ peak velocity/∂D = −1536 where a
-41-point scan gives a trend of −0.29 ± 0.08), not how the metric moves when the design
-moves by an amount that matters.
+chaotic function of the parameters (a change of turbine drag by a fraction of a per cent
+can move them by a factor of several on the crest; the exact reference is as rough as the
+smoothed model). A pointwise derivative of such a metric measures that roughness (on the
+crest it can exceed the trend of a scan by orders of magnitude), not how the metric moves
+when the design moves by an amount that matters.
 
 So a sensitivity is declared at a scale. For parameter i at the point p₀ and a relative
 scale σᵢ, the smoothed metric is the expectation over a jitter,
@@ -20,9 +20,9 @@ parameters, the point itself once per parameter): its gᵢ is the trend of a 1-D
 whatever the other parameters do. The joint design jitters them together (K points shared
 by all, K + 1 solves): n times fewer solves for the same K, but a parameter with a strongly
 nonlinear effect then adds its share to every other parameter's residual (on the full crest
-at 1 %, the brake release time, jittered by 45 ms, put the final drive's first
-re-engagement velocity against the transmission lash at 292 ± 145 m/s per m where the 1-D
-scan gives −1.46 ± 0.02), and gᵢ is that of the joint expectation. Each of the K points has
+at 1 %, the brake release time, jittered by 45 ms, swamps the slope of the final drive's
+first re-engagement velocity against the transmission lash, sign included), and gᵢ is that
+of the joint expectation. Each of the K points has
 its value m_k and, for the estimators that use it, its pointwise derivative (one
 forward-mode tangent per lane, separate; n, joint):
 
@@ -33,9 +33,10 @@ forward-mode tangent per lane, separate; n, joint):
   from the residual. Standard errors: the leverage-corrected sandwich (HC2, MacKinnon &
   White 1985) √[(XᵀX)⁻¹ Xᵀ diag(r_k²/(1−h_k)) X (XᵀX)⁻¹]ᵢᵢ, unbiased for noise of equal
   variance and robust where the residuals are curvature rather than noise (HC3's 1/(1−h)²
-  put the spread of 5 seeds at 0.48 of its mean error at K = 8 on the short crest). Needs
-  K ≥ 4, and K ≥ n + 3 jointly. Its lanes carry no tangents, so each costs a third of a
-  one-tangent lane, and they run as a sweep (`jaxclunk.sweeps.engine.sweep`, on every device).
+  overstates the error: the spread of the estimate over seeds comes out well below it).
+  Needs K ≥ 4, and K ≥ n + 3 jointly. Its lanes carry no tangents, so each costs a fraction
+  of a one-tangent lane, and they run as a sweep (`jaxclunk.sweeps.engine.sweep`, on every
+  device).
 - pathwise (first order): ĝ_PW = mean_k d_k, standard error s(d)/√K. Unbiased where m is
   differentiable and its derivative integrable; dominated by the roughness otherwise.
 - blend: ĝ = α ĝ_PW + (1 − α) ĝ_ZO with α = v_ZO / (v_PW + v_ZO) the inverse-variance

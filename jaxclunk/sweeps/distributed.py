@@ -11,14 +11,15 @@ Each task carries the (small) scenario and solver options, pickled once by the c
 not a handle to data held by one worker, so any worker can run any chunk again. A worker
 unpickles them once per sweep (`_program`) and reuses those objects, so equinox's jit
 cache, which keys on them, hits: the chunk program is traced and compiled at the
-worker's first chunk only (unpickled anew per task it was traced again each time); with `JAXCLUNK_CACHE_DIR` on a file system the workers share, the first
-worker's compile is every later worker's load (`jaxclunk._jax.cache`). A chunk whose
+worker's first chunk only (unpickled anew per task, it would be traced again for each);
+with `JAXCLUNK_CACHE_DIR` on a file system the workers share, the first worker's compile
+is every later worker's load (`jaxclunk._jax.cache`). A chunk whose
 worker dies is rescheduled by the scheduler (the local cluster allows one such death
 per chunk: `distributed.scheduler.allowed-failures` = 1; an external scheduler keeps its
 own setting, Dask's default is 3), one that raises is run once more (`retries=1`); a
 second failure is reported for that chunk, and the other chunks complete. At most a few
 tasks per worker thread are in flight, so the scheduler's memory does not grow with the
-number of chunks (docs/scale.md).
+number of chunks (docs/methods/sweeps.md#scale-plan).
 """
 
 from __future__ import annotations

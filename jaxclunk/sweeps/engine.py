@@ -16,8 +16,8 @@ With several XLA host devices (`jax.config.update("jax_num_cpu_devices", 2)` rig
 importing JAX, or `XLA_FLAGS=--xla_force_host_platform_device_count=2`; `jaxclunk sweep
 --devices`) each chunk is split across them: an equal share of the lanes per device, each
 device looping over its own share until its lanes are done (`solve_lanes`, `jax.shard_map`).
-A Rosenbrock solver (fixed work per step) then uses both cores; with Kvaerno5 the nested
-Newton loops stalled, so sweeps with the other solvers stay on the first device unless
+A Rosenbrock solver (fixed work per step) then uses every core; with Kvaerno5 the nested
+Newton loops stall, so sweeps with the other solvers stay on the first device unless
 `devices` says otherwise.
 
 A variant whose solve fails keeps its diffrax result code and is flagged; its metrics
@@ -71,8 +71,7 @@ def sweep(
     `sort_by`: a varied parameter that predicts the cost (the step count) of a variant;
     the variants are then solved in its order, so each chunk holds variants of similar
     cost and its vmapped loop waits less for its slowest member (turbine drag drives
-    Kvaerno5's steps on the crest: 1.5x less CPU measured, benchmarks/README.md). The
-    result is in the variants' own order either way.
+    Kvaerno5's steps on the crest). The result is in the variants' own order either way.
 
     `devices`: the devices each chunk is split across (default: all of JAX's devices for
     a Rosenbrock solver, the first device for the others; see `sweep_devices`).

@@ -11,7 +11,7 @@ integer variables. Attributes: the varied `parameters`, the scenario's scalar
 parameters as `default.<name>` (with `unit.<name>`), wall and compile time, and the
 store's provenance (`jaxclunk.sweeps.store`). `save_sweep` writes NetCDF4 (HDF5 through h5netcdf) or,
 for a path ending in ".zarr", a Zarr store; `load_sweep` reads those and the NetCDF classic
-files the earlier writer (scipy's `netcdf_file`) made.
+files that older versions of jaxclunk wrote (scipy's `netcdf_file`).
 """
 
 from __future__ import annotations
@@ -74,8 +74,8 @@ def _unit(name: str) -> dict:
 
 
 def from_xarray(ds) -> SweepResult:
-    """The `SweepResult` of a dataset written by `to_xarray` or by the earlier NetCDF
-    classic writer (metrics named with "__" for "."; no defaults or timings)."""
+    """The `SweepResult` of a dataset written by `to_xarray` or by the NetCDF classic
+    writer of older versions (metrics named with "__" for "."; no defaults or timings)."""
     names = tuple(str(ds.attrs["parameters"]).split(","))
     if "variant" in ds.dims:
         variants = Variants(names, np.stack([np.asarray(ds[n].values, dtype=float) for n in names], axis=1))
@@ -131,7 +131,7 @@ def save_sweep(result: SweepResult, path, format: str | None = None) -> None:
 
 
 def load_sweep(path) -> SweepResult:
-    """Read a result written by `save_sweep` (NetCDF4 or Zarr) or by the earlier classic writer."""
+    """Read a result written by `save_sweep` (NetCDF4 or Zarr) or by the older classic writer."""
     import xarray as xr
 
     path = Path(path)

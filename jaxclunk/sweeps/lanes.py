@@ -37,7 +37,7 @@ def with_lane_axis(tree, n: int, like=None):
 
     Every number a lane reads is then the lane's own: XLA rewrites a division by a value
     shared by all lanes, x / broadcast(w), as x · broadcast(1/w), which rounds otherwise
-    than the lane's own x / w and made a variant's result depend on its batch
+    than the lane's own x / w and would make a variant's result depend on its batch
     (`jaxclunk.solve.lanewise`)."""
 
     def lane(x, ref):
@@ -68,8 +68,8 @@ def solve_lanes(inputs, devices=None) -> Simulation:
     share of the lanes in a loop of its own until its own lanes are done (the lanes padded
     to a multiple of the device count by repeating the last). Without fused multiply-add
     (`jaxclunk._jax.runtime.cap_isa`) the partitioned program gives every lane the bits the
-    single-device one gives it; with FMA it did not (a step count 5235 against 5253 on the
-    short crest)."""
+    single-device one gives it; with FMA it does not (a lane's step count differs
+    between the two)."""
     arrays, static = eqx.partition(inputs, eqx.is_array)
     n = jax.tree_util.tree_leaves(arrays)[0].shape[0]
     if n == 1:
@@ -115,10 +115,9 @@ def sharded_program(static, devices: tuple):
                                  check_vma=False))
 
 
-#: Most lanes per device a sharded chunk has been seen to run with: on this 2-core machine
-#: a Rodas5P crest chunk split over two XLA CPU devices ran with 128 and 192 lanes per
-#: device and hung with 224 and 256 (both devices idle, nothing computed; reproduced at
-#: t1 = 0.05 s), with or without multi-threaded Eigen. One device runs 512 lanes.
+#: Most lanes per device a sharded chunk is known to run with: with more, a Rodas5P crest
+#: chunk split over two XLA CPU devices can hang XLA's CPU runtime (both devices idle,
+#: nothing computed), with or without multi-threaded Eigen. One device runs larger chunks.
 MAX_LANES_PER_DEVICE = 192
 
 
