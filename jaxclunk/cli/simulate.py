@@ -15,9 +15,9 @@ from .common import (
 #: `simulate`'s default tolerance scale for its one smoothed solve: `SolverOptions()` × 0.1
 #: (Rodas5P, rtol 1e-7). At × 1 the pre-rattle metrics (first separations, first
 #: re-engagements) already match the event-driven reference (Kvaerno5 at × 0.01), but the
-#: totals of the chaotic rattle after the brake release did not (final-drive impact energy
-#: +22 %, transmission onsets 55 against 68); at × 0.1 they lie within the reference's own
-#: spread when its tolerances are halved, for ~1 s more (benchmarks/README.md, issue 10).
+#: totals of the chaotic rattle after the brake release do not; at × 0.1 they lie within
+#: the reference's own spread when its tolerances are halved, for a little more run time
+#: (docs/methods/solver.md#why-the-references-run-tight).
 SIMULATE_TOLERANCE_SCALE = 0.1
 
 

@@ -1,5 +1,5 @@
 """Maps: the heat map of a sweep's metric over two grid axes, and the sensitivity map of
-many metrics against many parameters.
+one metric over a grid of two parameters (its gradient and elasticities).
 """
 
 from __future__ import annotations

@@ -210,8 +210,8 @@ def plot_mesh_displacement(scenario, sol, out_dir, *, other=None, other_scenario
                            zoom=DEFAULT_ZOOM, name: str = "mesh_displacement") -> list[str]:
     """(f) Relative displacement x = r_a θ_a − r_b θ_b [mm] in each lash mesh with the
     clearance band |x| < δ/2 shaded and the clunk events (bursts of contact onsets,
-    `metrics.group_bursts`) marked on the flank they strike; one row per mesh and run
-    (e.g. high and low drag), so the runs do not hide each other."""
+    `jaxclunk.metrics.exact.group_bursts`) marked on the flank they strike; one row per
+    mesh and run (e.g. high and low drag), so the runs do not hide each other."""
     from ..metrics.exact import group_bursts
 
     runs = paired(scenario, sol, other, other_scenario, labels)

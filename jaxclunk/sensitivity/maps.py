@@ -1,8 +1,8 @@
-"""Sensitivity maps: many metrics against many parameters, as one table of results.
+"""Sensitivity maps: one metric and its gradient over a grid of two parameters.
 
-`sensitivity_map` computes the sensitivity of every requested metric to every requested
-parameter (pointwise or smoothed) and keeps them as a `SensitivityMap`, the input of
-`jaxclunk.plot.plot_sensitivity_map`.
+`sensitivity_map` computes the metric and its sensitivity to both parameters (pointwise
+or smoothed) at every point of the grid, in one batch, and keeps them as a
+`SensitivityMap`, the input of `jaxclunk.plot.plot_sensitivity_map`.
 """
 
 from __future__ import annotations
