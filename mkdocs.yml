@@ -94,3 +94,4 @@ nav:
       - Benchmark records: devdocs/benchmarks.md
       - Study records: devdocs/studies.md
       - Design records: devdocs/design.md
+      - Notes from the code: devdocs/code-notes.md

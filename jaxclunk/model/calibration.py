@@ -15,7 +15,6 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import scipy.optimize
 
 from .._jax.validation import check_finite
 from .assembly import Model
@@ -93,6 +92,8 @@ def calibrate_damping(
     base = ((B[others] @ phi) ** 2).T @ c_other / (2 * omega) if others else 0.0
     scale = np.linalg.norm(A, axis=0)
     scale[scale == 0] = 1.0
+    import scipy.optimize  # on first use: a slow import every `import jaxclunk` would pay
+
     c0, _ = scipy.optimize.nnls(A / scale, targets - base)
     c0 = c0 / scale
 

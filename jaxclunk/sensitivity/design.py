@@ -26,7 +26,6 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from scipy.optimize import minimize
 
 from ..metrics.surrogates import Surrogates
 from ..scenario.parameters import check_parameter_bounds, get_parameter, set_parameters
@@ -139,6 +138,8 @@ def optimise(
         return (value, grad) if ok else (np.inf, np.zeros_like(grad))
 
     u0 = (p_start - lo) / span
+    from scipy.optimize import minimize  # on first use: a slow import
+
     res = minimize(objective, u0, jac=True, method="L-BFGS-B", bounds=[(0.0, 1.0)] * len(names),
                    options={"maxiter": max_iterations, "ftol": tolerance, "gtol": 1e-10})
     start_value = history[0][1]

@@ -14,8 +14,6 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from scipy.stats import qmc
-from scipy.stats import sobol_indices as _scipy_sobol_indices
 
 from ..metrics.surrogates import Surrogates
 from ..scenario.parameters import check_parameter_bounds
@@ -51,6 +49,8 @@ class SobolIndices:
 def saltelli_matrices(lo, hi, n: int, seed: int = 0):
     """A, B [n, d] and AB [d, n, d] (A with column i from B), scaled into [lo, hi]."""
     d = len(lo)
+    from scipy.stats import qmc  # scipy.stats on first use: it takes longer to import than jaxclunk's own modules
+
     u = qmc.Sobol(2 * d, scramble=True, seed=seed).random(n)
     A = qmc.scale(u[:, :d], lo, hi)
     B = qmc.scale(u[:, d:], lo, hi)
@@ -118,6 +118,8 @@ def indices_from_evaluations(f, n: int, d: int):
     f = np.atleast_2d(np.asarray(f, dtype=float))
     f_A, f_B = f[:, :n], f[:, n : 2 * n]
     f_AB = np.moveaxis(f[:, 2 * n :].reshape(f.shape[0], d, n), 1, 0)  # [d, s, n]
-    out = _scipy_sobol_indices(func={"f_A": f_A, "f_B": f_B, "f_AB": f_AB}, n=n)
+    from scipy.stats import sobol_indices as scipy_sobol_indices
+
+    out = scipy_sobol_indices(func={"f_A": f_A, "f_B": f_B, "f_AB": f_AB}, n=n)
     shape = (f.shape[0], d)
     return np.reshape(out.first_order, shape), np.reshape(out.total_order, shape)

@@ -33,6 +33,8 @@ keeps `jnp.linalg`.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import math
 
 import jax
@@ -162,7 +164,7 @@ def audit(fn, *args) -> list[str]:
 
     def where(eqn):
         frames = eqn.source_info.traceback.frames if eqn.source_info.traceback else []
-        own = [f for f in frames if "jax/_src" not in f.file_name and "jaxclunk/lanewise.py" not in f.file_name]
+        own = [f for f in frames if "jax/_src" not in f.file_name and Path(f.file_name) != Path(__file__)]
         return f"{own[0].file_name.rsplit('/', 1)[-1]}:{own[0].line_num}" if own else "?"
 
     def walk(jaxpr):
