@@ -95,6 +95,11 @@ def level():
 #: at the default 0.1 µm band (0.4 µm deep, where the bounces are counted as the exact law
 #: counts them) it is crossed within a step, and the transmission's impact energy vs drag
 #: came out −0.594 ± 0.003 against central differences of −0.583 (1.8 %).
+#: Dense samples of an exact solve here: as many as tests/test_transient.py takes (5000 per
+#: horizon), so that both run one compiled segment (the metrics come from the located events,
+#: not from the samples).
+EXACT_SAMPLES = 5000
+
 POINTWISE = Surrogates(width=5e-6, first_reengagement=False)
 
 
@@ -241,7 +246,7 @@ def test_smoothed_gradient_agrees_with_exact_reference_differences(scenario):
     p = float(get_parameter(scenario, name))
     exact = []
     for v in (p - h, p + h):
-        _, m = measure(set_parameter(scenario, name, v), "exact", sample_dt=1e-3)
+        _, m = measure(set_parameter(scenario, name, v), "exact", sample_dt=float(scenario.t1) / EXACT_SAMPLES)
         assert m["solver"]["result"] == "successful"
         exact.append(m["meshes"]["final_drive"]["time_in_clearance"])
     fd_exact = (exact[1] - exact[0]) / (2 * h)
@@ -437,8 +442,8 @@ def test_design_study_lowers_clunk_and_the_exact_reference_confirms_it(scenario)
     design = optimise(scenario, metric, bounds, max_iterations=4)
     assert design.optimum_value < 0.5 * design.start_value, design
     assert all(lo <= v <= hi for v, (lo, hi) in zip(design.optimum, design.bounds))
-    exact = [measure(sc, "exact", sample_dt=1e-3)[1]["meshes"]["transmission"]["impact_energy"]
-             for sc in (scenario, design.scenario(scenario))]
+    exact = [measure(sc, "exact", sample_dt=float(sc.t1) / EXACT_SAMPLES)[1]["meshes"]["transmission"]
+             ["impact_energy"] for sc in (scenario, design.scenario(scenario))]
     assert exact[0] > 0 and exact[1] < 0.5 * exact[0], exact
     assert design.optimum[0] > design.start[0]  # the cost: the brake torque falls more slowly
     with pytest.raises(ValueError, match="not a valid value"):
