@@ -60,8 +60,9 @@ def test_lash_potential_is_the_integral_of_the_force_at_rest(law):
     assert V_deep == pytest.approx(0.5 * float(mesh.stiffness) * g**2, abs=3 * float(mesh.stiffness) * eps**2)
     # and the smoothed potential agrees with a direct quadrature of its force
     if law == "smoothed":
+        force = jax.jit(lambda v: energy.lash_elastic_force(law, mesh, v, eps))  # quad calls it ~10⁴ times
         for xv in (half - 3 * eps, half + 2 * eps, half + 30 * eps):
-            ref = quad(lambda v: float(energy.lash_elastic_force(law, mesh, v, eps)), half - 60 * eps, xv,
+            ref = quad(lambda v: float(force(v)), half - 60 * eps, xv,
                        epsabs=0, epsrel=1e-11, limit=200)[0]
             assert float(energy.lash_potential(law, mesh, xv, eps)) == pytest.approx(ref, rel=1e-8)
 

@@ -39,6 +39,6 @@ def run(args) -> int:
         )
     print(
         "Shuffle comes out at 7.00 Hz: the published 6.54 Hz is not reachable from the\n"
-        "published parameters (spec §3); one rigid-body mode (0 Hz) is not listed."
+        "published parameters (docs/model.md §3); one rigid-body mode (0 Hz) is not listed."
     )
     return 0

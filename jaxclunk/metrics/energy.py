@@ -57,6 +57,7 @@ from ..scenario.scenario import Scenario
 from ..solve.accumulators import AbstractAccumulator
 from ..solve.dynamics import absolute, deformations, split_state
 from ..solve.options import SolverOptions, result_name
+from ..solve.reference import padded
 from ..solve.smoothed import integrate
 
 #: External work sources, in the order of the accumulator states.
@@ -251,8 +252,9 @@ def energy_balance(
         info.update(result=sol.result, n_steps=sol.n_steps, n_segments=sol.n_segments,
                     n_transitions=len(sol.transitions))
     else:
-        ys, code, steps, _ = integrate(scenario, extra, options, jnp.asarray(grid))
-        ys = ys[:-1]  # the last row repeats t1
+        # the sample times padded to a bucket (repeating t1): one program for every grid size
+        ys, code, steps, _ = integrate(scenario, extra, options, jnp.asarray(padded(grid)))
+        ys = ys[: grid.shape[0]]  # the padding and the last row repeat t1
         ys, ts = np.asarray(ys), grid
         info.update(result=result_name(code), n_steps=int(steps), n_segments=1, n_transitions=None)
     series = _series(scenario, law, ys, n_base)
