@@ -57,7 +57,7 @@ from ..scenario.scenario import Scenario
 from ..solve.accumulators import AbstractAccumulator
 from ..solve.dynamics import absolute, deformations, split_state
 from ..solve.options import SolverOptions, result_name
-from ..solve.reference import padded
+from ..solve.reference import event_driven_solve, padded
 from ..solve.smoothed import integrate
 
 #: External work sources, in the order of the accumulator states.
@@ -244,8 +244,6 @@ def energy_balance(
     grid, dt = _sample_grid(scenario, sample_dt)
     info = {"law": law}
     if events:
-        from ..solve.reference import event_driven_solve
-
         sol = event_driven_solve(scenario, law, options=options, sample_dt=dt, extra=extra)
         ys = np.asarray(sol.ys)
         ts = np.asarray(sol.ts)

@@ -11,7 +11,12 @@ from __future__ import annotations
 import numpy as np
 
 from ..scenario.scenario import Scenario
+from ..solve.crossings import crossing_solve
+from ..solve.options import SolverOptions
+from ..solve.reference import REFERENCE_OPTIONS, event_driven_solve
 from .exact import clunk_metrics
+from .names import metric_class
+from .surrogates import SurrogateRates, Surrogates
 
 METHODS = ("crossings", "events")
 
@@ -32,8 +37,6 @@ def measure(scenario: Scenario, law: str = "exact", *, options=None, sample_dt: 
     `metrics["surrogates"]`, with how each varies on the default crest (smooth, rough,
     chaotic: `jaxclunk.metrics.names.METRIC_CLASSES`) in `metrics["surrogate_classes"]`.
     """
-    from ..solve.reference import REFERENCE_OPTIONS, event_driven_solve
-
     if law not in ("exact", "smoothed"):
         raise ValueError(f"measure: law must be 'exact' or 'smoothed', got {law!r}")
     method = ("crossings" if law == "smoothed" else "events") if method is None else method
@@ -44,18 +47,12 @@ def measure(scenario: Scenario, law: str = "exact", *, options=None, sample_dt: 
                          "the exact law needs method='events'")
     if surrogates is not None and method != "crossings":
         raise ValueError("measure: surrogates are accumulated by method 'crossings' only")
-    from ..solve.options import SolverOptions
-    from .surrogates import Surrogates
-
     if surrogates is not None and not isinstance(surrogates, Surrogates):
         raise ValueError(f"measure: surrogates must be a Surrogates, got {type(surrogates).__name__}")
     options = REFERENCE_OPTIONS if options is None else options
     if not isinstance(options, SolverOptions):
         raise ValueError(f"measure: options must be a SolverOptions, got {type(options).__name__}")
     if method == "crossings":
-        from ..solve.crossings import crossing_solve
-        from .surrogates import SurrogateRates
-
         extra = None if surrogates is None else SurrogateRates(scenario, surrogates)
         sol = crossing_solve(scenario, options=options, sample_dt=sample_dt, extra=extra)
     else:
@@ -68,8 +65,6 @@ def measure(scenario: Scenario, law: str = "exact", *, options=None, sample_dt: 
         **sol.info,
     )
     if surrogates is not None:  # None where undefined (no re-engagement: no first_reengagement_time)
-        from .names import metric_class
-
         metrics["surrogates"] = {k: float(v) if np.isfinite(v) else None for k, v in sol.surrogates.items()}
         metrics["surrogate_classes"] = {k: metric_class(k) for k in sol.surrogates}
     return sol, metrics

@@ -110,18 +110,20 @@ def force_partials(model, x, xd, lash_force: Callable):
     return with_lash(model, F_x, fx), with_lash(model, F_xd, fxd)
 
 
-def engine_torques(scenario: Scenario, t, angle, speed, mean_speed):
+def engine_torques(scenario: Scenario, t, angle, speed, mean_speed, *, harmonics=True):
     """The three torques on the engine node [N m]: the map's mean torque at the throttle
-    and speed θ̇_e, the firing harmonics in θ_e, and the turbine's dynamic drag."""
+    and speed θ̇_e, the firing harmonics in θ_e (None, not computed, if `harmonics` is
+    False), and the turbine's dynamic drag."""
     mean = scenario.engine(scenario.throttle(t), speed)
-    return mean, scenario.harmonics(mean, angle), scenario.turbine_drag.torque(speed, mean_speed)
+    harmonic = scenario.harmonics(mean, angle) if harmonics else None
+    return mean, harmonic, scenario.turbine_drag.torque(speed, mean_speed)
 
 
 def engine_torque(scenario: Scenario, t, angle, speed, mean_speed, *, harmonics=True):
     """Torque on the engine node [N m]: the sum of `engine_torques` (without the firing
     harmonics if `harmonics` is False)."""
-    mean, harmonic, drag = engine_torques(scenario, t, angle, speed, mean_speed)
-    torque = mean + harmonic if harmonics else mean
+    mean, harmonic, drag = engine_torques(scenario, t, angle, speed, mean_speed, harmonics=harmonics)
+    torque = mean if harmonic is None else mean + harmonic
     return torque + drag
 
 
