@@ -76,6 +76,7 @@ nav:
   - Getting started: getting-started.md
   - Command line: cli.md
   - The model: model.md
+  - Tolerance bands: tolerances.md
   - Methods:
       - Solver and accuracy: methods/solver.md
       - Smoothing and sensitivities: methods/sensitivities.md

@@ -41,11 +41,14 @@ from .model import (  # noqa: E402
 )
 from .scenario import (  # noqa: E402
     Scenario as Scenario,
+    band_table as band_table,
     get_parameter as get_parameter,
+    parameter_unit as parameter_unit,
     hill_crest as hill_crest,
     set_parameter as set_parameter,
     set_parameters as set_parameters,
     short_hill_crest as short_hill_crest,
+    tolerance_bands as tolerance_bands,
 )
 from .solve import SolverOptions as SolverOptions  # noqa: E402
 from .metrics import (  # noqa: E402

@@ -16,7 +16,7 @@ import jaxclunk.cli as cli
 from jaxclunk.sweeps.variants import Variants
 from jaxclunk.sweeps.engine import sweep
 from jaxclunk.sensitivity.design import optimise
-from jaxclunk.sensitivity.sobol import indices_from_evaluations, saltelli_rows, sobol_indices
+from jaxclunk.sensitivity.sobol import converged, indices_from_evaluations, saltelli_rows, sobol_indices, subsample
 from jaxclunk.metrics.measure import measure
 from jaxclunk.scenario.parameters import get_parameter, set_parameter, set_parameters
 from jaxclunk.scenario.crest import short_hill_crest
@@ -306,16 +306,18 @@ SHORT = ["--t1", "0.85", "--set", "throttle_tip_out_time=0.3", "--set", "brake_t
          "--set", "brake_release_time=0.78"]
 
 
-#: The CLI check's parameters and samples: 2 × (16 + 1) = 34 lanes, the design study's
-#: batch below (two parameters at the default 16 samples), so the two run one compiled
-#: program (20 s of XLA less).
-CLI_NAMES, CLI_SAMPLES = ("turbine_drag", "brake_release_time"), 16
+#: The CLI check's parameters and samples: the joint design's 33 + 1 = 34 lanes, the design
+#: study's batch below (two parameters at 16 samples each, separate), so the two run one
+#: compiled program (20 s of XLA less).
+CLI_NAMES, CLI_SAMPLES = ("turbine_drag", "brake_release_time"), 33
 
 
 def test_cli_sensitivity_json_matches_the_api(capsys, scenario):
-    """`jaxclunk sensitivity --json` at the short crest: the keys the issue names, with
-    the smoothing's standard errors, and every gradient and elasticity equal to the API's
-    at the same smoothing, to 1e-9 (the same program: equal but for the JSON's rounding)."""
+    """`jaxclunk sensitivity --json` at the short crest, at its default tolerance bands: the
+    keys the issue names, with the smoothing's standard errors, every gradient and
+    elasticity equal to the API's at the same smoothing to 1e-9 (the same program: equal
+    but for the JSON's rounding), and the ranking by effect, 2 h dm/dp with h each
+    parameter's band (20 % of D = 2, 30 ms), in order of |effect| among the resolved."""
     argv = ["sensitivity", "--metric", "final_drive.time_in_clearance", *SHORT, "--json",
             "--samples", str(CLI_SAMPLES)]
     for name in CLI_NAMES:
@@ -324,8 +326,21 @@ def test_cli_sensitivity_json_matches_the_api(capsys, scenario):
     out = json.loads(capsys.readouterr().out)
     assert code == 0
     assert set(out) >= {"metric", "value", "gradients", "elasticities", "standard_errors", "smoothing"}
-    assert out["smoothing"] == {"scale": 0.01, "samples": CLI_SAMPLES, "estimator": "zeroth_order", "seed": 0,
-                                "design": "separate"}
+    assert out["smoothing"] == {"scale": "tolerance bands", "samples": CLI_SAMPLES, "estimator": "zeroth_order",
+                                "seed": 0, "design": "joint", "distribution": "uniform", "bands": None}
+    assert out["half_widths"] == pytest.approx({"turbine_drag": 0.4, "brake_release_time": 0.03}, rel=1e-12)
+    rows = out["ranking"]
+    assert sorted(r["name"] for r in rows) == sorted(CLI_NAMES)
+    for r in rows:
+        assert set(r) == {"name", "effect", "standard_error", "resolved", "separation"}
+        h = out["half_widths"][r["name"]]
+        assert r["effect"] == pytest.approx(2 * h * out["gradients"][r["name"]], rel=1e-12)
+        assert r["standard_error"] == pytest.approx(2 * h * out["standard_errors"][r["name"]], rel=1e-12)
+    key = [(not r["resolved"], -abs(r["effect"])) for r in rows]
+    assert key == sorted(key) and rows[-1]["separation"] is None
+    gap = (abs(rows[0]["effect"]) - abs(rows[1]["effect"])) / np.hypot(rows[0]["standard_error"],
+                                                                         rows[1]["standard_error"])
+    assert rows[0]["separation"] == pytest.approx(gap, rel=1e-12)
     assert list(out["gradients"]) == list(CLI_NAMES) == list(out["standard_errors"]) == list(out["elasticities"])
     assert out["mode"] == "none" and out["solver"]["result"] == "successful"  # a regression: no tangents
     assert "pointwise" not in out and all(0 <= r <= 1 for r in out["roughness"].values())
@@ -371,7 +386,11 @@ def test_cli_sensitivity_rejects_bad_requests(capsys):
         ["sensitivity", "--estimator", "bootstrap"],
         ["sensitivity", "--mode", "reverse"],
         ["sensitivity", "--design", "mixed"],
-        ["sensitivity", "--design", "joint", "--samples", "10"],  # 57 parameters need K >= 60 jointly
+        ["sensitivity", "--design", "joint", "--samples", "10"],  # 54 banded parameters need K >= 57 jointly
+        ["sensitivity", "--scale", "0.01", "--band", "turbine_drag=0.1"],  # bands apply without --scale
+        ["sensitivity", "--band", "turbine_drag=-0.1"],
+        ["sensitivity", "--band", "turbine_drag"],
+        ["sensitivity", "--param", "epsilon"],  # a numerical width: no tolerance band
     ]
     for argv in cases:
         assert cli.main(argv) == 2, argv
@@ -414,13 +433,29 @@ def test_sobol_estimator_on_the_ishigami_function():
     first, total = indices_from_evaluations(f, n, 3)
     np.testing.assert_allclose(first[0], [0.3139, 0.4424, 0.0], atol=0.02)
     np.testing.assert_allclose(total[0], [0.5576, 0.4424, 0.2437], atol=0.02)
+    # bootstrap intervals (95 %, BCa over the base rows) cover the closed forms, and shrink with n
+    k = 512
+    _, _, first_ci, total_ci = indices_from_evaluations(subsample(f, n, 3, k), k, 3, confidence_level=0.95,
+                                                        n_resamples=200)
+    exact_first, exact_total = np.array([0.3139, 0.4424, 0.0]), np.array([0.5576, 0.4424, 0.2437])
+    assert np.all(first_ci[0, 0] - 0.01 <= exact_first) and np.all(exact_first <= first_ci[1, 0] + 0.01)
+    assert np.all(total_ci[0, 0] - 0.01 <= exact_total) and np.all(exact_total <= total_ci[1, 0] + 0.01)
+    assert np.all(first_ci[1] - first_ci[0] < 0.3)
+    # an index outside [0, 1], or S1 above ST, is no index: flagged
+    assert list(converged([0.2, -0.1, 0.5, 0.3], [0.4, 0.2, 0.4, 1.2])) == [True, False, False, False]
 
 
 def test_sobol_indices_of_the_crest_run_as_one_batch(scenario):
     bounds = {"lash_transmission": (1.5e-3, 2.5e-3), "turbine_drag": (0.5, 2.0)}
-    res = sobol_indices(scenario, bounds, ["final_drive.time_in_clearance"], n=8)
+    res = sobol_indices(scenario, bounds, ["final_drive.time_in_clearance"], n=8, n_resamples=50)
     assert np.all(np.isfinite(res.first_order)) and np.all(np.isfinite(res.total))
     assert np.all(res.total >= -0.05) and np.all(res.total <= 1.5)
+    assert res.first_order_interval.shape == (2, 1, 2) and np.all(res.total_interval[0] <= res.total_interval[1])
+    assert list(res.convergence) == [8] and all(r["converged"] == (0 <= r["first_order"] <= r["total"] <= 1)
+                                                for r in res.table())
+    assert "unconverged" in res.text() or all(res.converged.ravel())
+    bands = sobol_indices(scenario, ["turbine_drag"], ["final_drive.time_in_clearance"], n=4, n_resamples=20)
+    assert bands.bounds == {"turbine_drag": pytest.approx((1.6, 2.4))}  # D = 2 ± its 20 % band
     with pytest.raises(ValueError, match="power of 2"):
         sobol_indices(scenario, bounds, ["final_drive.time_in_clearance"], n=12)
     with pytest.raises(ValueError, match="not a valid value"):

@@ -146,24 +146,24 @@ def test_bad_smoothing_is_refused_by_name():
         Smoothing(scale={"turbine_drag": -1.0})
     for bad in (1, 0, -3, 2.5, True):
         with pytest.raises(ValueError, match="samples"):
-            Smoothing(samples=bad)
+            Smoothing(scale=0.01, samples=bad)
     with pytest.raises(ValueError, match="samples must be None or an integer of at least 4"):
-        Smoothing(samples=3)  # the regression needs an intercept, a slope and residuals
-    assert Smoothing(samples=2, estimator="pathwise").samples == 2
+        Smoothing(scale=0.01, samples=3)  # the regression needs an intercept, a slope and residuals
+    assert Smoothing(scale=0.01, samples=2, estimator="pathwise").samples == 2
     # separate: K per parameter; joint: K shared by all, and the regression on n of them needs K >= n + 3
-    assert Smoothing().samples_for(8) == 16 and Smoothing().lanes(8) == 8 * 17
-    joint = Smoothing(design="joint")
+    assert Smoothing(scale=0.01).samples_for(8) == 16 and Smoothing(scale=0.01).lanes(8) == 8 * 17
+    joint = Smoothing(scale=0.01, design="joint")
     assert joint.samples_for(8) == 64 and joint.samples_for(57) == 228 and joint.lanes(8) == 65
     with pytest.raises(ValueError, match="samples must be at least n \\+ 3 = 11 for 8 parameters in the joint"):
-        Smoothing(samples=10, design="joint").samples_for(8)
-    assert Smoothing(samples=10).samples_for(8) == 10  # separate: one slope per fit
-    assert Smoothing(samples=2, estimator="pathwise", design="joint").samples_for(8) == 2
+        Smoothing(scale=0.01, samples=10, design="joint").samples_for(8)
+    assert Smoothing(scale=0.01, samples=10).samples_for(8) == 10  # separate: one slope per fit
+    assert Smoothing(scale=0.01, samples=2, estimator="pathwise", design="joint").samples_for(8) == 2
     with pytest.raises(ValueError, match="unknown design 'mixed'; designs: separate, joint"):
-        Smoothing(design="mixed")
+        Smoothing(scale=0.01, design="mixed")
     with pytest.raises(ValueError, match="unknown estimator 'bootstrap'; estimators: zeroth_order, blend, pathwise"):
-        Smoothing(estimator="bootstrap")
+        Smoothing(scale=0.01, estimator="bootstrap")
     with pytest.raises(ValueError, match="seed"):
-        Smoothing(seed=1.5)
+        Smoothing(scale=0.01, seed=1.5)
 
 
 # --- on the model: the short crest (the first re-engagements at about 0.81–0.83 s) ---------
@@ -226,7 +226,7 @@ def test_smoothed_standard_errors_are_honest_on_the_crest(crest):
 
     metrics = [FIRST, "transmission.impact_energy"]
     points = np.array([[2.0]])
-    runs = [gradients(crest, metrics, ["turbine_drag"], points, smoothing=Smoothing(samples=8, seed=s))
+    runs = [gradients(crest, metrics, ["turbine_drag"], points, smoothing=Smoothing(scale=0.01, samples=8, seed=s))
             for s in range(5)]
     for m in metrics:
         g = np.array([r[m].gradient[0, 0] for r in runs])
@@ -247,7 +247,7 @@ def test_smoothed_sensitivity_bad_input(crest):
     with pytest.raises(ValueError, match="smoothing must be"):
         gradient(crest, FIRST, ["turbine_drag"], smoothing={"scale": 0.01})
     with pytest.raises(ValueError, match="'element.right_driveshaft.damping' is 0 at a point"):
-        gradient(crest, FIRST, ["element.right_driveshaft.damping"], smoothing=Smoothing(samples=4))
+        gradient(crest, FIRST, ["element.right_driveshaft.damping"], smoothing=Smoothing(scale=0.01, samples=4))
 
 
 def table_sensitivity(gradient, standard_error, roughness):
@@ -261,7 +261,7 @@ def table_sensitivity(gradient, standard_error, roughness):
     est = Estimate(g, se, nan, nan, g, se, np.zeros_like(g), np.zeros_like(g, dtype=bool), np.array([1.0]),
                    np.array([0.01]), np.array([roughness], dtype=float))
     return Sensitivity("transmission.impact_energy", ("a", "b", "c"), np.ones((1, 3)), np.array([1.0]), g,
-                       np.array([0]), np.array([100]), "none", 1e-8, Smoothing(samples=8), est, None)
+                       np.array([0]), np.array([100]), "none", 1e-8, Smoothing(scale=0.01, samples=8), est, None)
 
 
 def test_ranking_puts_the_resolved_parameters_first():
@@ -307,7 +307,7 @@ def test_every_parameter_jointly_on_the_crest(crest):
     from jaxclunk.sensitivity.vocabulary import default_parameters
     from jaxclunk.sensitivity.derivatives import gradient
 
-    sm = gradient(crest, FIRST, None, smoothing=Smoothing(design="joint", samples=64))
+    sm = gradient(crest, FIRST, None, smoothing=Smoothing(scale=0.01, design="joint", samples=64))
     assert len(default_parameters(crest)) == 58 and len(sm.names) == 57
     assert "element.right_driveshaft.damping" not in sm.names
     assert bool(sm.ok[0]) and np.all(np.isfinite(sm.gradient)) and np.all(sm.standard_error > 0)
@@ -327,7 +327,7 @@ def test_estimators_with_tangents_on_the_crest(crest):
     names = ["turbine_drag", "lash_final_drive"]
     out = {}
     for design, k in (("separate", 6), ("joint", 8)):
-        s = gradient(crest, FIRST, names, smoothing=Smoothing(estimator="blend", samples=k, design=design))
+        s = gradient(crest, FIRST, names, smoothing=Smoothing(scale=0.01, estimator="blend", samples=k, design=design))
         e = s.estimate
         assert bool(s.ok[0]) and s.mode == "forward" and s.pointwise.shape == (1, 2)
         assert np.all(np.isfinite(e.pathwise)) and np.all(e.pathwise_se > 0)

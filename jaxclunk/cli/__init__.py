@@ -59,7 +59,36 @@ def _build_parser() -> Parser:
     p.add_argument("--sample", action="append", default=[], metavar="NAME=LOW:HIGH", help="sampled parameter")
     p.add_argument("--samples", type=int, default=None, help="number of samples")
     p.add_argument("--method", choices=["sobol", "lhs", "random"], default="sobol")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of --sample and of the replicates' jitter (default 0)")
+    p.add_argument(
+        "--replicates",
+        type=int,
+        default=None,
+        metavar="K",
+        help="solve every cell K times with the --jitter parameters drawn over their bands (common random "
+        "numbers: the same draws in every cell); without --grid or --sample, one cell at the scenario's values",
+    )
+    p.add_argument(
+        "--jitter",
+        action="append",
+        default=[],
+        metavar="NAME=H",
+        help="jitter of a parameter in each replicate: H a half-width in its own unit (turbine_drag=0.1) or "
+        "relative to its value in the cell (turbine_drag=5%%); NAME=bands: its tolerance band; "
+        "--jitter bands: every parameter's (repeatable)",
+    )
+    p.add_argument(
+        "--jitter-dist",
+        choices=["uniform", "normal"],
+        default="uniform",
+        help="distribution of the jitter over its band (default uniform; normal: sigma = H/2, truncated to the band)",
+    )
+    p.add_argument(
+        "--threshold",
+        type=finite_float,
+        default=None,
+        help="with --replicates: report P(metric > THRESHOLD) per cell (default: the reference cell's mean)",
+    )
     p.add_argument("--chunk", type=int, default=256, help="variants per compiled batch")
     p.add_argument(
         "--sort-by",
@@ -127,8 +156,8 @@ def _build_parser() -> Parser:
         action="append",
         default=[],
         metavar="NAME",
-        help="parameter to differentiate by (repeatable; default: every scalar parameter, with a "
-        "smoothing every one that is not 0)",
+        help="parameter to differentiate by (repeatable; default: every parameter with a tolerance band; "
+        "with --scale every scalar one that is not 0; with --pointwise every scalar one)",
     )
     p.add_argument(
         "--mode",
@@ -140,22 +169,36 @@ def _build_parser() -> Parser:
     p.add_argument(
         "--scale",
         type=finite_float,
-        default=0.01,
-        help="relative jitter sigma of the smoothed sensitivity (default 0.01: the trend over about +-2 %%)",
+        default=None,
+        help="relative jitter sigma of the smoothed sensitivity, in place of the tolerance bands "
+        "(default: each parameter over its tolerance band, jaxclunk.tolerance_bands)",
+    )
+    p.add_argument(
+        "--band",
+        action="append",
+        default=[],
+        metavar="NAME=H",
+        help="half-width H of a parameter's band in its own unit, in place of the preset's (repeatable)",
+    )
+    p.add_argument(
+        "--jitter-dist",
+        choices=["uniform", "normal"],
+        default="uniform",
+        help="distribution over each band (default uniform; normal: sigma = H/2, truncated to the band)",
     )
     p.add_argument(
         "--samples",
         type=int,
         default=None,
-        help="jittered points K: per parameter (separate design, default 16) or shared by all "
-        "(joint design, default max(64, 4 x parameters))",
+        help="jittered points K: shared by all parameters (joint design; default max(256, 64 x "
+        "parameters) at the bands, max(64, 4 x parameters) at --scale) or per parameter (separate, default 16)",
     )
     p.add_argument(
         "--design",
         choices=["separate", "joint"],
-        default="separate",
-        help="jitter each parameter alone (default: the trend of a 1-D scan) or all together "
-        "(fewer solves for long lists; see jaxclunk.sensitivity.smoothing)",
+        default=None,
+        help="jitter all parameters together (the default at the bands) or each alone (the default at "
+        "--scale: the trend of a 1-D scan); see jaxclunk.sensitivity.smoothing",
     )
     p.add_argument(
         "--estimator",

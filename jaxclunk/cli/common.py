@@ -138,7 +138,7 @@ def split_spec(flag: str, item: str, n_parts: int, command: str = "sweep") -> tu
     name, sep, text = item.partition("=")
     parts = text.split(":")
     if not sep or not name or len(parts) != n_parts:
-        form = "START:STOP:N" if n_parts == 3 else "LOW:HIGH"
+        form = {3: "START:STOP:N", 2: "LOW:HIGH"}.get(n_parts, "VALUE")
         raise UsageError(f"jaxclunk {command}: error: {flag} expects NAME={form}, got {item!r}")
     try:
         values = [finite_float(p) for p in parts]

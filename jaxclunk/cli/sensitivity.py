@@ -24,8 +24,13 @@ def run(args) -> int:
         check_outputs("sensitivity", figure=(args.figure or "sensitivity_map.png", False))
     from ..sensitivity import Smoothing  # numpy only: JAX's backend has not started yet
 
-    smoothing = None if args.pointwise else Smoothing(scale=args.scale, samples=args.samples,
-                                                      estimator=args.estimator, seed=args.seed, design=args.design)
+    bands = {name: value for name, (value,) in (split_spec("--band", item, 1, "sensitivity") for item in args.band)}
+    if args.scale is not None and (bands or args.jitter_dist != "uniform"):
+        raise UsageError("jaxclunk sensitivity: error: --band and --jitter-dist apply at the tolerance bands, "
+                          "not with --scale (a relative normal jitter)")
+    smoothing = None if args.pointwise else Smoothing(
+        scale=args.scale, samples=args.samples, estimator=args.estimator, seed=args.seed, design=args.design,
+        distribution=args.jitter_dist, bands=bands or None)
     if smoothing is not None and args.mode == "reverse":
         raise UsageError("jaxclunk sensitivity: error: --mode reverse applies to the pointwise derivative "
                           "only (add --pointwise)")

@@ -1,5 +1,5 @@
 """Figures: time histories of a solve (computed through the dynamics), mode shapes, sweep
-heat maps and sensitivity maps.
+heat maps, sensitivity maps and the convergence of Sobol' indices.
 """
 
 from .histories import Histories as Histories, histories as histories
@@ -17,3 +17,4 @@ from .time_histories import (
 )
 from .modes import plot_mode_shapes as plot_mode_shapes
 from .maps import plot_sweep_heatmap as plot_sweep_heatmap, plot_sensitivity_map as plot_sensitivity_map
+from .indices import plot_sobol_convergence as plot_sobol_convergence

@@ -17,40 +17,85 @@ from .layout import (
 def plot_sweep_heatmap(result, metric: str, path, *, chaotic: bool | None = None) -> str:
     """Heat map of `metric` over the first two grid axes of a sweep (a line plot for a
     one-axis grid, a scatter over the first two parameters for samples); failed variants
-    are blank. `chaotic`: note under the plot that each cell is one solve of a chaotic
-    total (default: when the metric's class is "chaotic", `jaxclunk.metrics.names.metric_class`;
-    pass False for a horizon that ends before the rattle)."""
-    import matplotlib.pyplot as plt
+    are blank, and the title names the values the other axes are held at.
 
-    v = result.variants
-    values = np.where(result.ok, result.metrics[metric], np.nan)
-    fig, ax = plt.subplots(figsize=(7, 5))
-    names = v.names
-    if v.grid_shape is not None and len(v.grid_shape) >= 2:
-        grid = values.reshape(v.grid_shape)
-        grid = grid.reshape(v.grid_shape[0], v.grid_shape[1], -1)[:, :, 0]
-        x, y = v.axes[names[1]], v.axes[names[0]]
-        mesh = ax.pcolormesh(x, y, grid, shading="nearest")
-        fig.colorbar(mesh, ax=ax, label=metric)
-        ax.set_xlabel(names[1])
-        ax.set_ylabel(names[0])
-        if len(v.grid_shape) > 2:
-            ax.set_title(f"{metric} (first value of the other axes)")
-    elif len(names) >= 2:
-        sc = ax.scatter(v.values[:, 1], v.values[:, 0], c=values)
-        fig.colorbar(sc, ax=ax, label=metric)
-        ax.set_xlabel(names[1])
-        ax.set_ylabel(names[0])
+    An ensemble (`sweep(..., replicates=K, jitter=...)`) shows each cell's mean over its
+    replicates, marks with "×" the cells whose mean does not differ significantly from the
+    reference cell's (paired over the common random numbers, `SweepResult.statistics`;
+    the reference is ringed), and draws error bars of ± 1 s.e. on a line plot. A plain
+    sweep with `chaotic` (default: when the metric's class is "chaotic",
+    `jaxclunk.metrics.names.metric_class`) notes that each cell is one solve."""
+    from ..metrics.names import metric_class, metric_unit
+    from ..scenario.parameters import PARAMETERS
+
+    ens = result.ensemble
+    unit = metric_unit(metric)
+    label = f"{metric} [{unit}]" + (" (mean of the replicates)" if ens is not None else "")
+    cells = result.variants if ens is None else ens.cells
+    names = cells.names
+    axis_label = lambda n: f"{n} [{PARAMETERS[n][1]}]" if n in PARAMETERS else n  # noqa: E731
+    if ens is not None:
+        st = result.statistics(metric)[metric]
+        values, se, differs, ref = st.mean, st.standard_error, st.differs, st.reference
     else:
-        ax.plot(v.values[:, 0], values, "o-")
-        ax.set_xlabel(names[0])
-        ax.set_ylabel(metric)
-    ax.set_title(ax.get_title() or f"{metric} over the sweep")
-    from ..metrics.names import metric_class
-
-    if metric_class(metric) == "chaotic" if chaotic is None else chaotic:
-        fig.text(0.01, 0.01, "chaotic total, one solve per cell: each value is one sample of its spread",
-                 fontsize=8, color="0.3", ha="left", va="bottom")
+        values = np.where(result.ok, result.metrics[metric], np.nan).reshape(result.shape)
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    held = ""
+    if cells.grid_shape is not None and len(cells.grid_shape) >= 2:
+        shape = tuple(cells.grid_shape)
+        # the other axes are held at the reference cell (an ensemble) or at their first value
+        at = np.unravel_index(ref, shape) if ens is not None else (0,) * len(shape)
+        index = (slice(None), slice(None), *at[2:])
+        grid = values.reshape(shape)[index]
+        held = ", ".join(f"{n} = {cells.axes[n][i]:.4g}" for n, i in zip(names[2:], at[2:]))
+        x, y = cells.axes[names[1]], cells.axes[names[0]]
+        mesh = ax.pcolormesh(x, y, grid, shading="nearest")
+        fig.colorbar(mesh, ax=ax, label=label, pad=0.02)
+        if ens is not None:
+            same = ~differs.reshape(shape)[index]
+            yy, xx = np.meshgrid(y, x, indexing="ij")
+            ax.scatter(xx[same], yy[same], marker="x", color="w", s=30, label="not different from the reference")
+            r = np.unravel_index(ref, shape)
+            if all(a == b for a, b in zip(r[2:], at[2:])):
+                ax.scatter([x[r[1]]], [y[r[0]]], s=160, facecolors="none", edgecolors="r", label="reference cell")
+            ax.legend(loc="upper right", fontsize=7, framealpha=0.7)
+        ax.set_xlabel(axis_label(names[1]))
+        ax.set_ylabel(axis_label(names[0]))
+    elif len(names) >= 2:
+        flat = np.asarray(values).ravel()
+        sc = ax.scatter(cells.values[:, 1], cells.values[:, 0], c=flat)
+        fig.colorbar(sc, ax=ax, label=label, pad=0.02)
+        ax.set_xlabel(axis_label(names[1]))
+        ax.set_ylabel(axis_label(names[0]))
+    elif len(names) == 1:
+        flat = np.asarray(values).ravel()
+        if ens is not None:
+            ax.errorbar(cells.values[:, 0], flat, yerr=np.asarray(se).ravel(), fmt="o-", capsize=3,
+                        label="mean ± 1 s.e.")
+            same = ~np.asarray(differs).ravel()
+            ax.plot(cells.values[same, 0], flat[same], "x", color="k", ms=9, label="not different from the reference")
+            ax.legend(fontsize=7)
+        else:
+            ax.plot(cells.values[:, 0], flat, "o-")
+        ax.set_xlabel(axis_label(names[0]))
+        ax.set_ylabel(label)
+    else:  # one cell: the replicates' distribution
+        x = result.metric_grid(metric).ravel()
+        ax.hist(x[np.isfinite(x)], bins=max(5, int(np.sqrt(np.isfinite(x).sum()))))
+        ax.axvline(float(values), color="r", label=f"mean {float(values):.4g} ± {float(se):.2g} {unit}")
+        ax.set_xlabel(f"{metric} [{unit}]")
+        ax.set_ylabel("replicates")
+        ax.legend(fontsize=8)
+    title = f"{metric} over the sweep"
+    if ens is not None:
+        jit = ", ".join(f"{n} ± {h}" if isinstance(h, str) else f"{n} ± {h:g}" for n, h in ens.spec.items())
+        title = f"{metric}: mean of {ens.replicates} replicates ({ens.distribution} {jit})"
+    if held:
+        title += f"\nheld at {held}"
+    ax.set_title(title, fontsize=9)
+    if ens is None and (metric_class(metric) == "chaotic" if chaotic is None else chaotic):
+        fig.text(0.01, 0.01, "chaotic total, one solve per cell: each value is one sample of its spread "
+                 "(an ensemble, --replicates, gives means)", fontsize=8, color="0.3", ha="left", va="bottom")
     fig.tight_layout(rect=(0, 0.03, 1, 1))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -24,4 +24,14 @@ from .parameters import (
     set_parameters as set_parameters,
     check_parameter_bounds as check_parameter_bounds,
     accessor as accessor,
+    parameter_unit as parameter_unit,
+    scalar_parameters as scalar_parameters,
+)
+from .tolerances import (
+    Band as Band,
+    TOLERANCE_BANDS as TOLERANCE_BANDS,
+    NO_BAND as NO_BAND,
+    band_of as band_of,
+    band_table as band_table,
+    tolerance_bands as tolerance_bands,
 )

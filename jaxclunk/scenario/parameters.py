@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import Callable
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -84,6 +85,26 @@ def parameter_names(scenario: Scenario) -> list[str]:
     return names
 
 
+def parameter_unit(scenario: Scenario, name: str) -> str:
+    """The SI unit of parameter `name`: a named one's from `PARAMETERS`; an element's
+    stiffness and damping per its deformation (N m/rad, N m s/rad for a shaft; N/m, N s/m
+    along a mesh's line of action), its base radius and lash in m, a ratio "-", an inertia kg m^2."""
+    if name in PARAMETERS:
+        return PARAMETERS[name][1]
+    accessor(scenario, name)  # an unknown name raises with the valid list
+    parts = name.split(".")
+    if parts[0] == "inertia":
+        return "kg m^2"
+    field = parts[2]
+    if field in ("base_radius", "lash"):
+        return "m"
+    if field == "ratio":
+        return "-"
+    per = scenario.model.elements[scenario.model.element_index(parts[1])].deformation_unit
+    force = "N m" if per == "rad" else "N"
+    return f"{force}/{per}" if field == "stiffness" else f"{force} s/{per}"
+
+
 def accessor(scenario: Scenario, name: str) -> Callable:
     if name in PARAMETERS:
         return PARAMETERS[name][0]
@@ -124,6 +145,33 @@ def set_parameters(scenario: Scenario, values: dict) -> Scenario:
             raise ValueError(f"scenario parameter {name!r} is not set in this scenario (None)")
         scenario = eqx.tree_at(acc, scenario, jnp.asarray(value, dtype=float))
     return revalidate(scenario)
+
+
+def leaf_positions(scenario: Scenario, names) -> list[int]:
+    """Position of each parameter's leaf in the scenario pytree: two names with the same
+    position (a named parameter and its dotted alias) are one parameter."""
+    leaves, treedef = jax.tree_util.tree_flatten(scenario)
+    indexed = jax.tree_util.tree_unflatten(treedef, list(range(len(leaves))))
+    return [accessor(scenario, n)(indexed) for n in names]
+
+
+def scalar_parameters(scenario: Scenario) -> tuple[str, ...]:
+    """Every scalar parameter `set_parameter` accepts for `scenario` (named and dotted),
+    each leaf once: a dotted alias of a named parameter (`element.transmission_mesh.lash`
+    for `lash_transmission`) is left out."""
+    scalars = []
+    for name in parameter_names(scenario):
+        try:
+            if np.ndim(get_parameter(scenario, name)) == 0:
+                scalars.append(name)
+        except ValueError:
+            continue
+    out, seen = [], set()
+    for name, leaf in zip(scalars, leaf_positions(scenario, scalars)):  # one flatten for all
+        if leaf not in seen:
+            seen.add(leaf)
+            out.append(name)
+    return tuple(out)
 
 
 def check_parameter_bounds(scenario: Scenario, bounds: dict) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:

@@ -43,6 +43,7 @@ import numpy as np
 
 from ..metrics.surrogates import Surrogates
 from ..scenario.parameters import set_parameters
+from ..scenario.tolerances import tolerance_bands
 from ..scenario.scenario import Scenario
 from ..solve.options import SolverOptions
 from ..sweeps.chunks import map_chunks
@@ -75,6 +76,20 @@ def _options(options: SolverOptions | None, mode: str | None, smoothing=None) ->
     return options if mode is None else dataclasses.replace(options, adjoint=mode)
 
 
+def default_request(scenario: Scenario, smoothing: Smoothing | None) -> tuple[str, ...]:
+    """The parameters a sensitivity is taken by unless told: at the tolerance bands every
+    parameter with a band of non-zero width (`jaxclunk.scenario.tolerances.tolerance_bands`)
+    and those `smoothing.bands` adds; at a relative scale every scalar parameter that is not
+    0 (a relative jitter of 0 is none); pointwise every scalar parameter."""
+    if smoothing is None:
+        return default_parameters(scenario)
+    if not smoothing.at_bands:
+        return default_parameters(scenario, nonzero=True)
+    names = list(tolerance_bands(scenario))
+    extra = [n for n in (smoothing.bands or {}) if n not in names]
+    return tuple(names + extra)
+
+
 def at_epsilon(scenario: Scenario, epsilon) -> Scenario:
     """`scenario` with the smoothing width `epsilon` [m] (None: unchanged)."""
     if epsilon is None:
@@ -98,21 +113,22 @@ def gradient(
     progress: bool = False,
 ):
     """Value and gradient of surrogate `metric` (a name, or a sequence of names: then a
-    dict {name: Sensitivity}) with respect to `parameters` (default:
-    `default_parameters(scenario)`, with a smoothing those that are not 0: a relative
-    jitter of 0 is none) at the scenario's own parameter values, with the
-    backlash smoothing width `epsilon` (default `GRADIENT_EPSILON`; None: the scenario's).
+    dict {name: Sensitivity}) with respect to `parameters` (default: `default_request`)
+    at the scenario's own parameter values, with the backlash smoothing width `epsilon`
+    (default `GRADIENT_EPSILON`; None: the scenario's).
 
-    `smoothing` (default `DEFAULT_SMOOTHING`: a 1 % jitter of each parameter alone,
-    K = 16 samples each, the zeroth-order estimator): the derivative of the
-    expected metric under that jitter with its standard error
-    (`jaxclunk.sensitivity.smoothing`), `chunk` lanes per batch; None: the pointwise derivative. The
+    `smoothing` (default `DEFAULT_SMOOTHING`: every parameter jittered together over its
+    tolerance band, uniform, K = max(256, 64 n) shared samples, the zeroth-order
+    estimator): the derivative of the expected metric under that jitter with its standard
+    error, and the effect of each parameter across its band (`Sensitivity.effect`, by
+    which `Sensitivity.ranked` orders them; `jaxclunk.sensitivity.smoothing`), `chunk`
+    lanes per batch; None: the pointwise derivative. The
     zeroth-order lanes are a sweep over every JAX device: a process sees one CPU device
     unless it sets `jax.config.update("jax_num_cpu_devices", n)` before JAX starts
     (`jaxclunk sensitivity` does; n devices take about 1/n of the time of one)."""
     scenario = at_epsilon(scenario, epsilon)
-    if parameters is None:  # with a smoothing, a parameter that is 0 has no relative jitter: left out
-        parameters = default_parameters(scenario, nonzero=smoothing is not None)
+    if parameters is None:
+        parameters = default_request(scenario, smoothing)
     surrogates = Surrogates() if surrogates is None else surrogates
     names, p0 = check_request(scenario, metric, parameters, surrogates)
     metrics, single = metrics_arg(metric)

@@ -2,8 +2,10 @@
 
 Per metric: its value, its gradient ∂m/∂p over the parameters, the elasticities
 e_i = (p_i / m) ∂m/∂p_i, the solver's result code and steps, and for a smoothed estimate
-the standard errors and whether each slope is resolved (its estimate at least `SEPARATED`
-standard errors from zero).
+the standard errors, whether each slope is resolved, and its effect: the change of the
+expected metric across the parameter's band, 2 h ∂m̄/∂p [the metric's unit], by which the
+parameters are ranked (an elasticity of an event time depends on the clock's origin; an
+effect does not).
 """
 
 from __future__ import annotations
@@ -32,8 +34,9 @@ class Sensitivity:
     pointwise derivative is dominated by the roughness there), the metric's roughness and
     the pathwise and zeroth-order estimates; `pointwise` is the raw derivative at the
     point where the estimator took tangents (None for the zeroth-order one; `mode` is
-    then "none"). Without a smoothing, `gradient` is the pointwise derivative and those
-    fields are None.
+    then "none"), and `half_width` [n_points, n_params] the half-width h of each
+    parameter's jitter [its unit] (its tolerance band, or σ |p| at a relative scale).
+    Without a smoothing, `gradient` is the pointwise derivative and those fields are None.
     """
 
     metric: str
@@ -48,6 +51,18 @@ class Sensitivity:
     smoothing: Smoothing | None = None
     estimate: Estimate | None = None
     pointwise: np.ndarray | None = None
+    half_width: np.ndarray | None = None
+
+    @property
+    def effect(self) -> np.ndarray | None:
+        """[n_points, n_params] the change of the expected metric across each parameter's
+        band, from p − h to p + h: 2 h ∂m̄/∂p [the metric's unit] (None without smoothing)."""
+        return None if self.half_width is None else 2 * self.half_width * self.gradient
+
+    @property
+    def effect_error(self) -> np.ndarray | None:
+        """Standard error of `effect` [the metric's unit] (None without smoothing)."""
+        return None if self.half_width is None else 2 * self.half_width * self.standard_error
 
     @property
     def standard_error(self) -> np.ndarray | None:
@@ -117,45 +132,62 @@ class Sensitivity:
         ]
 
     def ranked(self, point: int = 0) -> list[dict]:
-        """Rows {parameter, value, gradient, elasticity, and with a smoothing
-        standard_error, elasticity_error, pointwise (None without tangents), chaotic,
-        significant, resolved, roughness, separation} of one point, most influential first: by
-        |elasticity|, with a smoothing the resolved parameters first (an unresolved one's place
-        is noise), parameters with undefined elasticity last. `separation` is how far the
-        row's |elasticity| lies above the next row's, in combined standard errors (None for
-        the last row): at ≤ `SEPARATED` another seed may swap the two."""
+        """Rows {parameter, value, gradient, elasticity, and with a smoothing half_width,
+        effect, effect_error, standard_error, elasticity_error, pointwise (None without
+        tangents), chaotic, significant, resolved, roughness, separation} of one point,
+        most influential first: with a smoothing by |effect| (the change of the expected
+        metric across the band), the resolved parameters first (an unresolved one's place is
+        noise); without, by |elasticity|; undefined ones last. `separation` is how far the
+        row's |effect| lies above the next row's, in combined standard errors (None for the
+        last row): at ≤ `SEPARATED` another seed may swap the two."""
         e = self.elasticity[point]
-        if self.smoothing is not None:  # each derived array once, not once per parameter
-            se, e_se, chaotic, significant, res, rough = (
-                a[point] for a in (self.standard_error, self.elasticity_error, self.chaotic, self.significant,
-                                   self.resolved, self.roughness))
+        smoothed = self.smoothing is not None
+        if smoothed:  # each derived array once, not once per parameter
+            h, eff, eff_se, se, e_se, chaotic, significant, res, rough = (
+                a[point] for a in (self.half_width, self.effect, self.effect_error, self.standard_error,
+                                   self.elasticity_error, self.chaotic, self.significant, self.resolved,
+                                   self.roughness))
         rows = []
         for i, n in enumerate(self.names):
             row = {"parameter": n, "value": float(self.values[point, i]), "gradient": float(self.gradient[point, i]),
                    "elasticity": float(e[i])}
-            if self.smoothing is not None:
-                row.update(standard_error=float(se[i]), elasticity_error=float(e_se[i]),
+            if smoothed:
+                row.update(half_width=float(h[i]), effect=float(eff[i]), effect_error=float(eff_se[i]),
+                           standard_error=float(se[i]), elasticity_error=float(e_se[i]),
                            pointwise=None if self.pointwise is None else float(self.pointwise[point, i]),
                            chaotic=bool(chaotic[i]), significant=bool(significant[i]), resolved=bool(res[i]),
                            roughness=float(rough[i]))
             rows.append(row)
+        key = "effect" if smoothed else "elasticity"
         rows = sorted(rows, key=lambda r: (not r.get("resolved", True),
-                                           -abs(r["elasticity"]) if np.isfinite(r["elasticity"]) else np.inf))
-        if self.smoothing is not None:
+                                           -abs(r[key]) if np.isfinite(r[key]) else np.inf))
+        if smoothed:
             for r, after in zip(rows, rows[1:] + [None]):
                 r["separation"] = None if after is None else _separation(r, after)
         return rows
 
+    def ranking(self, point: int = 0) -> list[dict]:
+        """The ranked rows as `--json` gives them: {name, effect, standard_error (of the
+        effect), resolved, separation}, the effect in the metric's unit (None where undefined)."""
+        if self.smoothing is None:
+            raise ValueError("sensitivity: a ranking by effect needs a smoothing (the band); this is pointwise")
+        num = lambda x: None if x is None or not np.isfinite(x) else float(x)  # noqa: E731
+        return [{"name": r["parameter"], "effect": num(r["effect"]), "standard_error": num(r["effect_error"]),
+                 "resolved": r["resolved"], "separation": num(r["separation"])} for r in self.ranked(point)]
+
     def table(self, point: int = 0, top: int | None = None) -> str:
-        """The ranked table of one point as text. With a smoothing, "≈ next" marks a row
-        whose |elasticity| is within `SEPARATED` combined standard errors of the next
-        one's (another seed may swap them), and with `top` a last line says whether the
-        top `top` are set apart from the rest that way."""
+        """The ranked table of one point as text. With a smoothing the columns are each
+        parameter's band ± h, its effect across the band with its standard error, the
+        elasticity and the metric's roughness R; "≈ next" marks a row whose |effect| is
+        within `SEPARATED` combined standard errors of the next one's (another seed may
+        swap them), and a last line says whether the resolved set (or with `top`, the top
+        `top`) is set apart from the rest that way."""
         ranked = self.ranked(point)
         rows = ranked[:top]
         how = f"{self.mode} mode"
         tangents = self.pointwise is not None
-        if self.smoothing is not None:
+        smoothed = self.smoothing is not None
+        if smoothed:
             sm = self.smoothing
             how = (f"expected under a {self._scale_text()} {sm.design} jitter, {sm.samples_for(len(self.names))} "
                    f"samples, {sm.estimator} estimator; {int(self.resolved[point].sum())} of {len(self.names)} "
@@ -163,31 +195,41 @@ class Sensitivity:
         lines = [
             f"{self.metric} = {self.metric_value[point]:.6g}  ({how}, ε = {self.epsilon:g} m, "
             f"{result_name(self.result[point])}, {int(self.n_steps[point])} steps)",
-            f"{'rank':>4}  {'parameter':<34} {'value':>12} {'dm/dp':>13} {'elasticity':>11}"
-            + ("  ± s.e.       R" if self.smoothing is not None else "") + ("  pointwise dm/dp" if tangents else ""),
+            f"{'rank':>4}  {'parameter':<34} {'value':>12} "
+            + (f"{'± band':>11} {'effect':>11}  ± s.e.     {'elasticity':>10}     R" if smoothed
+               else f"{'dm/dp':>13} {'elasticity':>11}")
+            + ("  pointwise dm/dp" if tangents else ""),
         ]
         for k, r in enumerate(rows, 1):
-            line = f"{k:>4}  {r['parameter']:<34} {r['value']:>12.5g} {r['gradient']:>13.5g} {r['elasticity']:>11.4g}"
-            if self.smoothing is not None:
+            line = f"{k:>4}  {r['parameter']:<34} {r['value']:>12.5g} "
+            if smoothed:
                 flag = " chaotic" if r["chaotic"] else ""
                 sig = ("" if r["resolved"] else " (not resolved among all)" if r["significant"]
                        else " (sign not significant)")
                 pointwise = f" {r['pointwise']:>11.4g}" if tangents else ""
                 near = "" if r["separation"] is None or _settled(r["separation"]) else " ≈ next"
-                line += f"  ±{r['elasticity_error']:<8.3g} {r['roughness']:5.2f}{pointwise}{flag}{sig}{near}"
+                line += (f"{r['half_width']:>11.4g} {r['effect']:>11.4g}  ±{r['effect_error']:<8.3g} "
+                         f"{r['elasticity']:>10.3g} {r['roughness']:5.2f}{pointwise}{flag}{sig}{near}")
+            else:
+                line += f"{r['gradient']:>13.5g} {r['elasticity']:>11.4g}"
             lines.append(line)
-        if self.smoothing is not None and top is not None and top < len(ranked):
-            z = ranked[top - 1]["separation"]
-            settled = _settled(z)
-            lines.append(
-                f"the top {top} {'is' if settled else 'is NOT'} settled at these samples: |elasticity| of rank {top} "
-                f"exceeds rank {top + 1}'s by {z:.2g} combined s.e." + ("" if settled else (
-                    f" (≤ {SEPARATED:g}: another seed may rank them the other way; more samples, or a larger scale "
-                    "where the metric is chaotic)")))
+        if smoothed:
+            n_resolved = int(self.resolved[point].sum())
+            cut = top if top is not None else n_resolved
+            if 0 < cut < len(ranked):
+                z = ranked[cut - 1]["separation"]
+                settled = _settled(z)
+                what = f"the top {cut}" if top is not None else f"the {cut} resolved parameter(s)"
+                lines.append(
+                    f"{what} {'are' if settled else 'are NOT'} set apart at these samples: |effect| of rank {cut} "
+                    f"exceeds rank {cut + 1}'s by {z:.2g} combined s.e." + ("" if settled else (
+                        f" (≤ {SEPARATED:g}: another seed may rank them the other way; more samples)")))
         return "\n".join(lines)
 
     def _scale_text(self) -> str:
         sm = self.smoothing
+        if sm.at_bands:
+            return f"{sm.distribution} tolerance-band"
         if isinstance(sm.scale, dict):
             return "per-parameter (" + ", ".join(f"{k} {v:g}" for k, v in sm.scale.items()) + f", else {sm.default:g})"
         return f"{100 * sm.scale:g} %"
@@ -197,8 +239,9 @@ class Sensitivity:
         where a number is undefined), plus the solver status; with a smoothing also
         "standard_errors" {p: s.e. of dm/dp}, "smoothing" {scale, samples, estimator, seed,
         design}, "roughness" {p: R of the metric over the jitter}, "expected_value" with its
-        "expected_error", "chaotic" and "resolved" {p: bool} and, for the estimators with tangents,
-        "pointwise" {p: raw dm/dp at the point}."""
+        "expected_error", "chaotic" and "resolved" {p: bool}, "half_widths" {p: h}, "effects" {p:
+        2 h dm/dp} and "ranking" (`ranking`), and for the estimators with tangents "pointwise"
+        {p: raw dm/dp at the point}."""
         num = lambda x: float(x) if np.isfinite(x) else None  # noqa: E731
         e = self.elasticity[point]
         out = {
@@ -220,6 +263,9 @@ class Sensitivity:
                 out["pointwise"] = {n: num(self.pointwise[point, i]) for i, n in enumerate(self.names)}
             out["chaotic"] = {n: bool(self.chaotic[point, i]) for i, n in enumerate(self.names)}
             out["resolved"] = {n: bool(self.resolved[point, i]) for i, n in enumerate(self.names)}
+            out["half_widths"] = {n: num(self.half_width[point, i]) for i, n in enumerate(self.names)}
+            out["effects"] = {n: num(self.effect[point, i]) for i, n in enumerate(self.names)}
+            out["ranking"] = self.ranking(point)
         return out
 
 
@@ -232,11 +278,11 @@ def _settled(z) -> bool:
 
 
 def _separation(row: dict, after: dict) -> float:
-    """(|e| − |e'|) / √(s.e.² + s.e.'²) of two ranked rows: how far apart their
-    |elasticities| are in combined standard errors (NaN where either is undefined)."""
+    """(|E| − |E'|) / √(s.e.² + s.e.'²) of two ranked rows: how far apart their |effects|
+    are in combined standard errors (NaN where either is undefined)."""
     with np.errstate(divide="ignore", invalid="ignore"):
-        gap = abs(row["elasticity"]) - abs(after["elasticity"])
-        return float(gap / np.hypot(row["elasticity_error"], after["elasticity_error"]))
+        gap = abs(row["effect"]) - abs(after["effect"])
+        return float(gap / np.hypot(row["effect_error"], after["effect_error"]))
 
 
 def to_sensitivities(metrics, computed, single, names, values, value, grad, result, n_steps, mode, epsilon):

@@ -45,19 +45,20 @@ def smoothed_sensitivity(base, names, metrics, single, points, smoothing, surrog
                          "reverse mode applies to the pointwise derivative only (smoothing=None)")
     points = np.atleast_2d(np.asarray(points, dtype=float))
     n_points, n = points.shape
-    for j, name in enumerate(names):
-        if np.any(points[:, j] == 0):
-            raise ValueError(f"sensitivity: parameter {name!r} is 0 at a point, where a relative jitter "
-                             f"is no jitter; smooth it at another point or leave it out")
-    sigma = np.array([smoothing.scale_of(name) for name in names])
+    if not smoothing.at_bands:
+        for j, name in enumerate(names):
+            if np.any(points[:, j] == 0):
+                raise ValueError(f"sensitivity: parameter {name!r} is 0 at a point, where a relative jitter "
+                                 f"is no jitter; smooth it at another point or leave it out")
+    half = smoothing.half_widths(names, points)  # [n_points, n]
     noise = smoothing.noise(n)
     xi = np.concatenate([np.zeros((1, noise.shape[1])), noise])  # lane 0: the point itself
     joint = smoothing.design == "joint"
     if joint:
-        offsets = points[:, None, :] * sigma * xi  # [n_points, K + 1, n]
+        offsets = half[:, None, :] * xi  # [n_points, K + 1, n]
         lanes = points[:, None, :] + offsets
     else:
-        offsets = points[:, :, None] * sigma[None, :, None] * xi[:, 0]  # [n_points, n, K + 1]
+        offsets = half[:, :, None] * xi[:, 0]  # [n_points, n, K + 1]
         lanes = np.repeat(points[:, None, None, :], n, axis=1).repeat(xi.shape[0], axis=2)
         for j in range(n):
             lanes[:, j, :, j] += offsets[:, j, :]
@@ -109,7 +110,7 @@ def smoothed_sensitivity(base, names, metrics, single, points, smoothing, surrog
         out[m] = Sensitivity(
             m, names, points, np.where(point_ok, at_point, np.nan), np.where(point_ok[:, None], est.gradient, np.nan),
             point_result, steps, "forward" if smoothing.tangents else "none", float(base.epsilon), smoothing, est,
-            pointwise,
+            pointwise, half,
         )
     return out[metrics[0]] if single else out
 

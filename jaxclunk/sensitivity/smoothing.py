@@ -65,6 +65,8 @@ import math
 import numpy as np
 
 from ..metrics.names import CHAOTIC_ROUGHNESS
+from ..scenario.tolerances import band_half_widths
+from ..sweeps.ensemble import JITTER_DISTRIBUTIONS, jitter_noise
 
 ESTIMATORS = ("zeroth_order", "blend", "pathwise")
 
@@ -81,42 +83,78 @@ SEPARATE_SAMPLES = 16
 MIN_JOINT_SAMPLES = 64
 
 
-def default_samples(design: str, n_params: int) -> int:
+def default_samples(design: str, n_params: int, at_bands: bool = False) -> int:
     """K when `Smoothing.samples` is None: 16 per parameter for the separate design;
-    max(64, 4 n) shared points for the joint one (at least 3 residual degrees of freedom
-    per parameter in its regression)."""
-    return SEPARATE_SAMPLES if design == "separate" else max(MIN_JOINT_SAMPLES, 4 * int(n_params))
+    for the joint one max(64, 4 n) shared points at a relative scale (at least 3 residual
+    degrees of freedom per parameter in its regression), max(256, 64 n) at the bands."""
+    if design == "separate":
+        return SEPARATE_SAMPLES
+    if at_bands:
+        return max(MIN_BAND_SAMPLES, BAND_SAMPLES_PER_PARAMETER * int(n_params))
+    return max(MIN_JOINT_SAMPLES, 4 * int(n_params))
+
+
+#: Per parameter, the shared samples of the joint design at the tolerance bands unless given:
+#: K = max(`MIN_BAND_SAMPLES`, `BAND_SAMPLES_PER_PARAMETER` n). The clunk totals are chaotic
+#: over the bands; at this K the effects of the parameters that matter stand out of the
+#: noise (docs/methods/sensitivities.md has the measurement).
+BAND_SAMPLES_PER_PARAMETER = 64
+MIN_BAND_SAMPLES = 64
 
 
 @dataclasses.dataclass(frozen=True)
 class Smoothing:
-    """A declared smoothing: relative jitter `scale` σ [-] (a number, or {parameter: σ}
-    with `default` for the others), the `design` ("separate": each parameter jittered
-    alone, K points of its own; "joint": all together, K points shared), `samples` K
-    (None: `default_samples`; ≥ 2 for the pathwise estimator, ≥ 4 for the others, and
-    ≥ n + 3 in the joint design), `estimator` one of `ESTIMATORS`, `seed` of the samples,
-    and `z_reject`, the disagreement (in combined standard errors) past which the blend
-    drops the pathwise estimate.
+    """A declared smoothing.
 
-    Defaults: σ = 1 %, separate, K = 16, the zeroth-order estimator: a sensitivity of 8
-    parameters is 8 x 17 plain solves (16 samples and the point itself per parameter) of
-    one batch."""
+    `scale` None (the default): each parameter jittered over its tolerance band
+    (`jaxclunk.scenario.tolerances`; `bands` {parameter: half-width h [its unit]} overrides
+    or adds bands), with the `distribution` "uniform" on [p − h, p + h] or "normal" (σ =
+    h/2, truncated to the band so every value is a valid one). A number, or {parameter: σ}
+    with `default` for the others: a relative normal jitter p σ ξ, ξ ~ N(0, 1), as in
+    the module docstring.
 
-    scale: float | dict = 0.01
+    `design` ("separate": each parameter jittered alone, K points of its own; "joint": all
+    together, K points shared; None: joint at the bands, separate at a relative scale),
+    `samples` K (None: `default_samples`; ≥ 2 for the pathwise estimator, ≥ 4 for the
+    others, and ≥ n + 3 in the joint design), `estimator` one of `ESTIMATORS`, `seed` of
+    the samples, and `z_reject`, the disagreement (in combined standard errors) past
+    which the blend drops the pathwise estimate.
+
+    Defaults: the tolerance bands, uniform, joint, K = max(256, 64 n), the zeroth-order
+    estimator: a ranking of the crest's 54 banded parameters is 3457 plain solves of one batch."""
+
+    scale: float | dict | None = None
     samples: int | None = None
     estimator: str = "zeroth_order"
     seed: int = 0
     default: float = 0.01
     z_reject: float = 3.0
-    design: str = "separate"
+    design: str | None = None
+    distribution: str = "uniform"
+    bands: dict | None = None
 
     def __post_init__(self):
-        scales = self.scale.values() if isinstance(self.scale, dict) else [self.scale]
+        scales = [] if self.scale is None else self.scale.values() if isinstance(self.scale, dict) else [self.scale]
         for s in [*scales, self.default]:
             if isinstance(s, bool) or not isinstance(s, (int, float, np.floating)) or not (math.isfinite(s) and s > 0):
-                raise ValueError(f"smoothing: scale must be a positive finite relative jitter, got {s!r}")
+                raise ValueError(f"smoothing: scale must be None (the tolerance bands) or a positive finite "
+                                 f"relative jitter, got {s!r}")
+        if self.bands is not None:
+            if self.scale is not None:
+                raise ValueError("smoothing: bands apply at the tolerance bands (scale=None), not with a relative scale")
+            for name, h in dict(self.bands).items():
+                if isinstance(h, bool) or not isinstance(h, (int, float, np.floating)) or not (math.isfinite(h) and h > 0):
+                    raise ValueError(f"smoothing: the band half-width of {name!r} must be a positive finite number "
+                                     f"in its own unit, got {h!r}")
+        if self.distribution not in JITTER_DISTRIBUTIONS:
+            raise ValueError(f"smoothing: unknown distribution {self.distribution!r}; distributions: "
+                             f"{', '.join(JITTER_DISTRIBUTIONS)}")
+        if self.distribution != "uniform" and self.scale is not None:
+            raise ValueError("smoothing: a relative scale is a normal jitter; the distribution applies to the bands")
         if self.estimator not in ESTIMATORS:
             raise ValueError(f"smoothing: unknown estimator {self.estimator!r}; estimators: {', '.join(ESTIMATORS)}")
+        if self.design is None:
+            object.__setattr__(self, "design", "joint" if self.scale is None else "separate")
         if self.design not in DESIGNS:
             raise ValueError(f"smoothing: unknown design {self.design!r}; designs: {', '.join(DESIGNS)}")
         if self.samples is not None:
@@ -129,6 +167,20 @@ class Smoothing:
             raise ValueError(f"smoothing: seed must be an integer, got {self.seed!r}")
         if not (isinstance(self.z_reject, (int, float)) and self.z_reject > 0):
             raise ValueError(f"smoothing: z_reject must be positive, got {self.z_reject!r}")
+
+    @property
+    def at_bands(self) -> bool:
+        """Whether the jitter is over the tolerance bands (else a relative scale)."""
+        return self.scale is None
+
+    def half_widths(self, names, points) -> np.ndarray:
+        """[n_points, n] the half-width of each parameter's jitter at each point [its unit]:
+        its band (`bands`, else the scenario's tolerance table, a relative band taken at
+        the point's value), or σ |p| at a relative scale."""
+        points = np.atleast_2d(np.asarray(points, dtype=float))
+        if not self.at_bands:
+            return np.array([self.scale_of(n) for n in names]) * np.abs(points)
+        return band_half_widths(names, points, self.bands)
 
     @property
     def tangents(self) -> bool:
@@ -144,7 +196,7 @@ class Smoothing:
     def samples_for(self, n_params: int) -> int:
         """K for n parameters, checked: the joint design's regression on all n of them
         needs K ≥ n + 3 (n slopes, an intercept and two residual degrees of freedom)."""
-        k = default_samples(self.design, n_params) if self.samples is None else int(self.samples)
+        k = default_samples(self.design, n_params, self.at_bands) if self.samples is None else int(self.samples)
         if self.design == "joint" and self.estimator != "pathwise" and k < n_params + 3:
             raise ValueError(f"smoothing: samples must be at least n + 3 = {n_params + 3} for {n_params} "
                              f"parameters in the joint design with the {self.estimator} estimator (a regression "
@@ -166,16 +218,26 @@ class Smoothing:
         return k * int(n_params) if self.design == "separate" else k
 
     def noise(self, n_params: int) -> np.ndarray:
-        """The standard normal samples ξ: [K, n] for the joint design, [K, 1] for the
-        separate one (the same K values for every parameter)."""
+        """The unit samples u, offsets in units of the half-width (`half_widths`): [K, n]
+        for the joint design, [K, 1] for the separate one (the same K values for every
+        parameter). At a relative scale u ~ N(0, 1); at the bands uniform on [−1, 1], or
+        N(0, 1/4) truncated to [−1, 1] (`jitter_noise`)."""
         cols = int(n_params) if self.design == "joint" else 1
-        return np.random.default_rng(self.seed).standard_normal((self.samples_for(n_params), cols))
+        shape = (self.samples_for(n_params), cols)
+        if not self.at_bands:
+            return np.random.default_rng(self.seed).standard_normal(shape)
+        return jitter_noise(self.distribution, shape, self.seed)
 
     def to_json(self, n_params: int | None = None) -> dict:
-        scale = self.scale if isinstance(self.scale, dict) else float(self.scale)
+        scale = ("tolerance bands" if self.scale is None else self.scale if isinstance(self.scale, dict)
+                 else float(self.scale))
         samples = self.samples if n_params is None else self.samples_for(n_params)
-        return {"scale": scale, "samples": None if samples is None else int(samples), "estimator": self.estimator,
-                "seed": int(self.seed), "design": self.design}
+        out = {"scale": scale, "samples": None if samples is None else int(samples), "estimator": self.estimator,
+               "seed": int(self.seed), "design": self.design}
+        if self.at_bands:
+            out.update(distribution=self.distribution, bands=None if self.bands is None else dict(self.bands))
+        return out
+
 
 
 @dataclasses.dataclass(frozen=True)

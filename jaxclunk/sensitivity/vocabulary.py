@@ -4,11 +4,10 @@ metrics, and the checks that name a bad request before anything is solved.
 
 from __future__ import annotations
 
-import jax
 import numpy as np
 
 from ..metrics.names import metric_names
-from ..scenario.parameters import get_parameter, parameter_names
+from ..scenario.parameters import get_parameter, leaf_positions, scalar_parameters
 from ..scenario.scenario import Scenario
 
 MODES = ("reverse", "forward")
@@ -25,36 +24,14 @@ NON_DIFFERENTIABLE = {
 }
 
 
-def leaf_positions(scenario: Scenario, names) -> list[int]:
-    """Position of each parameter's leaf in the scenario pytree: two names with the same
-    position (a named parameter and its dotted alias) are one parameter."""
-    from ..scenario.parameters import accessor
-
-    leaves, treedef = jax.tree_util.tree_flatten(scenario)
-    indexed = jax.tree_util.tree_unflatten(treedef, list(range(len(leaves))))
-    return [accessor(scenario, n)(indexed) for n in names]
-
-
 def default_parameters(scenario: Scenario, *, nonzero: bool = False) -> tuple[str, ...]:
-    """Every scalar parameter the CLI's `--set` accepts for `scenario` (named and dotted),
-    each leaf once: a dotted alias of a named parameter (`element.transmission_mesh.lash`
-    for `lash_transmission`) is left out. `nonzero`: also those that are 0 at the
-    scenario's point, where a relative jitter is none (a smoothed sensitivity's default)."""
-    scalars = []
-    for name in parameter_names(scenario):
-        try:
-            if np.ndim(get_parameter(scenario, name)) == 0:
-                scalars.append(name)
-        except ValueError:
-            continue
-    out, seen = [], set()
-    for name, leaf in zip(scalars, leaf_positions(scenario, scalars)):  # one flatten for all
-        if leaf not in seen:
-            seen.add(leaf)
-            out.append(name)
+    """Every scalar parameter the CLI's `--set` accepts for `scenario`, each leaf once
+    (`jaxclunk.scenario.parameters.scalar_parameters`). `nonzero`: leave out those that
+    are 0 at the scenario's point, where a relative jitter is none."""
+    out = scalar_parameters(scenario)
     if nonzero:
-        out = [name for name in out if float(get_parameter(scenario, name)) != 0.0]
-    return tuple(out)
+        out = tuple(name for name in out if float(get_parameter(scenario, name)) != 0.0)
+    return out
 
 
 def check_request(scenario: Scenario, metric, parameters, surrogates=None) -> tuple[tuple[str, ...], np.ndarray]:

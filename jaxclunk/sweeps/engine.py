@@ -41,6 +41,7 @@ from ..scenario.scenario import Scenario
 from ..solve.options import SolverOptions, result_code
 from ..solve.smoothed import mesh_names
 from .chunks import deal, map_chunks
+from .ensemble import jittered_variants
 from .lanes import (
     batched_scenario,
     lane_inputs,
@@ -53,8 +54,12 @@ from .variants import Variants
 
 def sweep(
     base: Scenario,
-    variants: Variants,
+    variants: Variants | None = None,
     *,
+    replicates: int | None = None,
+    jitter: dict | str | None = None,
+    jitter_dist: str = "uniform",
+    seed: int = 0,
     chunk: int = 256,
     options: SolverOptions | None = None,
     surrogates: Surrogates | None = None,
@@ -67,6 +72,13 @@ def sweep(
     resume: bool = False,
 ) -> SweepResult:
     """Solve every variant of `base` (smoothed model, metrics only), `chunk` at a time.
+
+    `replicates` K with a `jitter` ({name: half-width [unit] or "R%"}, or "bands": the
+    scenario's tolerance bands): an ensemble (`jaxclunk.sweeps.ensemble`), each cell of
+    `variants` (None: one cell at the scenario's values) solved K times with the jittered
+    parameters drawn from `jitter_dist` ("uniform" on the band or "normal") by `seed`,
+    the same draws in every cell (common random numbers). The result keeps the
+    replicates on their own axis and summarises each cell (`SweepResult.statistics`).
 
     `sort_by`: a varied parameter that predicts the cost (the step count) of a variant;
     the variants are then solved in its order, so each chunk holds variants of similar
@@ -100,6 +112,11 @@ def sweep(
         raise ValueError("sweep: devices do not apply with a client (each worker solves on its one device)")
     if resume and out is None:
         raise ValueError("sweep: resume needs the store to resume from (out)")
+    ensemble = None
+    if replicates is not None or jitter is not None:
+        variants, ensemble = jittered_variants(base, variants, replicates, jitter, jitter_dist, seed)
+    elif variants is None:
+        raise ValueError("sweep: give the variants, or replicates and a jitter (an ensemble of one cell)")
     options = SolverOptions() if options is None else options
     surrogates = Surrogates() if surrogates is None else surrogates
     names = variants.names
@@ -165,6 +182,7 @@ def sweep(
         attrs={} if store is None else store.attrs,
         n_resumed=run.n_resumed,
         errors=run.errors,
+        ensemble=ensemble,
     )
     if store is not None:
         store.finish(res)

@@ -7,7 +7,11 @@ as coordinates along it. Every metric is a float variable (NaN where the solve f
 with its unit and its class on the default crest (`metric_class`: "smooth", "rough" or
 "chaotic", `jaxclunk.metrics.names.METRIC_CLASSES`), `result` (diffrax result code, `jaxclunk.sweeps.result.CHUNK_FAILED` = -1 for a
 chunk that could not be solved; `ok` flags success), `n_steps` and `n_rejected` are
-integer variables. Attributes: the varied `parameters`, the scenario's scalar
+integer variables. An ensemble (`jaxclunk.sweeps.ensemble`) adds a last `replicate`
+dimension (its cells laid out as above, a single cell with no dimension of its own), the
+jittered values of each replicate as variables `jittered.<name>` and the unit draws as
+`jitter_draw.<name>` [replicate], and its spec as the attribute `ensemble` (JSON).
+Attributes: the varied `parameters`, the scenario's scalar
 parameters as `default.<name>` (with `unit.<name>`), wall and compile time, and the
 store's provenance (`jaxclunk.sweeps.store`). `save_sweep` writes NetCDF4 (HDF5 through h5netcdf) or,
 for a path ending in ".zarr", a Zarr store; `load_sweep` reads those and the NetCDF classic
@@ -23,6 +27,7 @@ import numpy as np
 
 from ..metrics.names import metric_class, metric_unit
 from ..scenario.parameters import PARAMETERS
+from .ensemble import Ensemble
 from .result import ChunkTiming, SweepResult
 from .variants import Variants
 
@@ -33,15 +38,28 @@ def to_xarray(result: SweepResult):
     """The result as an `xarray.Dataset` (module docstring)."""
     import xarray as xr
 
-    v = result.variants
+    ens = result.ensemble
+    v = result.variants if ens is None else ens.cells
     if v.grid_shape is not None:
-        dims, shape = tuple(v.names), v.grid_shape
+        dims = tuple(v.names)
         coords = {name: (name, np.asarray(axis, dtype=float), _unit(name)) for name, axis in v.axes.items()}
+    elif ens is not None and not v.names:
+        dims, coords = (), {}
     else:
-        dims, shape = ("variant",), (len(v),)
-        coords = {"variant": np.arange(len(v))}
-        coords.update({name: ("variant", v.values[:, i], _unit(name)) for i, name in enumerate(v.names)})
+        dim = "variant" if ens is None else "cell"
+        dims = (dim,)
+        coords = {dim: np.arange(len(v))}
+        coords.update({name: (dim, v.values[:, i], _unit(name)) for i, name in enumerate(v.names)})
+    shape = result.shape
     data = {}
+    if ens is not None:
+        dims = (*dims, "replicate")
+        coords["replicate"] = np.arange(ens.replicates)
+        for j, name in enumerate(ens.jittered):
+            data[f"jittered.{name}"] = (dims, result.parameter_grid(name),
+                                        {**_unit(name), "long_name": f"{name} of each replicate (jittered)"})
+            data[f"jitter_draw.{name}"] = (("replicate",), ens.noise[:, j],
+                                           {"long_name": f"unit draw of {name}'s jitter, in half-widths"})
     for name, values in result.metrics.items():
         data[name] = (dims, np.asarray(values, dtype=float).reshape(shape),
                       {"units": metric_unit(name), "long_name": name, "metric": name,
@@ -62,6 +80,9 @@ def to_xarray(result: SweepResult):
         "timings": json.dumps([[t.index, t.worker, t.compile, t.solve] for t in result.timings]),
         "chunk_errors": json.dumps({str(c): m for c, m in result.errors.items()}),
     }
+    if ens is not None:
+        attrs["ensemble"] = json.dumps({**ens.spec_json(), "jittered": list(ens.jittered), "cells": list(v.names)})
+        attrs["parameters"] = ",".join(v.names)
     for name, value in result.defaults.items():
         attrs[f"default.{name}"] = float(value)
         attrs[f"unit.{name}"] = PARAMETERS[name][1]
@@ -76,8 +97,12 @@ def _unit(name: str) -> dict:
 def from_xarray(ds) -> SweepResult:
     """The `SweepResult` of a dataset written by `to_xarray` or by the NetCDF classic
     writer of older versions (metrics named with "__" for "."; no defaults or timings)."""
-    names = tuple(str(ds.attrs["parameters"]).split(","))
-    if "variant" in ds.dims:
+    names = tuple(n for n in str(ds.attrs["parameters"]).split(",") if n)
+    ensemble = None
+    if "ensemble" in ds.attrs:
+        ensemble, ds = _ensemble(ds, names)
+        variants = _replicate_variants(ds, ensemble)
+    elif "variant" in ds.dims:
         variants = Variants(names, np.stack([np.asarray(ds[n].values, dtype=float) for n in names], axis=1))
     else:
         ds = ds.transpose(*names)
@@ -101,7 +126,41 @@ def from_xarray(ds) -> SweepResult:
         attrs=provenance,
         n_resumed=int(attrs.get("n_resumed", 0)),
         errors={int(c): m for c, m in json.loads(attrs.get("chunk_errors", "{}")).items()},
+        ensemble=ensemble,
     )
+
+
+def _ensemble(ds, names):
+    """The `Ensemble` of a dataset written by `to_xarray`, and the dataset with its
+    dimensions in the written order (cells, then replicate)."""
+    spec = json.loads(ds.attrs["ensemble"])
+    if "cell" in ds.dims:
+        cells = Variants(names, np.stack([np.asarray(ds[n].values, dtype=float) for n in names], axis=1))
+        ds = ds.transpose("cell", "replicate")
+    elif names:
+        ds = ds.transpose(*names, "replicate")
+        cells = Variants.grid({n: np.asarray(ds[n].values, dtype=float) for n in names})
+    else:
+        cells = Variants((), np.zeros((1, 0)))
+    jittered = tuple(spec["jittered"])
+    noise = np.stack([np.asarray(ds[f"jitter_draw.{n}"].values, dtype=float) for n in jittered], axis=1)
+    ensemble = Ensemble(cells, int(spec["replicates"]), jittered, dict(spec["spec"]), spec["distribution"],
+                        int(spec["seed"]), noise)
+    return ensemble, ds
+
+
+def _replicate_variants(ds, ensemble) -> Variants:
+    """The solved variants of an ensemble dataset: each cell's values, replicate by
+    replicate, with the jittered ones as stored."""
+    cells, k = ensemble.cells, ensemble.replicates
+    names = tuple(cells.names) + tuple(n for n in ensemble.jittered if n not in cells.names)
+    cols = []
+    for name in names:
+        if name in ensemble.jittered:
+            cols.append(np.asarray(ds[f"jittered.{name}"].values, dtype=float).ravel())
+        else:
+            cols.append(np.repeat(cells.values[:, cells.names.index(name)], k))
+    return Variants(names, np.stack(cols, axis=1))
 
 
 def is_zarr(path) -> bool:

@@ -11,6 +11,7 @@ import numpy as np
 from ..scenario.parameters import PARAMETERS, get_parameter
 from ..scenario.scenario import Scenario
 from ..solve.options import result_code, result_name
+from .ensemble import Ensemble
 from .variants import Variants
 
 #: Result code of the variants of a chunk that failed twice on a cluster (its worker died
@@ -29,7 +30,9 @@ class SweepResult:
     split over; `n_resumed` chunks were read back from an interrupted run's store;
     `errors` {chunk index: message} of chunks that failed twice on a cluster.
     `defaults` are the scenario's scalar parameters (the values of those not varied),
-    `attrs` provenance written with the results (`jaxclunk.sweeps.store`)."""
+    `attrs` provenance written with the results (`jaxclunk.sweeps.store`). `ensemble`
+    (`jaxclunk.sweeps.ensemble.Ensemble`, None for a plain sweep): the variants are its
+    cells' replicates, cell major."""
 
     variants: Variants
     metrics: dict
@@ -44,6 +47,7 @@ class SweepResult:
     attrs: dict = dataclasses.field(default_factory=dict)
     n_resumed: int = 0
     errors: dict = dataclasses.field(default_factory=dict)
+    ensemble: Ensemble | None = None
 
     @property
     def ok(self) -> np.ndarray:
@@ -53,11 +57,31 @@ class SweepResult:
     def n_failed(self) -> int:
         return int(np.sum(~self.ok))
 
+    @property
+    def shape(self) -> tuple:
+        """The layout of the variants: the grid shape (an ensemble: its cells' shape, then
+        the replicates), or (n_variants,)."""
+        if self.ensemble is not None:
+            return (*self.ensemble.cell_shape, self.ensemble.replicates)
+        return tuple(self.variants.grid_shape or (len(self.variants),))
+
     def metric_grid(self, name: str) -> np.ndarray:
-        """A metric reshaped to the grid (failed variants NaN)."""
-        values = np.where(self.ok, self.metrics[name], np.nan)
-        shape = self.variants.grid_shape or (len(self.variants),)
-        return values.reshape(shape)
+        """A metric reshaped to `shape` (failed variants NaN)."""
+        return np.where(self.ok, self.metrics[name], np.nan).reshape(self.shape)
+
+    def parameter_grid(self, name: str) -> np.ndarray:
+        """The values of a varied (or jittered) parameter, reshaped to `shape`."""
+        return self.variants.values[:, self.variants.names.index(name)].reshape(self.shape)
+
+    def statistics(self, metrics=None, *, quantiles=(0.05, 0.5, 0.95), thresholds: dict | None = None,
+                   reference=None) -> dict:
+        """Per cell of an ensemble, {metric: `jaxclunk.sweeps.statistics.CellStatistics`}:
+        the mean, its standard error, `quantiles`, P(metric > threshold) for the metrics of
+        `thresholds`, and whether each cell differs from the `reference` cell (paired over
+        the common random numbers; default: the cell nearest the scenario's values)."""
+        from .statistics import cell_statistics
+
+        return cell_statistics(self, metrics, quantiles=quantiles, thresholds=thresholds, reference=reference)
 
     def failures(self) -> list[dict]:
         return [
