@@ -282,7 +282,7 @@ def test_ranking_puts_the_resolved_parameters_first():
     seps = [r["separation"] for r in s.ranked()]
     assert seps[0] == pytest.approx((0.8 - 3.0) / np.hypot(0.1, 2.0)) and seps[1] == pytest.approx(2.0 / np.hypot(2, 2))
     assert seps[2] is None
-    assert "the top 1 is NOT settled" in s.table(top=1)
+    assert "the top 1 are NOT set apart" in s.table(top=1)
 
 
 def test_a_settled_top_is_reported_as_such():
@@ -292,9 +292,9 @@ def test_a_settled_top_is_reported_as_such():
     s = table_sensitivity([1.0, 5.0, 0.9], [0.2, 0.1, 0.2], [0.1, 0.1, 0.1])
     assert [r["parameter"] for r in s.ranked()] == ["b", "a", "c"] and s.resolved[0].all()
     one = s.table(top=1).splitlines()
-    assert one[-1].startswith("the top 1 is settled") and "by 18 combined s.e." in one[-1]
+    assert one[-1].startswith("the top 1 are set apart") and "by 18 combined s.e." in one[-1]
     two = s.table(top=2).splitlines()
-    assert two[-1].startswith("the top 2 is NOT settled") and two[-2].endswith("≈ next") and not two[-3].endswith("≈ next")
+    assert two[-1].startswith("the top 2 are NOT set apart") and two[-2].endswith("≈ next") and not two[-3].endswith("≈ next")
 
 
 @pytest.mark.slow  # 35 s: a 65-lane program of its own; the joint design is checked on analytic
@@ -354,3 +354,42 @@ def test_line_fit_of_a_scan_against_closed_forms():
     assert f["slope_se"] == pytest.approx(np.sqrt(np.sum((y - y.mean()) ** 2) / 3 / sxx), rel=1e-14)
     assert line_fit(x[:2], y[:2])["n"] == 2 and np.isnan(line_fit(x[:2], y[:2])["slope"])
     assert [roughness_class(r) for r in (0.1, 0.3, 0.5, 0.7, 0.9)] == ["smooth", "smooth", "rough", "chaotic", "chaotic"]
+
+
+def test_band_effects_on_a_linear_function_with_noise():
+    """Joint design over bands of half-width h = (0.5, 2, 0.1), uniform: for m = 3 p₁ −
+    0.25 p₂ + 0 p₃ + noise of s.d. 0.5, the effects 2 h g are (3, −1, 0); over 40 seeds
+    the estimates scatter about them with their standard errors (|z| < 4 everywhere and
+    the mean z² within [0.6, 1.5]), p₁ and p₂ are resolved and ranked first and second,
+    and the ranking's separation is the gap of |effect| in combined s.e."""
+    from jaxclunk.sensitivity.result import Sensitivity
+
+    h = np.array([0.5, 2.0, 0.1])
+    g_true = np.array([3.0, -0.25, 0.0])
+    z2 = []
+    for seed in range(40):
+        sm = Smoothing(samples=256, seed=seed, bands={"a": 0.5, "b": 2.0, "c": 0.1})
+        x = h * sm.noise(3)
+        m = 1.0 + x @ g_true + 0.5 * np.random.default_rng(100 + seed).standard_normal(len(x))
+        est = estimate(sm, x, m)
+        s = Sensitivity("m", ("a", "b", "c"), np.ones((1, 3)), np.array([1.0]), est.gradient[None],
+                        np.array([0]), np.array([1]), "none", 1e-8, sm, jax_free(est), None)
+        np.testing.assert_allclose(s.half_width[0], h)
+        z = (s.effect[0] - 2 * h * g_true) / s.effect_error[0]
+        assert np.all(np.abs(z) < 4), (seed, z)
+        z2.append(z**2)
+        rows = s.ranked()
+        assert [r["parameter"] for r in rows[:2]] == ["a", "b"] and rows[0]["resolved"] and rows[1]["resolved"]
+        gap = (abs(rows[0]["effect"]) - abs(rows[1]["effect"])) / np.hypot(rows[0]["effect_error"],
+                                                                             rows[1]["effect_error"])
+        assert rows[0]["separation"] == pytest.approx(gap, rel=1e-12)
+        assert [r["name"] for r in s.ranking()] == [r["parameter"] for r in rows]
+    assert 0.6 < np.mean(z2) < 1.5, np.mean(z2, axis=0)
+
+
+def jax_free(est):
+    """An Estimate with a point axis in front (as the lanes give it)."""
+    import dataclasses
+
+    return dataclasses.replace(est, **{f.name: np.asarray(getattr(est, f.name))[None]
+                                       for f in dataclasses.fields(est)})

@@ -53,6 +53,10 @@ class Sensitivity:
     pointwise: np.ndarray | None = None
     half_width: np.ndarray | None = None
 
+    def __post_init__(self):
+        if self.smoothing is not None and self.half_width is None:  # the jitter's half-widths at the points
+            object.__setattr__(self, "half_width", self.smoothing.half_widths(self.names, self.values))
+
     @property
     def effect(self) -> np.ndarray | None:
         """[n_points, n_params] the change of the expected metric across each parameter's
