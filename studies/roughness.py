@@ -22,7 +22,7 @@ On the hill crest (D = 2 and 0.5 N m s/rad) this study:
    (`--exact-points`, ±10 %) against the surrogate over the same points;
 2. repeats the ±1 % scans with the horizon cut (`--t1-cuts`): when the chaos starts;
 3. checks the acceptance of issue 11: the smoothed sensitivity (`gradient` with the
-   default `Smoothing()`, σ = 1 %) against the least-squares slope of a scan over ±2σ,
+   `Smoothing(scale=0.01)`, σ = 1 %, the scale this study is about) against the least-squares slope of a scan over ±2σ,
    |g − s| ≤ 2 √(SE_g² + SE_s²) + 0.1 |s|, for impact energy, peak impact velocity and the
    first re-engagement velocity and energy of both meshes against turbine drag, both
    lashes and the brake release time;
@@ -217,13 +217,13 @@ def at_horizon(scenario, t1: float):
 
 
 def smoothed_sensitivity(sc, metrics, params, seed: int = 0):
-    """`gradient` with the default Smoothing (σ = 1 %); if that jitter breaks the brake
+    """`gradient` at a relative σ = 1 % (`Smoothing(scale=0.01)`, this study's scale); if that jitter breaks the brake
     knot order, σ = FALLBACK_RELEASE_SCALE for brake_release_time (said in the note)."""
     from jaxclunk import gradient
     from jaxclunk import Smoothing
 
     try:
-        return gradient(sc, list(metrics), list(params), smoothing=Smoothing(seed=seed)), "default Smoothing() (σ = 1 %)"
+        return gradient(sc, list(metrics), list(params), smoothing=Smoothing(scale=0.01, seed=seed)), "Smoothing(scale=0.01) (σ = 1 %)"
     except ValueError as err:
         if "brake_release_time" not in params or "knot" not in str(err):
             raise
@@ -495,7 +495,7 @@ def ranking(args, drag: float) -> dict:
            "left_out": [p for p in allp if p not in params], "seeds": {}}
     for seed in (0, 1):
         t0 = time.perf_counter()
-        s = gradient(sc, "transmission.impact_energy", params, smoothing=Smoothing(seed=seed))
+        s = gradient(sc, "transmission.impact_energy", params, smoothing=Smoothing(scale=0.01, seed=seed))
         dt = time.perf_counter() - t0
         print(f"ranking seed {seed}: {len(params)} parameters in {dt:.1f} s", flush=True)
         out["seeds"][seed] = {"rows": s.ranked(), "seconds": dt}
