@@ -16,6 +16,8 @@ PUBLIC = {
     "at_second_gear": "model.presets", "modal_analysis": "model.linear", "calibrate_damping": "model.calibration",
     "Scenario": "scenario.scenario", "hill_crest": "scenario.crest", "short_hill_crest": "scenario.crest",
     "set_parameters": "scenario.parameters", "get_parameter": "scenario.parameters",
+    "parameter_unit": "scenario.parameters", "tolerance_bands": "scenario.tolerances",
+    "band_table": "scenario.tolerances",
     "SolverOptions": "solve.options", "Surrogates": "metrics.surrogates", "simulate": "metrics.simulation",
     "Simulation": "metrics.simulation", "measure": "metrics.measure", "energy_balance": "metrics.energy",
     "sweep": "sweeps.engine", "Variants": "sweeps.variants", "SweepResult": "sweeps.result",
