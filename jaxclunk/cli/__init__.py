@@ -190,7 +190,7 @@ def _build_parser() -> Parser:
         "--samples",
         type=int,
         default=None,
-        help="jittered points K: shared by all parameters (joint design; default max(256, 64 x "
+        help="jittered points K: shared by all parameters (joint design; default max(64, 64 x "
         "parameters) at the bands, max(64, 4 x parameters) at --scale) or per parameter (separate, default 16)",
     )
     p.add_argument(

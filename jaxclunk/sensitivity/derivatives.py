@@ -118,7 +118,7 @@ def gradient(
     (default `GRADIENT_EPSILON`; None: the scenario's).
 
     `smoothing` (default `DEFAULT_SMOOTHING`: every parameter jittered together over its
-    tolerance band, uniform, K = max(256, 64 n) shared samples, the zeroth-order
+    tolerance band, uniform, K = max(64, 64 n) shared samples, the zeroth-order
     estimator): the derivative of the expected metric under that jitter with its standard
     error, and the effect of each parameter across its band (`Sensitivity.effect`, by
     which `Sensitivity.ranked` orders them; `jaxclunk.sensitivity.smoothing`), `chunk`

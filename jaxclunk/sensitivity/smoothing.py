@@ -8,13 +8,18 @@ smoothed model). A pointwise derivative of such a metric measures that roughness
 crest it can exceed the trend of a scan by orders of magnitude), not how the metric moves
 when the design moves by an amount that matters.
 
-So a sensitivity is declared at a scale. For parameter i at the point p₀ and a relative
-scale σᵢ, the smoothed metric is the expectation over a jitter,
+So a sensitivity is declared at a scale. By default that is each parameter's tolerance band
+(`jaxclunk.scenario.tolerances`: the range it really varies in, half-width hᵢ in its own
+unit), jittered uniformly (or by a normal truncated to the band); at a relative scale σᵢ
+(`Smoothing(scale=σ)`) the half-width is σᵢ |p₀ᵢ| and the jitter normal. The smoothed
+metric is the expectation over the jitter, u the unit draws,
 
-    separate (default):  m̄ᵢ(p₀) = E_ξ[ m(p₀ + σᵢ p₀ᵢ ξ eᵢ) ],       ξ ~ N(0, 1),
-    joint:               m̄(p₀)  = E_ξ[ m(p₀ ∘ (1 + σ ∘ ξ)) ],       ξ ~ N(0, Iₙ),
+    joint (default at the bands):        m̄(p₀)  = E_u[ m(p₀ + h ∘ u) ],
+    separate (default at a scale):       m̄ᵢ(p₀) = E_u[ m(p₀ + hᵢ u eᵢ) ],
 
-and the sensitivity is gᵢ = ∂m̄/∂p₀ᵢ: the trend a scan of pᵢ over about ±2σᵢ shows. The
+and the sensitivity is gᵢ = ∂m̄/∂p₀ᵢ, the trend of m̄ across the band; its effect
+Eᵢ = 2 hᵢ gᵢ [the metric's unit] is the change of the expected metric from one end of the
+band to the other, by which `Sensitivity.ranked` orders the parameters. The
 separate design jitters each parameter alone (K points of its own, n (K + 1) solves for n
 parameters, the point itself once per parameter): its gᵢ is the trend of a 1-D scan,
 whatever the other parameters do. The joint design jitters them together (K points shared
@@ -28,7 +33,8 @@ forward-mode tangent per lane, separate; n, joint):
 
 - zeroth order (regression; the default): the least-squares fit m_k ≈ a + Σᵢ ĝᵢ x_k,i
   over the K points (x the offsets p − p₀; one slope per fit in the separate design). For
-  a Gaussian jitter E[ξᵢ m]/(σᵢ p₀ᵢ) = gᵢ (Stein's identity), whatever the roughness; in the
+  a Gaussian jitter E[ξᵢ m]/(σᵢ p₀ᵢ) = gᵢ (Stein's identity), whatever the roughness; for a
+  uniform one the slope is the least-squares trend over the band; in the
   joint design the regression on all n offsets removes each other parameter's linear share
   from the residual. Standard errors: the leverage-corrected sandwich (HC2, MacKinnon &
   White 1985) √[(XᵀX)⁻¹ Xᵀ diag(r_k²/(1−h_k)) X (XᵀX)⁻¹]ᵢᵢ, unbiased for noise of equal
@@ -86,7 +92,7 @@ MIN_JOINT_SAMPLES = 64
 def default_samples(design: str, n_params: int, at_bands: bool = False) -> int:
     """K when `Smoothing.samples` is None: 16 per parameter for the separate design;
     for the joint one max(64, 4 n) shared points at a relative scale (at least 3 residual
-    degrees of freedom per parameter in its regression), max(256, 64 n) at the bands."""
+    degrees of freedom per parameter in its regression), max(64, 64 n) at the bands."""
     if design == "separate":
         return SEPARATE_SAMPLES
     if at_bands:
@@ -120,7 +126,7 @@ class Smoothing:
     the samples, and `z_reject`, the disagreement (in combined standard errors) past
     which the blend drops the pathwise estimate.
 
-    Defaults: the tolerance bands, uniform, joint, K = max(256, 64 n), the zeroth-order
+    Defaults: the tolerance bands, uniform, joint, K = max(64, 64 n), the zeroth-order
     estimator: a ranking of the crest's 54 banded parameters is 3457 plain solves of one batch."""
 
     scale: float | dict | None = None
