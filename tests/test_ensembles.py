@@ -224,6 +224,8 @@ def test_cli_bad_ensembles(argv, capsys):
 
 
 # --- the acceptance check: smoothed ensemble against the exact law -------------------------
+@pytest.mark.slow  # 41 exact-law solves of the short crest: 4-5 min on a quiet machine, 15+ under load
+@pytest.mark.timeout(3600)
 def test_smoothed_ensemble_matches_the_exact_law(tmp_path):
     """studies/ensemble_check.py --quick: at D = 2, drag uniform on ± 5 %, the mean impact
     energy of 64 smoothed replicates agrees with 41 exact-law solves at the same drags
