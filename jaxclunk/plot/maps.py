@@ -104,52 +104,90 @@ def plot_sweep_heatmap(result, metric: str, path, *, chaotic: bool | None = None
     return str(path)
 
 
-def plot_sensitivity_map(smap, path, units: dict | None = None) -> str:
+def plot_sensitivity_map(smap, path, units: dict | None = None, *, scales: dict | None = None,
+                         held: str | None = None) -> str:
     """Sensitivity map: the metric as a heat map with its gradient as arrows (each
     component scaled by its axis span, so an arrow shows the direction of steepest
     ascent in the plotted, normalised axes), and the elasticity ∂ ln m/∂ ln p of each
-    parameter as its own map, with the points where a smoothed derivative's sign is not
-    significant (|∂m/∂p| ≤ 2 standard errors) crossed out."""
+    parameter as its own map.
+
+    Only what is significant is coloured: an elasticity whose smoothed derivative's sign
+    is not significant (|∂m/∂p| ≤ 2 standard errors) is left grey and hatched, and the
+    colour scale spans the significant cells only; an arrow component that is not
+    significant is dropped (a point with neither is a dot). `units` {name: unit}
+    overrides the parameters' SI units, `scales` {name: (factor, unit)} shows an axis in
+    other units (e.g. lash in mm: (1e3, "mm")), `held` (e.g. "other parameters at the
+    preset") goes into the title."""
+    from matplotlib.patches import Patch, Rectangle
+
+    from ..metrics.names import metric_unit
     from ..scenario.parameters import PARAMETERS
 
     units = {} if units is None else units
+    scales = {} if scales is None else scales
     n0, n1 = smap.names
-    y, x = smap.axes[n0], smap.axes[n1]
+
+    def factor(name):
+        return scales[name][0] if name in scales else 1.0
 
     def label(name):
-        unit = units.get(name, PARAMETERS.get(name, (None, ""))[1])
+        unit = scales[name][1] if name in scales else units.get(name, PARAMETERS.get(name, (None, ""))[1])
         return f"{name} [{unit}]" if unit else name
 
-    fig, axes = plt.subplots(1, 3, figsize=(16, 4.8))
+    y, x = np.asarray(smap.axes[n0]) * factor(n0), np.asarray(smap.axes[n1]) * factor(n1)
+    sig = smap.significant
+    sig = np.ones(smap.value.shape + (2,), bool) if sig is None else np.asarray(sig, bool)
+    fig, axes = plt.subplots(1, 3, figsize=(17, 5.2), constrained_layout=True)
     ax = axes[0]
     mesh = ax.pcolormesh(x, y, smap.value, shading="nearest")
-    fig.colorbar(mesh, ax=ax, label=smap.metric)
+    unit = metric_unit(smap.metric).replace("^3", "³")
+    fig.colorbar(mesh, ax=ax, label=f"{smap.metric} [{unit}]" if unit else smap.metric)
     X, Y = np.meshgrid(x, y)
     span = np.array([np.ptp(y), np.ptp(x)])
-    g0 = smap.gradient[..., 0] * span[0]
-    g1 = smap.gradient[..., 1] * span[1]
-    norm = np.nanmax(np.hypot(g0, g1)) if np.any(np.isfinite(g0 * g1)) else 1.0
+    span = np.where(span > 0, span, 1.0)
+    # the gradient in the plotted units, each component kept only where its sign is significant
+    g0 = np.where(sig[..., 0], smap.gradient[..., 0] / factor(n0), 0.0) * span[0]
+    g1 = np.where(sig[..., 1], smap.gradient[..., 1] / factor(n1), 0.0) * span[1]
+    length = np.hypot(g0, g1)
+    norm = np.nanmax(length) if np.any(np.isfinite(length) & (length > 0)) else 1.0
     norm = norm if np.isfinite(norm) and norm > 0 else 1.0
-    c = 0.8 / (max(len(x), len(y)) - 1)  # longest arrow: 0.8 of a cell in normalised axes
+    c = 0.8 / max(max(len(x), len(y)) - 1, 1)  # longest arrow: 0.8 of a cell in normalised axes
     ax.quiver(X, Y, g1 / norm * span[1] * c, g0 / norm * span[0] * c, angles="xy", scale_units="xy",
               scale=1.0, color="white", width=0.006)
+    none = ~(sig[..., 0] | sig[..., 1])
+    if np.any(none):
+        ax.plot(X[none], Y[none], "o", color="white", markersize=3, label="no significant component")
+        ax.legend(loc="upper right", fontsize=7)
     ax.set_xlabel(label(n1))
     ax.set_ylabel(label(n0))
-    ax.set_title(f"{smap.metric}\nand its gradient (arrows: uphill)")
+    ax.set_title(f"{smap.metric}\nand its significant gradient (arrows: uphill)", fontsize=10)
+
+    def edges(v):
+        mid = (v[1:] + v[:-1]) / 2 if len(v) > 1 else np.array([])
+        step = (v[1] - v[0]) if len(v) > 1 else 1.0
+        return np.concatenate([[v[0] - (mid[0] - v[0] if len(v) > 1 else step / 2)], mid,
+                               [v[-1] + (v[-1] - mid[-1] if len(v) > 1 else step / 2)]])
+
+    xe, ye = edges(x), edges(y)
     e = smap.elasticity
     for k, (ax, name) in enumerate(zip(axes[1:], (n0, n1))):
-        lim = np.nanmax(np.abs(e[..., k])) if np.any(np.isfinite(e[..., k])) else 1.0
-        lim = lim if lim > 0 else 1.0  # each parameter on its own symmetric scale
-        mesh = ax.pcolormesh(x, y, e[..., k], shading="nearest", cmap="RdBu_r", vmin=-lim, vmax=lim)
+        shown = np.ma.masked_where(~sig[..., k] | ~np.isfinite(e[..., k]), e[..., k])
+        lim = float(np.max(np.abs(shown))) if shown.count() else 1.0
+        lim = lim if lim > 0 else 1.0  # each parameter on its own symmetric scale, set by its significant cells
+        ax.set_facecolor("0.85")
+        mesh = ax.pcolormesh(x, y, shown, shading="nearest", cmap="RdBu_r", vmin=-lim, vmax=lim)
         fig.colorbar(mesh, ax=ax, label=f"∂ ln m / ∂ ln {name} [-]")
-        if smap.significant is not None and not np.all(smap.significant[..., k]):
-            weak = ~smap.significant[..., k]
-            ax.plot(X[weak], Y[weak], "kx", markersize=6, label="sign not significant (≤ 2 s.e.)")
-            ax.legend(loc="upper right", fontsize=7)
+        for i, j in zip(*np.nonzero(~sig[..., k])):
+            ax.add_patch(Rectangle((xe[j], ye[i]), xe[j + 1] - xe[j], ye[i + 1] - ye[i], facecolor="0.85",
+                                   edgecolor="0.5", hatch="//", lw=0.0))
+        n_sig = int(sig[..., k].sum())
+        ax.legend(handles=[Patch(facecolor="0.85", edgecolor="0.5", hatch="//",
+                                 label="sign not significant (≤ 2 s.e.): not coloured")], loc="upper right", fontsize=7)
         ax.set_xlabel(label(n1))
         ax.set_ylabel(label(n0))
-        ax.set_title(f"elasticity w.r.t. {name}")
-    fig.tight_layout()
+        ax.set_title(f"elasticity w.r.t. {name}\n{n_sig} of {sig[..., k].size} points significant", fontsize=10)
+    if held:
+        fig.suptitle(held, fontsize=11)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=DPI)
