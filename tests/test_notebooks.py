@@ -25,7 +25,7 @@ NOTEBOOKS = sorted((Path(__file__).resolve().parent.parent / "notebooks").glob("
 
 #: Notebooks whose quick run is long enough (minutes: several compiled gradient programs)
 #: to leave them to `-m slow` and keep the default run within the CI budget.
-SLOW = {"sensitivity.ipynb": "≈ 3 min (2.7 measured alone on 2 cores): six compiled gradient, sweep and exact programs"}
+SLOW = {"sensitivity.ipynb": "≈ 3 min (182 s measured on 2 shared cores): six compiled gradient, sweep and exact programs"}
 
 RECORD_PREFIX = "RECORD = "
 
