@@ -47,6 +47,7 @@ from .scenario import (  # noqa: E402
     hill_crest as hill_crest,
     set_parameter as set_parameter,
     set_parameters as set_parameters,
+    shaped_release as shaped_release,
     short_hill_crest as short_hill_crest,
     tolerance_bands as tolerance_bands,
 )
@@ -60,6 +61,12 @@ from .metrics import (  # noqa: E402
     metric_names as metric_names,
     metric_unit as metric_unit,
     simulate as simulate,
+    axle_torque as axle_torque,
+    centroid_lag as centroid_lag,
+    equivalent_inertia as equivalent_inertia,
+    response_metrics as response_metrics,
+    time_to_fraction as time_to_fraction,
+    vehicle_acceleration as vehicle_acceleration,
 )
 from .sweeps import (  # noqa: E402
     SweepResult as SweepResult,

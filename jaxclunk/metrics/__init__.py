@@ -1,6 +1,7 @@
 """Clunk-severity metrics: the online (smoothed, differentiable) surrogates and the one table
 of metric names, units and classes, the smoothed solve they measure (`simulate`), the
-exact metrics of an event solution (`measure`), and the energy balance.
+exact metrics of an event solution (`measure`), the energy balance, and the vehicle
+response metrics of a dense solve (`response_metrics`, the cost side of clunk).
 """
 
 from .names import (
@@ -18,3 +19,13 @@ from .simulation import Simulation as Simulation, simulate as simulate
 from .exact import BURST_GAP as BURST_GAP, group_bursts as group_bursts, clunk_metrics as clunk_metrics
 from .measure import measure as measure
 from .energy import energy_balance as energy_balance
+from .response import (
+    RESPONSE_METRICS as RESPONSE_METRICS,
+    axle_torque as axle_torque,
+    centroid_lag as centroid_lag,
+    equivalent_inertia as equivalent_inertia,
+    response_metrics as response_metrics,
+    response_windows as response_windows,
+    time_to_fraction as time_to_fraction,
+    vehicle_acceleration as vehicle_acceleration,
+)

@@ -15,7 +15,12 @@ from .excitations import (
     RAD_S_TO_RPM as RAD_S_TO_RPM,
 )
 from .scenario import Scenario as Scenario
-from .crest import DEFAULT_EPSILON as DEFAULT_EPSILON, hill_crest as hill_crest, short_hill_crest as short_hill_crest
+from .crest import (
+    DEFAULT_EPSILON as DEFAULT_EPSILON,
+    hill_crest as hill_crest,
+    shaped_release as shaped_release,
+    short_hill_crest as short_hill_crest,
+)
 from .parameters import (
     PARAMETERS as PARAMETERS,
     parameter_names as parameter_names,

@@ -69,3 +69,27 @@ def short_hill_crest(model: Model | None = None, *, turbine_drag: float = 2.0, e
         hill_crest(model, turbine_drag=turbine_drag, epsilon=epsilon, t1=t1),
         {"throttle_tip_out_time": 0.3, "brake_tap_time": 0.3, "brake_release_time": 0.78},
     )
+
+
+def shaped_release(scenario: Scenario, levels) -> Scenario:
+    """`scenario` with its brake release shaped through `levels`: n fractions [-] of the tap
+    level in [0, 1] at n interior knots equally spaced over the release ramp
+    (`BrakeProfile.release_levels`; parameters `brake_release_level_1` … `_n`). The levels
+    of a linear ramp, 1 − i/(n + 1), give the unshaped release's brake torque."""
+    import dataclasses
+
+    import jax.numpy as jnp
+
+    from .excitations import BrakeProfile
+    from .scenario import revalidate
+
+    if not isinstance(scenario, Scenario) or not isinstance(scenario.brake, BrakeProfile):
+        raise ValueError("shaped_release: scenario must be a Scenario with a BrakeProfile brake")
+    try:
+        values = tuple(float(v) for v in levels)
+    except (TypeError, ValueError):
+        raise ValueError(f"shaped_release: levels must be a sequence of numbers, got {levels!r}") from None
+    if not values:
+        raise ValueError("shaped_release: levels needs at least one level")
+    brake = dataclasses.replace(scenario.brake, release_levels=tuple(jnp.asarray(v) for v in values))
+    return revalidate(dataclasses.replace(scenario, brake=brake))

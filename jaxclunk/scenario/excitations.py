@@ -101,6 +101,13 @@ class BrakeProfile(eqx.Module):
     (… + reapply_delay, 0), (… + reapply_rise, hold_level), then held. Defaults give
     the knots of §6: (0,0) (4.0,0) (4.1,1500) (4.48,1500) (4.5,0) (4.55,0) (4.65,800).
     Each timing is a scalar, so moving one moves the later knots consistently.
+
+    `release_levels` (default none) shapes the release: n levels λ₁ … λₙ [-], fractions of
+    the tap level in [0, 1], at n interior knots equally spaced in time over the release,
+    (release_time + i release_duration / (n + 1), λᵢ tap_level): an anti-clunk release
+    curve through a few knots, each level a differentiable leaf (scenario parameters
+    `brake_release_level_1` … `_n`). λᵢ = 1 − i/(n + 1) is the linear ramp; none gives
+    the knots above unchanged.
     """
 
     tap_time: ArrayLike = 4.0
@@ -111,10 +118,18 @@ class BrakeProfile(eqx.Module):
     reapply_delay: ArrayLike = 0.05
     reapply_rise: ArrayLike = 0.1
     hold_level: ArrayLike = 800.0
+    release_levels: tuple = ()
 
     def __check_init__(self):
         for name in ("tap_time", "tap_level", "hold_level", "reapply_delay"):
             check_nonnegative(f"brake: {name}", getattr(self, name))
+        if not isinstance(self.release_levels, tuple):
+            raise ValueError(f"brake: release_levels must be a tuple of levels in [0, 1], got {self.release_levels!r}")
+        for i, level in enumerate(self.release_levels, start=1):
+            check_nonnegative(f"brake: release level {i} (brake_release_level_{i})", level)
+            if is_concrete(level) and np.any(np.asarray(level, dtype=float) > 1):
+                raise ValueError(f"brake: release level {i} (brake_release_level_{i}) is a fraction of the tap "
+                                 f"level and must be at most 1, got {np.asarray(level).tolist()}")
         for name in ("tap_rise", "release_duration", "reapply_rise", "release_time"):
             check_positive(f"brake: {name}", getattr(self, name))
         times = self.knots()[0]
@@ -131,15 +146,18 @@ class BrakeProfile(eqx.Module):
         # every leaf may carry a batch axis (a sweep of any of them): broadcast to one shape
         zero = jnp.zeros(jnp.broadcast_shapes(*(jnp.shape(getattr(self, f)) for f in (
             "tap_time", "tap_rise", "tap_level", "release_time", "release_duration", "reapply_delay",
-            "reapply_rise", "hold_level"))))
+            "reapply_rise", "hold_level")), *(jnp.shape(v) for v in self.release_levels)))
         t_tap = jnp.asarray(self.tap_time, dtype=float) + zero
         t_rel = jnp.asarray(self.release_time, dtype=float) + zero
         t_off = t_rel + self.release_duration
         t_on = t_off + self.reapply_delay
-        times = jnp.stack([zero, t_tap, t_tap + self.tap_rise, t_rel, t_off, t_on, t_on + self.reapply_rise])
         lvl = jnp.asarray(self.tap_level, dtype=float) + zero
         hold = jnp.asarray(self.hold_level, dtype=float) + zero
-        values = jnp.stack([zero, zero, lvl, lvl, zero, zero, hold])
+        n = len(self.release_levels)
+        shape_t = [t_rel + (i / (n + 1)) * self.release_duration for i in range(1, n + 1)]
+        shape_v = [lvl * jnp.asarray(v, dtype=float) for v in self.release_levels]
+        times = jnp.stack([zero, t_tap, t_tap + self.tap_rise, t_rel, *shape_t, t_off, t_on, t_on + self.reapply_rise])
+        values = jnp.stack([zero, zero, lvl, lvl, *shape_v, zero, zero, hold])
         return times, values
 
     def __call__(self, t):

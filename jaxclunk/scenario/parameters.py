@@ -56,8 +56,25 @@ PARAMETERS: dict[str, tuple[Callable, str, str]] = {
 }
 
 
+#: Prefix of the levels of a shaped brake release (`BrakeProfile.release_levels`):
+#: `brake_release_level_<i>`, i = 1 … n, fractions [-] of the tap level.
+RELEASE_LEVEL = "brake_release_level_"
+
+
+def _release_level(scenario: Scenario, name: str) -> Callable | None:
+    """The accessor of `brake_release_level_<i>` when the brake has an i-th release level."""
+    suffix = name[len(RELEASE_LEVEL):]
+    levels = getattr(scenario.brake, "release_levels", ())
+    if not (name.startswith(RELEASE_LEVEL) and suffix.isdigit() and 1 <= int(suffix) <= len(levels)):
+        return None
+    i = int(suffix) - 1
+    return lambda s: s.brake.release_levels[i]
+
+
 def _dotted(scenario: Scenario, name: str) -> Callable | None:
-    """'element.<name>.<field>' or 'inertia.<dof>' accessors."""
+    """'element.<name>.<field>', 'inertia.<dof>' or 'brake_release_level_<i>' accessors."""
+    if name.startswith(RELEASE_LEVEL):
+        return _release_level(scenario, name)
     parts = name.split(".")
     model = scenario.model
     if len(parts) == 3 and parts[0] == "element" and parts[1] in model.element_names:
@@ -82,6 +99,7 @@ def parameter_names(scenario: Scenario) -> list[str]:
             if hasattr(e, field) and getattr(e, field) is not None:
                 names.append(f"element.{e.name}.{field}")
     names += [f"inertia.{n}" for n in scenario.model.dof_names]
+    names += [f"{RELEASE_LEVEL}{i}" for i in range(1, len(getattr(scenario.brake, "release_levels", ())) + 1)]
     return names
 
 
