@@ -82,6 +82,7 @@ nav:
       - Smoothing and sensitivities: methods/sensitivities.md
       - Sweeps and scale: methods/sweeps.md
   - Studies: studies.md
+  - "Trade-off: clunk vs response": tradeoff.md
   - Notebooks:
       - Batched sweeps: notebooks/sweep.ipynb
       - Sensitivities: notebooks/sensitivity.ipynb

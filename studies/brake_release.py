@@ -91,21 +91,11 @@ def deceleration(scenario, sol):
     return t, v, -np.gradient(v, t)
 
 
-def equivalent_inertia(scenario) -> float:
-    """Rigid-body inertia of the whole driveline referred to the wheel DOF [kg m²]."""
-    import numpy as np
-
-    from jaxclunk.solve import rigid_twist_basis
-
-    m = scenario.model
-    rho = np.asarray(rigid_twist_basis(m)[0])
-    w = m.dof_index(scenario.wheel_node)
-    return float(rho @ (np.asarray(m.inertia_vector()) * rho)) / rho[w] ** 2
-
-
 def response(scenario, sol) -> dict:
     """The response numbers of the module docstring (None where the horizon is too short)."""
     import numpy as np
+
+    from jaxclunk import equivalent_inertia
 
     t, v, dec = deceleration(scenario, sol)
     b = scenario.brake
@@ -123,7 +113,7 @@ def response(scenario, sol) -> dict:
         return float(t[idx[0]]) if idx.size else None
 
     d_pre = mean_over(t_rel - PRE_WINDOW, t_rel)
-    tap_dec = float(b.tap_level) * float(scenario.rolling_radius) / equivalent_inertia(scenario)
+    tap_dec = float(b.tap_level) * float(scenario.rolling_radius) / equivalent_inertia(scenario)  # J_eq at the wheel
     lag = None
     if d_pre is not None:
         t50 = first_after(t_rel, dec <= d_pre - 0.5 * tap_dec)

@@ -28,10 +28,11 @@ nominal parameters; the vehicle response is not chaotic): after the tip-out the 
 90 % of the deceleration change and the centroid lag of the wheel (axle) torque; after
 the release the time to 90 % of the rigid-body acceleration change.
 
-Exact check: the chosen designs (the spec's, the (b) design with the least expected clunk,
-the optimised shape) are solved with the exact law (`jaxclunk.measure(s, "exact")`) over
-the same K replicates; each passes when its smoothed and exact ensemble means differ by
-at most 2 standard errors of the difference (`agrees`).
+Exact check: the chosen designs (the spec's, the optimised shape, and the knee of (b): the
+linear release with the least expected clunk that still clunks) are solved with the exact
+law (`jaxclunk.measure(s, "exact")`) over the same K replicates; each passes when its
+smoothed and exact ensemble means differ by at most 2 standard errors of the difference
+(`agrees`).
 
 Writes into `--out` (default out/tradeoff): `tradeoff.csv` / `.md` (one row per design:
 parameter values, response metrics, expected clunk ± s.e. smoothed and, where checked,
@@ -74,6 +75,8 @@ LEVEL_SUM = 1.5  # Σλ of the linear ramp: the response constraint
 KNOT_SCALE = 0.05  # relative jitter of the knots in the smoothed gradient
 ENERGY_FLOOR = 1e-9  # J: below it a clunk total counts as none (an impact at ~50 µm/s)
 STEP = 0.15  # projected-gradient step, as a fraction of the level range per unit normalised gradient
+
+FAMILY_LABELS = {"a": "tip-out duration", "b": "linear release", "c": "shaped release"}
 
 RESPONSE = (
     ("tip_out_deceleration_delay", "tip-out: time to 90 % of the deceleration change [s]"),
@@ -178,9 +181,12 @@ def optimise_shape(base, duration: float, iterations: int, samples: int, seed: i
     """Projected gradient descent of the expected clunk over the three release levels at the
     release `duration` [s], from the linear ramp. Each step's gradient: the zeroth-order
     smoothed sensitivity, joint design, jittering the knots (`KNOT_SCALE`) and the uncertain
-    parameters (Gaussian, σ = half-width/√3, the uniform jitter's standard deviation).
-    The step is normalised: STEP × g / max|g| (the gradient's scale, in J per unit level,
-    says little across iterations of a chaotic metric). Returns (levels, history)."""
+    parameters (Gaussian, σ = half-width/√3, the uniform jitter's standard deviation); its
+    intercept estimates the expected clunk there. The step is normalised and shrinks,
+    STEP / √(1 + iteration) × g / max|g| (the gradient's scale, in J per unit level, says
+    little across iterations of a chaotic metric). Returns (levels, history): the iterate
+    with the least estimated expected clunk (the ensemble of `main` rates it afresh, on
+    draws of its own, so the choice among noisy estimates biases no reported number)."""
     import numpy as np
 
     import jaxclunk as jc
@@ -202,9 +208,12 @@ def optimise_shape(base, duration: float, iterations: int, samples: int, seed: i
         print(f"shape iteration {it}: levels {np.round(lam, 3).tolist()}, E[clunk] ≈ {value:.3g} J, "
               f"∂/∂λ = {np.round(g, 3).tolist()} ± {np.round(se, 3).tolist()} J, {history[-1]['seconds']:.0f} s",
               flush=True)
-        step = STEP * g / max(float(np.max(np.abs(g))), 1e-300)
+        step = STEP / math.sqrt(1 + it) * g / max(float(np.max(np.abs(g))), 1e-300)
         lam = project(lam - step)
-    return lam, history
+    if not history:
+        return lam, history
+    best = min(history, key=lambda h: h["expected_clunk_J"])
+    return np.array(best["levels"]), history
 
 
 # --- exact check ---------------------------------------------------------------------------
@@ -285,8 +294,7 @@ def plot(out: Path, records: list[dict], base, title: str) -> list[str]:
             y = np.array([r["clunk_smoothed_J"] for r in rs])
             e = np.array([r["clunk_smoothed_se_J"] for r in rs])
             ax.errorbar(x, y, yerr=e, fmt=marker + "-" if fam != "c" else marker, color=color,
-                        ms=8 if fam == "c" else 5, capsize=3, label={"a": "tip-out duration", "b": "linear release", "c": "shaped release"}[fam]
-                        + " (smoothed, ± s.e.)")
+                        ms=8 if fam == "c" else 5, capsize=3, label=FAMILY_LABELS[fam] + " (smoothed, ± s.e.)")
             for r in rs:
                 ax.annotate(f"{r[label_key]:g} s", (r[key], r["clunk_smoothed_J"]), textcoords="offset points",
                             xytext=(4, 4), fontsize=7, color=color)
@@ -323,11 +331,11 @@ def plot(out: Path, records: list[dict], base, title: str) -> list[str]:
 # --- command line --------------------------------------------------------------------------
 def parser():
     p = common.parser("tradeoff", __doc__, DEFAULT_OUT,
-                      quick="tip-outs 0.1, 0.2 s and releases 0.02, 0.1 s, K = 4, one shape iteration")
+                      quick="tip-outs 0.1, 0.2 s and releases 0.02, 0.1 s, K = 4, two shape iterations")
     p.add_argument("--replicates", type=int, default=None, help="K jittered replicates per design (default 16; 4 "
                    "with --quick)")
     p.add_argument("--iterations", type=int, default=None,
-                   help="projected-gradient iterations of the shape (default 3; 1 with --quick)")
+                   help="projected-gradient iterations of the shape (default 6; 2 with --quick)")
     p.add_argument("--gradient-samples", type=int, default=None,
                    help="joint smoothing samples per gradient (default 32; 12 with --quick)")
     p.add_argument("--shape-duration", type=common.positive, default=SPEC_RELEASE,
@@ -339,7 +347,7 @@ def parser():
 def main(argv: list[str] | None = None) -> int:
     import numpy as np
 
-    args = common.resolve(parser().parse_args(argv), replicates=(16, 4), iterations=(3, 1),
+    args = common.resolve(parser().parse_args(argv), replicates=(16, 4), iterations=(6, 2),
                           gradient_samples=(32, 12))
     if args.replicates < 2:
         raise SystemExit("tradeoff: --replicates must be at least 2 (a standard error needs two)")
@@ -382,10 +390,12 @@ def main(argv: list[str] | None = None) -> int:
                         "clunk_smoothed_se_J": se, "replicates": args.replicates})
     t_resp = time.perf_counter() - t0
 
-    # exact check of the chosen designs
-    rel = [r for r in records if r["family"] == "b" or r is records[designs.index(spec)]]
-    best_b = min(rel, key=lambda r: r["clunk_smoothed_J"])
-    chosen = [records[designs.index(spec)], best_b, records[-1]]
+    # exact check of the chosen designs: the spec's, the shape, and the knee of the linear
+    # releases (the least expected clunk that is still clunk: slower ones have none)
+    spec_rec = records[designs.index(spec)]
+    rel = [r for r in records if (r["family"] == "b" or r is spec_rec) and r["clunk_smoothed_J"] > ENERGY_FLOOR]
+    knee = min(rel, key=lambda r: r["clunk_smoothed_J"]) if rel else spec_rec
+    chosen = [spec_rec, knee, records[-1]]
     chosen = [c for i, c in enumerate(chosen) if all(c is not o for o in chosen[:i])]
     t0 = time.perf_counter()
     claims = []
@@ -403,16 +413,42 @@ def main(argv: list[str] | None = None) -> int:
         print(f"exact {r['label']}: {claims[-1]['numbers']}", flush=True)
     t_exact = time.perf_counter() - t0
 
-    lags = [r["tip_out_wheel_torque_lag"] for r in sorted((r for r in records if r["family"] == "a"),
-                                                          key=lambda r: r["throttle_tip_out_duration"])]
-    delays = [r["release_acceleration_delay"] for r in sorted((r for r in records if r["family"] == "b"),
+    tip = sorted((r for r in records if r["family"] == "a"), key=lambda r: r["throttle_tip_out_duration"])
+    decel = [r["tip_out_deceleration_delay"] for r in tip]
+    lags = [r["tip_out_wheel_torque_lag"] for r in tip if r["throttle_tip_out_duration"] >= 0.1]
+    delays = [r["release_acceleration_delay"] for r in sorted((r for r in records if r["family"] == "b"
+                                                               or r is spec_rec),
                                                               key=lambda r: r["brake_release_duration"])]
-    claims.append({"claim": "response: the wheel-torque lag grows with the tip-out duration",
+    claims.append({"claim": "response: the deceleration delay after the tip-out grows with its duration",
+                   "numbers": ", ".join("none" if v is None else f"{v:.3g} s" for v in decel),
+                   "agrees": common.yes(None not in decel and all(np.diff(decel) > 0))})
+    claims.append({"claim": "response: the wheel-torque lag grows with the tip-out duration from 0.1 s (faster "
+                            "ramps end within the tap's own axle-torque transient)",
                    "numbers": ", ".join(f"{v:.3g} s" for v in lags),
                    "agrees": common.yes(all(np.diff(lags) > 0))})
     claims.append({"claim": "response: the acceleration delay after the release grows with its duration",
                    "numbers": ", ".join("none" if v is None else f"{v:.3g} s" for v in delays),
                    "agrees": common.yes(None not in delays and all(np.diff(delays) > 0))})
+    slow_tip, fast_tip = tip[-1], tip[0]
+    z_tip = (fast_tip["clunk_smoothed_J"] - slow_tip["clunk_smoothed_J"]) / math.hypot(
+        fast_tip["clunk_smoothed_se_J"], slow_tip["clunk_smoothed_se_J"])
+    claims.append({"claim": "the paper: a slower tip-out attenuates the clunk (expected clunk of the slowest tip-out "
+                            "more than 2 s.e. below that of the fastest)",
+                   "numbers": f"{slow_tip['label']}: {slow_tip['clunk_smoothed_J']:.4g} ± "
+                              f"{slow_tip['clunk_smoothed_se_J']:.2g} J, {fast_tip['label']}: "
+                              f"{fast_tip['clunk_smoothed_J']:.4g} ± {fast_tip['clunk_smoothed_se_J']:.2g} J "
+                              f"({z_tip:.1f} s.e.)",
+                   "agrees": common.yes(z_tip > 2)})
+    lin_b = sorted((r for r in records if r["family"] == "b" or r is spec_rec),
+                   key=lambda r: r["brake_release_duration"])
+    clunk_b = [r["clunk_smoothed_J"] for r in lin_b]
+    claims.append({"claim": "the paper: a slower brake release attenuates the clunk (expected clunk non-increasing "
+                            "within 2 s.e.)",
+                   "numbers": ", ".join(f"{r['brake_release_duration']:g} s: {r['clunk_smoothed_J']:.3g} ± "
+                                        f"{r['clunk_smoothed_se_J']:.2g} J" for r in lin_b),
+                   "agrees": common.yes(all(
+                       b <= a + 2 * math.hypot(ra["clunk_smoothed_se_J"], rb["clunk_smoothed_se_J"])
+                       for a, b, ra, rb in zip(clunk_b, clunk_b[1:], lin_b, lin_b[1:])))})
     lin = next(r for r in records if r["family"] != "c" and r["brake_release_duration"] == args.shape_duration
                and r["throttle_tip_out_duration"] == SPEC_TIP_OUT)
     sh = records[-1]

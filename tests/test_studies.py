@@ -262,3 +262,32 @@ def test_roughness_rejects_bad_arguments():
                  ["--honesty", "3", "--params", "brake_tap_level"]):
         with pytest.raises(SystemExit):
             roughness.main(argv)
+
+
+@pytest.mark.slow  # 150 s: the script's own run (a one-step shape optimisation, 4 designs x K = 4 smoothed
+# replicates, 3 x 4 exact solves); the response metrics are checked in the default run by test_response
+def test_tradeoff_study(tmp_path):
+    rows, md = _run_quick("tradeoff", tmp_path, ("pareto", "shape"))
+    by = {r["label"]: r for r in rows}
+    assert {"tip-out 0.1 s", "tip-out 0.2 s", "release 0.1 s", "release 0.02 s shaped"} <= set(by)
+    assert _finite_cells(rows, skip=("clunk_exact_J", "clunk_exact_se_J")) > 40
+    # the cost: a slower tip-out lags the wheel torque, a slower release the vehicle's acceleration
+    lags = [float(by[f"tip-out {d} s"]["tip_out_wheel_torque_lag"]) for d in (0.1, 0.2)]
+    assert lags[0] < lags[1]
+    fast, slow = (float(by[k]["release_acceleration_delay"]) for k in ("tip-out 0.2 s", "release 0.1 s"))
+    assert 0 < fast < 0.03 and slow > fast + 0.05
+    # ... and the gain: the spec's release clunks, the 0.1 s one does not
+    assert float(by["tip-out 0.2 s"]["clunk_smoothed_J"]) > 0.1 > float(by["release 0.1 s"]["clunk_smoothed_J"])
+    # the exact law over the same replicates confirms every chosen design within 2 s.e.
+    checked = [r for r in rows if r["exact_agrees"] != "none"]
+    assert len(checked) >= 2 and all(r["exact_agrees"] == "yes" for r in checked), checked
+    for r in checked:
+        diff = abs(float(r["clunk_smoothed_J"]) - float(r["clunk_exact_J"]))
+        assert diff <= 2 * math.hypot(float(r["clunk_smoothed_se_J"]), float(r["clunk_exact_se_J"])) + 1e-9
+    assert "## Shape optimisation" in md
+
+
+def test_tradeoff_rejects_bad_arguments():
+    for argv in (["--replicates", "1"], ["--shape-duration", "0"], ["--iterations", "-1"]):
+        with pytest.raises(SystemExit):
+            _load("tradeoff").main(argv)
