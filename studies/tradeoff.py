@@ -267,6 +267,36 @@ def write_tables(out: Path, records: list[dict], claims: list[dict], note: str, 
     return common.write_tables(out, "tradeoff", records, md, fields)
 
 
+def pareto_front(records: list[dict], key: str) -> list[dict]:
+    """The non-dominated designs in (response `key`, expected clunk), both to be small, in
+    order of the response: each has less expected clunk than every faster design."""
+    front, best = [], math.inf
+    for r in sorted(records, key=lambda r: (r[key], r["clunk_smoothed_J"])):
+        if r["clunk_smoothed_J"] < best:
+            front.append(r)
+            best = r["clunk_smoothed_J"]
+    return front
+
+
+def load_records(out: Path) -> tuple[list[dict], str]:
+    """The design rows of `out`/tradeoff.csv (numbers as floats, 'none' as None) and the
+    figure title stored in `out`/title.txt, for --replot."""
+    import csv
+
+    def cell(v):
+        if v == "none":
+            return None
+        try:
+            return float(v)
+        except ValueError:
+            return v
+
+    with open(out / "tradeoff.csv", newline="") as fh:
+        records = [{k: (v if k in ("family", "label", "exact_agrees") else cell(v)) for k, v in row.items()}
+                   for row in csv.DictReader(fh)]
+    return records, (out / "title.txt").read_text().strip()
+
+
 def plot(out: Path, records: list[dict], base, title: str) -> list[str]:
     import jax
     import numpy as np
@@ -287,7 +317,7 @@ def plot(out: Path, records: list[dict], base, title: str) -> list[str]:
         for fam, marker, color in (("a", "o", "C0"), ("b", "s", "C1"), ("c", "*", "C3")):
             if fam not in fams:
                 continue
-            rs = sorted((r for r in records if r["family"] == fam and r[key] is not None), key=lambda r: r[key])
+            rs = sorted((r for r in records if r["family"] == fam and r[key] is not None), key=lambda r: r[label_key])
             if not rs:
                 continue
             x = np.array([r[key] for r in rs])
@@ -301,6 +331,9 @@ def plot(out: Path, records: list[dict], base, title: str) -> list[str]:
                 if r.get("clunk_exact_J") is not None:
                     ax.errorbar([r[key]], [r["clunk_exact_J"]], yerr=[r["clunk_exact_se_J"]], fmt="x", color="k",
                                 capsize=3, label=None)
+        front = pareto_front([r for r in records if r["family"] in fams and r[key] is not None], key)
+        ax.step([r[key] for r in front], [r["clunk_smoothed_J"] for r in front], where="post", color="0.6", lw=4,
+                alpha=0.35, zorder=0, label="Pareto front (non-dominated designs)")
         ax.plot([], [], "kx", label="exact law (± s.e.), chosen designs")
         ax.set_xlabel(xlabel)
         ax.set_ylabel("expected clunk: transmission + final-drive impact energy [J]")
@@ -315,10 +348,11 @@ def plot(out: Path, records: list[dict], base, title: str) -> list[str]:
     t_rel = float(base.brake.release_time)
     t = np.linspace(t_rel - 0.02, t_rel + 0.25, 1000)
     for r in records:
-        if r["family"] in ("b", "c"):
+        if r["family"] in ("b", "c") or (r["family"] == "a" and r["throttle_tip_out_duration"] == SPEC_TIP_OUT):
             s = scenario_of(base, r)
+            label = r["label"] if r["family"] != "a" else f"release {r['brake_release_duration']:g} s (spec)"
             ax.plot(t - t_rel, np.asarray(jax.vmap(s.brake)(t)), lw=2.0 if r["family"] == "c" else 0.9,
-                    ls="-" if r["family"] == "c" else "--", label=r["label"])
+                    ls="-" if r["family"] == "c" else "--", label=label)
     ax.set_xlabel("time from the release start [s]")
     ax.set_ylabel("total brake torque [N m]")
     ax.set_title("Brake release: linear ramps and the optimised shape", fontsize=10)
@@ -341,6 +375,8 @@ def parser():
     p.add_argument("--shape-duration", type=common.positive, default=SPEC_RELEASE,
                    help=f"release duration of the shaped release [s] (default {SPEC_RELEASE:g}, the spec's)")
     p.add_argument("--seed", type=int, default=0, help="seed of the jitter draws (default 0)")
+    p.add_argument("--replot", action="store_true",
+                   help="redraw the figures from the tables already in --out, without solving")
     return p
 
 
@@ -356,6 +392,10 @@ def main(argv: list[str] | None = None) -> int:
     out = common.output_dir(args)
     start = time.perf_counter()
     base = base_scenario(args)
+    if args.replot:
+        records, title = load_records(out)
+        common.report("tradeoff", plot(out, records, base, title), start)
+        return 0
     draws = replicates(base, args.replicates, args.seed)
     tips, releases = ((0.1, SPEC_TIP_OUT), (SPEC_RELEASE, 0.1)) if args.quick else (TIP_OUT, RELEASE)
 
@@ -469,8 +509,9 @@ def main(argv: list[str] | None = None) -> int:
     note = (f"{common.horizon_note(base)}; {held}. Run times: shape optimisation {t_shape:.0f} s, smoothed ensemble "
             f"{t_sweep:.0f} s, response solves {t_resp:.0f} s, exact checks {t_exact:.0f} s.")
     paths = write_tables(out, records, claims, note, history)
-    paths += plot(out, records, base, f"Expected clunk against response on the hill crest ({held})"
-                  + (" [--quick]" if args.quick else ""))
+    title = f"Expected clunk against response on the hill crest ({held})" + (" [--quick]" if args.quick else "")
+    (out / "title.txt").write_text(title + "\n")
+    paths += plot(out, records, base, title)
     common.report("tradeoff", paths, start, claims)
     return 0
 
