@@ -267,6 +267,17 @@ def write_tables(out: Path, records: list[dict], claims: list[dict], note: str, 
     return common.write_tables(out, "tradeoff", records, md, fields)
 
 
+def is_spec(r: dict) -> bool:
+    """The spec's design: tip-out 0.2 s, linear release 0.02 s (listed in family a)."""
+    return (r["family"] == "a" and r["throttle_tip_out_duration"] == SPEC_TIP_OUT
+            and r["brake_release_duration"] == SPEC_RELEASE)
+
+
+def in_family(r: dict, fam: str) -> bool:
+    """r belongs to family `fam`; the spec's design is a member of (a) and of (b)."""
+    return r["family"] == fam or (fam == "b" and is_spec(r))
+
+
 def pareto_front(records: list[dict], key: str) -> list[dict]:
     """The non-dominated designs in (response `key`, expected clunk), both to be small, in
     order of the response: each has less expected clunk than every faster design."""
@@ -317,7 +328,7 @@ def plot(out: Path, records: list[dict], base, title: str) -> list[str]:
         for fam, marker, color in (("a", "o", "C0"), ("b", "s", "C1"), ("c", "*", "C3")):
             if fam not in fams:
                 continue
-            rs = sorted((r for r in records if r["family"] == fam and r[key] is not None), key=lambda r: r[label_key])
+            rs = sorted((r for r in records if in_family(r, fam) and r[key] is not None), key=lambda r: r[label_key])
             if not rs:
                 continue
             x = np.array([r[key] for r in rs])
@@ -331,7 +342,7 @@ def plot(out: Path, records: list[dict], base, title: str) -> list[str]:
                 if r.get("clunk_exact_J") is not None:
                     ax.errorbar([r[key]], [r["clunk_exact_J"]], yerr=[r["clunk_exact_se_J"]], fmt="x", color="k",
                                 capsize=3, label=None)
-        front = pareto_front([r for r in records if r["family"] in fams and r[key] is not None], key)
+        front = pareto_front([r for r in records if any(in_family(r, f) for f in fams) and r[key] is not None], key)
         ax.step([r[key] for r in front], [r["clunk_smoothed_J"] for r in front], where="post", color="0.6", lw=4,
                 alpha=0.35, zorder=0, label="Pareto front (non-dominated designs)")
         ax.plot([], [], "kx", label="exact law (± s.e.), chosen designs")
@@ -433,7 +444,7 @@ def main(argv: list[str] | None = None) -> int:
     # exact check of the chosen designs: the spec's, the shape, and the knee of the linear
     # releases (the least expected clunk that is still clunk: slower ones have none)
     spec_rec = records[designs.index(spec)]
-    rel = [r for r in records if (r["family"] == "b" or r is spec_rec) and r["clunk_smoothed_J"] > ENERGY_FLOOR]
+    rel = [r for r in records if in_family(r, "b") and r["clunk_smoothed_J"] > ENERGY_FLOOR]
     knee = min(rel, key=lambda r: r["clunk_smoothed_J"]) if rel else spec_rec
     chosen = [spec_rec, knee, records[-1]]
     chosen = [c for i, c in enumerate(chosen) if all(c is not o for o in chosen[:i])]
@@ -456,9 +467,8 @@ def main(argv: list[str] | None = None) -> int:
     tip = sorted((r for r in records if r["family"] == "a"), key=lambda r: r["throttle_tip_out_duration"])
     decel = [r["tip_out_deceleration_delay"] for r in tip]
     lags = [r["tip_out_wheel_torque_lag"] for r in tip if r["throttle_tip_out_duration"] >= 0.1]
-    delays = [r["release_acceleration_delay"] for r in sorted((r for r in records if r["family"] == "b"
-                                                               or r is spec_rec),
-                                                              key=lambda r: r["brake_release_duration"])]
+    lin_b = sorted((r for r in records if in_family(r, "b")), key=lambda r: r["brake_release_duration"])
+    delays = [r["release_acceleration_delay"] for r in lin_b]
     claims.append({"claim": "response: the deceleration delay after the tip-out grows with its duration",
                    "numbers": ", ".join("none" if v is None else f"{v:.3g} s" for v in decel),
                    "agrees": common.yes(None not in decel and all(np.diff(decel) > 0))})
@@ -479,8 +489,6 @@ def main(argv: list[str] | None = None) -> int:
                               f"{fast_tip['clunk_smoothed_J']:.4g} ± {fast_tip['clunk_smoothed_se_J']:.2g} J "
                               f"({z_tip:.1f} s.e.)",
                    "agrees": common.yes(z_tip > 2)})
-    lin_b = sorted((r for r in records if r["family"] == "b" or r is spec_rec),
-                   key=lambda r: r["brake_release_duration"])
     clunk_b = [r["clunk_smoothed_J"] for r in lin_b]
     claims.append({"claim": "the paper: a slower brake release attenuates the clunk (expected clunk non-increasing "
                             "within 2 s.e.)",
@@ -502,6 +510,18 @@ def main(argv: list[str] | None = None) -> int:
                               f"{lin['release_acceleration_delay']:.3g} s",
                    "agrees": common.yes(z > 2 and sh["release_acceleration_delay"]
                                         <= lin["release_acceleration_delay"] + 1e-3)})
+
+    # does the shape beat the linear releases' trade-off? Their front, linear between the
+    # designs, read at the shape's response delay
+    xs = [r["release_acceleration_delay"] for r in lin_b]
+    if None not in xs and sh["release_acceleration_delay"] is not None:
+        front_at = float(np.interp(sh["release_acceleration_delay"], xs, [r["clunk_smoothed_J"] for r in lin_b]))
+        below = sh["clunk_smoothed_J"] + 2 * sh["clunk_smoothed_se_J"] < front_at
+        claims.append({"claim": "the shaped release lies below the linear releases' trade-off (their expected clunk, "
+                                "linear between the designs, at the shape's release delay)",
+                       "numbers": f"shape {sh['clunk_smoothed_J']:.4g} ± {sh['clunk_smoothed_se_J']:.2g} J at "
+                                  f"{sh['release_acceleration_delay']:.3g} s; linear releases there {front_at:.4g} J",
+                       "agrees": common.yes(below)})
 
     held = (f"D = {common.HIGH_DRAG:g} N m s/rad, tap {float(base.brake.tap_level):g} N m, "
             f"tip-out {SPEC_TIP_OUT:g} s / release {SPEC_RELEASE:g} s unless varied; "
