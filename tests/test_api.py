@@ -27,6 +27,10 @@ PUBLIC = {
     "Smoothing": "sensitivity.smoothing", "gradient": "sensitivity.derivatives",
     "gradients": "sensitivity.derivatives", "sensitivity_map": "sensitivity.maps",
     "sobol_indices": "sensitivity.sobol", "optimise": "sensitivity.design",
+    "shaped_release": "scenario.crest", "response_metrics": "metrics.response",
+    "time_to_fraction": "metrics.response", "centroid_lag": "metrics.response",
+    "vehicle_acceleration": "metrics.response", "axle_torque": "metrics.response",
+    "equivalent_inertia": "metrics.response",
 }
 
 

@@ -141,3 +141,18 @@ def test_response_metrics_on_the_short_crest():
     assert out[0.02]["tip_out_wheel_torque_lag"] == pytest.approx(out[0.06]["tip_out_wheel_torque_lag"], abs=1e-6)
     with pytest.raises(ValueError, match="cover"):
         jc.response_metrics(s, ts[ts > 0.5], sim.ys[ts > 0.5])
+
+
+def test_release_levels_are_listed_and_batched():
+    """The levels are in the vocabulary (read, set, validated element-wise in a batch)."""
+    from jaxclunk.scenario.parameters import parameter_names
+
+    s = jc.shaped_release(jc.hill_crest(), [0.75, 0.5, 0.25])
+    names = parameter_names(s)
+    assert [n for n in names if n.startswith("brake_release_level_")] == [
+        "brake_release_level_1", "brake_release_level_2", "brake_release_level_3"]
+    assert not any(n.startswith("brake_release_level_") for n in parameter_names(jc.hill_crest()))
+    batch = jc.set_parameters(s, {"brake_release_level_1": [0.6, 0.7]})
+    assert jc.get_parameter(batch, "brake_release_level_1").shape == (2,)
+    with pytest.raises(ValueError, match="brake_release_level_1"):
+        jc.set_parameters(s, {"brake_release_level_1": [0.6, 1.7]})
