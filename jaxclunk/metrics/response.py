@@ -17,7 +17,7 @@ states `ys`, e.g. `jaxclunk.simulate(scenario, ts)` or the dense output of
   of the normalised change: the first moment of the response, τ for a first-order lag
   1 − e^{−t/τ}, D/2 for a ramp of duration D. An integral, so the shuffle ringing (7 Hz)
   of the wheel torque averages out where a threshold crossing would jump between cycles;
-- `response_metrics`: the four numbers of the hill crest (below).
+- `response_metrics`: the three numbers of the hill crest (below).
 
 Windows on the hill crest (docs/model.md §6). The tip-out (throttle 10 → 5 % over
 4.0–4.2 s) and the brake tap (0 → 1500 N m over 4.0–4.1 s) start together, and the brake
