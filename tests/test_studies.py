@@ -264,7 +264,7 @@ def test_roughness_rejects_bad_arguments():
             roughness.main(argv)
 
 
-@pytest.mark.slow  # 150 s: the script's own run (a one-step shape optimisation, 4 designs x K = 4 smoothed
+@pytest.mark.slow  # 190 s: the script's own run (a two-step shape optimisation, 5 designs x K = 4 smoothed
 # replicates, 3 x 4 exact solves); the response metrics are checked in the default run by test_response
 def test_tradeoff_study(tmp_path):
     rows, md = _run_quick("tradeoff", tmp_path, ("pareto", "shape"))
