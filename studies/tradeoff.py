@@ -19,9 +19,9 @@ designs are compared:
 Clunk: the total impact energy of the transmission and final-drive meshes [J] (§7). It
 is a chaotic function of the parameters after the release, so a design is rated only by
 its ensemble mean ± standard error over K replicates that jitter the uncertain parameters
-(`JITTER`, uniform ± the relative half-width, a Latin hypercube of `--seed`), the same
-K draws for every design (common random numbers), smoothed law (ε = 1 nm), one
-`jaxclunk.sweep` of every design and replicate.
+(`JITTERED`, uniform on their tolerance bands `jaxclunk.tolerance_bands`, drawn by `--seed`),
+the same K draws for every design (common random numbers), smoothed law (ε = 1 nm): one
+`jaxclunk.sweep(..., replicates=K, jitter=...)` ensemble of every design.
 
 Response (`jaxclunk.metrics.response`, from a dense smoothed solve of each design at the
 nominal parameters; the vehicle response is not chaotic): after the tip-out the time to
@@ -56,14 +56,9 @@ DEFAULT_OUT = "out/tradeoff"
 MESHES = ("transmission", "final_drive")
 CLUNK = tuple(f"{m}.impact_energy" for m in MESHES)
 
-#: The uncertain parameters and their relative half-widths [-]: the ensemble jitter.
-JITTER = {
-    "lash_transmission": 0.10,
-    "lash_final_drive": 0.10,
-    "turbine_drag": 0.10,
-    "road_load": 0.20,
-    "initial_speed": 0.02,
-}
+#: The main uncertain parameters, jittered over their tolerance bands (`jaxclunk.tolerance_bands`:
+#: lashes ± 25 %, turbine drag ± 20 %, road load ± 20 %, initial speed ± 0.5 m/s).
+JITTERED = ("lash_transmission", "lash_final_drive", "turbine_drag", "road_load", "initial_speed")
 
 TIP_OUT = (0.05, 0.1, 0.2, 0.3, 0.4)  # s; the release at 4.48 s bounds the window
 RELEASE = (0.01, 0.02, 0.05, 0.1, 0.2)  # s
@@ -102,31 +97,26 @@ def design(family: str, tip: float, release: float, levels=LINEAR) -> dict:
 DESIGN_PARAMS = ("throttle_tip_out_duration", "brake_release_duration", *LEVELS)
 
 
-def replicates(base, k: int, seed: int):
-    """[k, len(JITTER)] the jittered values of the uncertain parameters (a Latin hypercube,
-    uniform within ± the half-width of each nominal value): the common random numbers."""
-    import numpy as np
-    from scipy.stats import qmc
-
+def jitter(base) -> dict:
+    """{name: half-width [its unit]} of the ensemble: the tolerance bands of `JITTERED`."""
     import jaxclunk as jc
 
-    unit = qmc.LatinHypercube(len(JITTER), seed=seed).random(k)
-    nominal = np.array([float(jc.get_parameter(base, n)) for n in JITTER])
-    half = np.array(list(JITTER.values()))
-    return nominal * (1.0 + half * (2.0 * unit - 1.0))
+    return jc.tolerance_bands(base, JITTERED)
 
 
-def ensemble_clunk(base, designs: list[dict], draws):
-    """Smoothed clunk of every design x replicate in one sweep: [n_designs, K] totals [J]."""
+def ensemble_clunk(base, designs: list[dict], k: int, seed: int):
+    """Smoothed clunk of every design x replicate, one `jaxclunk.sweep` ensemble (uniform on the
+    bands, the same draws in every design): ([n_designs, K] totals [J], [n_designs, K,
+    len(JITTERED)] the replicates' jittered values, the SweepResult)."""
     import numpy as np
 
     import jaxclunk as jc
 
-    k = draws.shape[0]
-    rows = [[d[p] for p in DESIGN_PARAMS] + list(draws[j]) for d in designs for j in range(k)]
-    res = jc.sweep(base, jc.Variants((*DESIGN_PARAMS, *JITTER), np.array(rows)))
-    total = sum(np.asarray(res.metrics[m]) for m in CLUNK).reshape(len(designs), k)
-    return total, res
+    cells = jc.Variants(DESIGN_PARAMS, np.array([[d[p] for p in DESIGN_PARAMS] for d in designs]))
+    res = jc.sweep(base, cells, replicates=k, jitter=jitter(base), seed=seed)
+    total = sum(res.metric_grid(m) for m in CLUNK)
+    draws = np.stack([res.parameter_grid(n) for n in JITTERED], axis=-1)
+    return total, draws, res
 
 
 def mean_se(x):
@@ -193,11 +183,13 @@ def optimise_shape(base, duration: float, iterations: int, samples: int, seed: i
 
     lam = np.array(LINEAR)
     history = []
-    scale = {**{n: KNOT_SCALE for n in LEVELS}, **{n: h / math.sqrt(3) for n, h in JITTER.items()}}
+    bands = jitter(base)
+    scale = {**{n: KNOT_SCALE for n in LEVELS},
+             **{n: h / math.sqrt(3) / abs(float(jc.get_parameter(base, n))) for n, h in bands.items()}}
     for it in range(iterations):
         s = scenario_of(base, design("c", SPEC_TIP_OUT, duration, lam))
         t0 = time.perf_counter()
-        sens = jc.gradient(s, list(CLUNK), [*LEVELS, *JITTER], epsilon=None,
+        sens = jc.gradient(s, list(CLUNK), [*LEVELS, *JITTERED], epsilon=None,
                            smoothing=jc.Smoothing(scale=scale, design="joint", samples=samples, seed=seed + it))
         g = sum(np.asarray(sens[m].gradient[0, :3]) for m in CLUNK)
         se = np.sqrt(sum(np.asarray(sens[m].standard_error[0, :3]) ** 2 for m in CLUNK))
@@ -218,7 +210,8 @@ def optimise_shape(base, duration: float, iterations: int, samples: int, seed: i
 
 # --- exact check ---------------------------------------------------------------------------
 def exact_clunk(base, d: dict, draws, sample_dt: float):
-    """Exact-law clunk totals [J] of design `d` over the replicates `draws`."""
+    """Exact-law clunk totals [J] of design `d` over its replicates `draws` [K, len(JITTERED)]
+    (the jittered values the smoothed ensemble solved)."""
     import numpy as np
 
     import jaxclunk as jc
@@ -226,7 +219,7 @@ def exact_clunk(base, d: dict, draws, sample_dt: float):
     s = scenario_of(base, d)
     out = []
     for row in draws:
-        _, metrics = jc.measure(jc.set_parameters(s, dict(zip(JITTER, row))), "exact", sample_dt=sample_dt)
+        _, metrics = jc.measure(jc.set_parameters(s, dict(zip(JITTERED, row))), "exact", sample_dt=sample_dt)
         out.append(sum(metrics["meshes"][m]["impact_energy"] for m in MESHES))
     return np.array(out)
 
@@ -243,7 +236,7 @@ def agrees(r: dict) -> bool:
 
 
 # --- outputs -------------------------------------------------------------------------------
-def write_tables(out: Path, records: list[dict], claims: list[dict], note: str, history) -> list[str]:
+def write_tables(out: Path, records: list[dict], claims: list[dict], note: str, history, bands: dict) -> list[str]:
     fields = ["family", "label", *DESIGN_PARAMS, *(k for k, _ in RESPONSE), "clunk_smoothed_J",
               "clunk_smoothed_se_J", "clunk_exact_J", "clunk_exact_se_J", "difference_J", "difference_se_J",
               "exact_agrees", "replicates"]
@@ -253,7 +246,8 @@ def write_tables(out: Path, records: list[dict], claims: list[dict], note: str, 
             ("clunk_smoothed_J", "E[clunk] smoothed [J]"), ("clunk_smoothed_se_J", "± s.e."),
             ("clunk_exact_J", "E[clunk] exact [J]"), ("clunk_exact_se_J", "± s.e."), ("exact_agrees", "exact agrees")]
     md = ["# Clunk against response", "", note, "",
-          f"Jitter (uniform, relative half-width): {', '.join(f'{k} ±{v:.0%}' for k, v in JITTER.items())}; "
+          f"Jitter (uniform on the tolerance bands, half-widths): {', '.join(f'{k} ±{v:g}' for k, v in bands.items())}"
+          f" (SI units); "
           f"K = {records[0]['replicates']} replicates, the same draws for every design.", "",
           *common.markdown_table([c for _, c in cols], [[r.get(k) for k, _ in cols] for r in records]), "",
           "## Shape optimisation", "",
@@ -407,7 +401,6 @@ def main(argv: list[str] | None = None) -> int:
         records, title = load_records(out)
         common.report("tradeoff", plot(out, records, base, title), start)
         return 0
-    draws = replicates(base, args.replicates, args.seed)
     tips, releases = ((0.1, SPEC_TIP_OUT), (SPEC_RELEASE, 0.1)) if args.quick else (TIP_OUT, RELEASE)
 
     t0 = time.perf_counter()
@@ -427,7 +420,7 @@ def main(argv: list[str] | None = None) -> int:
                 and d["brake_release_duration"] == SPEC_RELEASE and d["family"] == "a")
 
     t0 = time.perf_counter()
-    totals, res = ensemble_clunk(base, designs, draws)
+    totals, draws, res = ensemble_clunk(base, designs, args.replicates, args.seed)
     t_sweep = time.perf_counter() - t0
     print(f"smoothed ensemble: {len(designs)} designs x {args.replicates} replicates in {t_sweep:.0f} s "
           f"({res.n_failed} failed)", flush=True)
@@ -452,7 +445,7 @@ def main(argv: list[str] | None = None) -> int:
     claims = []
     for r in chosen:
         i = records.index(r)
-        ex = exact_clunk(base, r, draws, min(1e-3, 10 * args.sample_dt))
+        ex = exact_clunk(base, r, draws[i], min(1e-3, 10 * args.sample_dt))
         r["clunk_exact_J"], r["clunk_exact_se_J"] = mean_se(ex)
         r["difference_J"], r["difference_se_J"] = mean_se(totals[i] - ex)
         r["exact_agrees"] = common.yes(agrees(r))
@@ -528,7 +521,7 @@ def main(argv: list[str] | None = None) -> int:
             f"K = {args.replicates} replicates")
     note = (f"{common.horizon_note(base)}; {held}. Run times: shape optimisation {t_shape:.0f} s, smoothed ensemble "
             f"{t_sweep:.0f} s, response solves {t_resp:.0f} s, exact checks {t_exact:.0f} s.")
-    paths = write_tables(out, records, claims, note, history)
+    paths = write_tables(out, records, claims, note, history, jitter(base))
     title = f"Expected clunk against response on the hill crest ({held})" + (" [--quick]" if args.quick else "")
     (out / "title.txt").write_text(title + "\n")
     paths += plot(out, records, base, title)
