@@ -412,8 +412,9 @@ def main(argv: list[str] | None = None) -> int:
     designs.append(design("b", SPEC_TIP_OUT, args.shape_duration))  # the shape's linear counterpart (deduplicated)
     designs.append(design("c", SPEC_TIP_OUT, args.shape_duration, levels))
     unique = []
-    for d in designs:  # (b)'s spec release is (a)'s spec tip-out: one design
-        if not any(all(d[p] == u[p] for p in DESIGN_PARAMS) for u in unique):
+    for d in designs:  # (b)'s spec release is (a)'s spec tip-out: one design; the shape stays (c) even
+        # where the optimisation kept the linear levels
+        if d["family"] == "c" or not any(all(d[p] == u[p] for p in DESIGN_PARAMS) for u in unique):
             unique.append(d)
     designs = unique
     spec = next(d for d in designs if d["throttle_tip_out_duration"] == SPEC_TIP_OUT
@@ -439,7 +440,8 @@ def main(argv: list[str] | None = None) -> int:
     spec_rec = records[designs.index(spec)]
     rel = [r for r in records if in_family(r, "b") and r["clunk_smoothed_J"] > ENERGY_FLOOR]
     knee = min(rel, key=lambda r: r["clunk_smoothed_J"]) if rel else spec_rec
-    chosen = [spec_rec, knee, records[-1]]
+    shaped = next(r for r in records if r["family"] == "c")
+    chosen = [spec_rec, knee, shaped]
     chosen = [c for i, c in enumerate(chosen) if all(c is not o for o in chosen[:i])]
     t0 = time.perf_counter()
     claims = []
@@ -492,7 +494,7 @@ def main(argv: list[str] | None = None) -> int:
                        for a, b, ra, rb in zip(clunk_b, clunk_b[1:], lin_b, lin_b[1:])))})
     lin = next(r for r in records if r["family"] != "c" and r["brake_release_duration"] == args.shape_duration
                and r["throttle_tip_out_duration"] == SPEC_TIP_OUT)
-    sh = records[-1]
+    sh = shaped
     z = (lin["clunk_smoothed_J"] - sh["clunk_smoothed_J"]) / math.hypot(lin["clunk_smoothed_se_J"],
                                                                         sh["clunk_smoothed_se_J"])
     claims.append({"claim": f"the shaped release has less expected clunk than the linear {args.shape_duration:g} s "
