@@ -189,9 +189,8 @@ def print_ensemble(result, metric, threshold) -> None:
     ref = result.statistics(metric)[metric]
     thr = float(ref.mean.flat[ref.reference]) if threshold is None else threshold
     st = result.statistics(metric, thresholds={metric: thr})[metric]
-    jit = ", ".join(f"{n} ± {h}" if isinstance(h, str) else f"{n} ± {h:g}" for n, h in ens.spec.items())
     unit = metric_unit(metric)
-    print(f"ensemble: {ens.replicates} replicates per cell, {ens.distribution} jitter of {jit} "
+    print(f"ensemble: {ens.replicates} replicates per cell, {ens.distribution} jitter of {ens.describe()} "
           f"(common random numbers, seed {ens.seed})")
     print(f"{metric} [{unit}] per cell: mean ± s.e., quantiles 5/50/95 %, P(> {thr:.4g}"
           + (" = the reference cell's mean" if threshold is None else "") + "); "

@@ -88,8 +88,7 @@ def plot_sweep_heatmap(result, metric: str, path, *, chaotic: bool | None = None
         ax.legend(fontsize=8)
     title = f"{metric} over the sweep"
     if ens is not None:
-        jit = ", ".join(f"{n} ± {h}" if isinstance(h, str) else f"{n} ± {h:g}" for n, h in ens.spec.items())
-        title = f"{metric}: mean of {ens.replicates} replicates ({ens.distribution} {jit})"
+        title = f"{metric}: mean of {ens.replicates} replicates ({ens.distribution} {ens.describe()})"
     if held:
         title += f"\nheld at {held}"
     ax.set_title(title, fontsize=9)

@@ -54,6 +54,10 @@ class Ensemble:
             return tuple(self.cells.grid_shape)
         return () if not self.cells.names else (len(self.cells),)
 
+    def describe(self) -> str:
+        """The jitter in words: "name ± h, ..." (h as given: a half-width or "R%")."""
+        return ", ".join(f"{n} ± {h}" if isinstance(h, str) else f"{n} ± {h:g}" for n, h in self.spec.items())
+
     def spec_json(self) -> dict:
         return {"spec": {k: (v if isinstance(v, str) else float(v)) for k, v in self.spec.items()},
                 "distribution": self.distribution, "seed": int(self.seed), "replicates": int(self.replicates)}
