@@ -147,6 +147,9 @@ def sobol_indices(
         bands = tolerance_bands(base, None if bounds is None else list(bounds))
         bounds = {k: (float(get_parameter(base, k)) - h, float(get_parameter(base, k)) + h) for k, h in bands.items()}
     names, lo, hi = check_parameter_bounds(base, bounds)
+    if len(names) < 2:
+        raise ValueError(f"sobol: give at least two parameters, got {list(names)} (one alone explains all of the "
+                         "variance: S1 = ST = 1)")
     metrics = (metrics,) if isinstance(metrics, str) else tuple(metrics)
     known = metric_names(base)
     if not metrics or any(m not in known for m in metrics):
