@@ -171,14 +171,14 @@ def test_ensemble_round_trip_and_heat_map(short, tmp_path):
     from jaxclunk.plot import plot_sweep_heatmap
 
     cells = jc.Variants.grid({"lash_transmission": [1.5e-3, 2.5e-3], "turbine_drag": [1.5, 2.5]})
-    r = jc.sweep(short, cells, replicates=3, jitter={"turbine_drag": "5%"}, chunk=12)
+    r = jc.sweep(short, cells, replicates=2, jitter={"turbine_drag": "5%"})  # 8 lanes, as the CLI test's
     ds = jc.to_xarray(r)
     assert ds["transmission.impact_energy"].dims == ("lash_transmission", "turbine_drag", "replicate")
     np.testing.assert_allclose(ds["jittered.turbine_drag"].values[0, 1], 2.5 * (1 + 0.05 * r.ensemble.noise[:, 0]))
     for name in ("e.nc", "e.zarr"):
         jc.save_sweep(r, tmp_path / name)
         back = jc.load_sweep(tmp_path / name)
-        assert back.shape == r.shape == (2, 2, 3) and back.variants.names == r.variants.names
+        assert back.shape == r.shape == (2, 2, 2) and back.variants.names == r.variants.names
         np.testing.assert_array_equal(back.variants.values, r.variants.values)
         np.testing.assert_array_equal(back.metrics["final_drive.time_in_clearance"],
                                       r.metrics["final_drive.time_in_clearance"])
@@ -192,15 +192,15 @@ def test_cli_ensemble_summary(tmp_path, capsys):
     from jaxclunk.cli import main
 
     out = tmp_path / "e.nc"
-    code = main(["sweep", "--t1", "0.5", "--replicates", "4", "--jitter", "turbine_drag=5%", "--jitter",
+    code = main(["sweep", "--t1", "0.5", "--replicates", "8", "--jitter", "turbine_drag=5%", "--jitter",
                  "lash_transmission=1e-4", "--jitter-dist", "normal", "--threshold", "0.001", "--quiet",
                  "--metric", "transmission.time_in_clearance", "--out", str(out)])
     text = capsys.readouterr().out
     assert code == 0, text
-    assert "ensemble: 4 replicates per cell, normal jitter of turbine_drag ± 5%, lash_transmission ± 0.0001" in text
+    assert "ensemble: 8 replicates per cell, normal jitter of turbine_drag ± 5%, lash_transmission ± 0.0001" in text
     assert "P(> 0.001)" in text and "the scenario's values:" in text
     back = jc.load_sweep(out)
-    assert back.shape == (4,) and back.ensemble.distribution == "normal"
+    assert back.shape == (8,) and back.ensemble.distribution == "normal"
     s = back.statistics("transmission.time_in_clearance")["transmission.time_in_clearance"]
     assert f"{float(s.mean):.4g} ± " in text
 

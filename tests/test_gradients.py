@@ -454,7 +454,8 @@ def test_sobol_indices_of_the_crest_run_as_one_batch(scenario):
     assert list(res.convergence) == [8] and all(r["converged"] == (0 <= r["first_order"] <= r["total"] <= 1)
                                                 for r in res.table())
     assert "unconverged" in res.text() or all(res.converged.ravel())
-    bands = sobol_indices(scenario, ["turbine_drag", "lash_transmission"], ["final_drive.time_in_clearance"], n=4,
+    # over the bands (the same lanes as above: one compiled program for both)
+    bands = sobol_indices(scenario, ["lash_transmission", "turbine_drag"], ["final_drive.time_in_clearance"], n=8,
                           n_resamples=20)
     assert bands.bounds["turbine_drag"] == pytest.approx((1.6, 2.4))  # D = 2 ± its 20 % band
     assert bands.bounds["lash_transmission"] == pytest.approx((1.5e-3, 2.5e-3))  # 2 mm ± 25 %
