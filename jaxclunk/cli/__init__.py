@@ -12,6 +12,7 @@ from . import modes, sensitivity, simulate, sweep
 from .common import (
     Parser,
     UsageError,
+    add_jitter_dist_argument,
     add_solver_argument,
     finite_float,
     nonneg_float,
@@ -77,12 +78,7 @@ def _build_parser() -> Parser:
         "relative to its value in the cell (turbine_drag=5%%); NAME=bands: its tolerance band; "
         "--jitter bands: every parameter's (repeatable)",
     )
-    p.add_argument(
-        "--jitter-dist",
-        choices=["uniform", "normal"],
-        default="uniform",
-        help="distribution of the jitter over its band (default uniform; normal: sigma = H/2, truncated to the band)",
-    )
+    add_jitter_dist_argument(p, "its band")
     p.add_argument(
         "--threshold",
         type=finite_float,
@@ -180,12 +176,7 @@ def _build_parser() -> Parser:
         metavar="NAME=H",
         help="half-width H of a parameter's band in its own unit, in place of the preset's (repeatable)",
     )
-    p.add_argument(
-        "--jitter-dist",
-        choices=["uniform", "normal"],
-        default="uniform",
-        help="distribution over each band (default uniform; normal: sigma = H/2, truncated to the band)",
-    )
+    add_jitter_dist_argument(p, "each band")
     p.add_argument(
         "--samples",
         type=int,

@@ -120,6 +120,16 @@ def print_metrics(metrics: dict, title: str) -> None:
     print(f"solver: {metrics['solver']}")
 
 
+def add_jitter_dist_argument(p, what: str) -> None:
+    """--jitter-dist: the distribution of a jitter over its band (`what` names the band),
+    the choices of `jaxclunk.sweeps.ensemble.JITTER_DISTRIBUTIONS`."""
+    from ..sweeps.ensemble import JITTER_DISTRIBUTIONS
+
+    p.add_argument("--jitter-dist", choices=list(JITTER_DISTRIBUTIONS), default=JITTER_DISTRIBUTIONS[0],
+                   help=f"distribution of the jitter over {what} (default uniform; normal: sigma = H/2, "
+                        "truncated to the band)")
+
+
 def add_solver_argument(p) -> None:
     import dataclasses
 
