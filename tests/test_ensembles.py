@@ -43,7 +43,19 @@ def test_every_parameter_has_a_band_or_a_reason(crest):
             jc.tolerance_bands(crest, [name])
     with pytest.raises(ValueError, match="no band is known for parameter 'nonsense'"):
         band_of("nonsense")
-    assert set(NO_BAND) == {"epsilon", "element.*.ratio"} and len(TOLERANCE_BANDS) >= 25
+    assert set(NO_BAND) == {"epsilon", "element.*.ratio", "brake_release_level_*"} and len(TOLERANCE_BANDS) >= 25
+
+
+def test_a_shaped_release_has_design_levels_not_bands(crest):
+    """The levels of a shaped release are design choices: listed without a band (unit "-"),
+    left out of the default bands, and refused by name when asked for."""
+    shaped = jc.shaped_release(crest, [0.75, 0.5, 0.25])
+    levels = [r for r in jc.band_table(shaped) if r["parameter"].startswith("brake_release_level_")]
+    assert [(r["parameter"], r["band"], r["unit"]) for r in levels] == [
+        (f"brake_release_level_{i}", "none", "-") for i in (1, 2, 3)]
+    assert jc.tolerance_bands(shaped) == jc.tolerance_bands(crest)
+    with pytest.raises(ValueError, match="brake_release_level_2' has none: a level of a shaped brake release"):
+        jc.tolerance_bands(shaped, ["brake_release_level_2"])
 
 
 def test_docs_list_the_bands(crest):

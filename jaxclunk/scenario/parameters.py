@@ -106,10 +106,13 @@ def parameter_names(scenario: Scenario) -> list[str]:
 def parameter_unit(scenario: Scenario, name: str) -> str:
     """The SI unit of parameter `name`: a named one's from `PARAMETERS`; an element's
     stiffness and damping per its deformation (N m/rad, N m s/rad for a shaft; N/m, N s/m
-    along a mesh's line of action), its base radius and lash in m, a ratio "-", an inertia kg m^2."""
+    along a mesh's line of action), its base radius and lash in m, a ratio and a release level
+    (a fraction of the tap level) "-", an inertia kg m^2."""
     if name in PARAMETERS:
         return PARAMETERS[name][1]
     accessor(scenario, name)  # an unknown name raises with the valid list
+    if name.startswith(RELEASE_LEVEL):
+        return "-"
     parts = name.split(".")
     if parts[0] == "inertia":
         return "kg m^2"

@@ -116,6 +116,7 @@ TOLERANCE_BANDS: dict[str, Band] = {
 NO_BAND: dict[str, str] = {
     "epsilon": "a numerical smoothing width, not a property of the car",
     "element.*.ratio": "a ratio of tooth counts: exact",
+    "brake_release_level_*": "a level of a shaped brake release (`shaped_release`): a design choice, not a spread",
 }
 
 
@@ -135,8 +136,13 @@ def tolerance_bands(scenario: Scenario, names=None) -> dict[str, float]:
     every scalar parameter with a band of non-zero width). A given name without a band,
     or whose relative band has no width at its value, raises, naming it."""
     if names is None:
-        names = [n for n in scalar_parameters(scenario) if band_of(n) is not None
-                 and float(band_of(n).half_width(get_parameter(scenario, n))) > 0]
+        out = {}
+        for name in scalar_parameters(scenario):
+            band = band_of(name)
+            h = 0.0 if band is None else float(band.half_width(get_parameter(scenario, name)))
+            if h > 0:
+                out[name] = h
+        return out
     names = (names,) if isinstance(names, str) else tuple(names)
     values = np.array([[float(get_parameter(scenario, n)) for n in names]])
     return dict(zip(names, band_half_widths(names, values)[0].tolist()))
