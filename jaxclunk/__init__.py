@@ -67,6 +67,7 @@ from .metrics import (  # noqa: E402
     response_metrics as response_metrics,
     time_to_fraction as time_to_fraction,
     vehicle_acceleration as vehicle_acceleration,
+    vehicle_speed as vehicle_speed,
 )
 from .sweeps import (  # noqa: E402
     SweepResult as SweepResult,

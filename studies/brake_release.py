@@ -71,23 +71,13 @@ def run(base, duration: float, tap: float, sample_dt: float) -> dict:
 
 # --- response --------------------------------------------------------------------------
 def deceleration(scenario, sol):
-    """(t, v, a_dec): vehicle speed v = r_w θ̇_vehicle [m/s] and deceleration −dv/dt [m/s²]
-    on the dense samples."""
-    import jax
+    """(t, v, a_dec): vehicle speed v [m/s] (`jaxclunk.vehicle_speed`) and deceleration
+    −dv/dt [m/s²] on the dense samples."""
     import numpy as np
 
-    from jaxclunk.solve import absolute, split_state
+    from jaxclunk import vehicle_speed
 
-    m = scenario.model
-    ok = np.all(np.isfinite(sol.ys), axis=1)
-    t = np.asarray(sol.ts)[ok]
-
-    def speed(y):
-        q, qd, _, _ = split_state(m, y)
-        return absolute(m, q, qd)[1][m.dof_index(scenario.wheel_node)]
-
-    omega = np.asarray(jax.vmap(speed)(np.asarray(sol.ys)[ok]))
-    v = float(scenario.rolling_radius) * omega
+    t, v = vehicle_speed(scenario, sol.ts, sol.ys)
     return t, v, -np.gradient(v, t)
 
 

@@ -29,7 +29,8 @@ PUBLIC = {
     "sobol_indices": "sensitivity.sobol", "optimise": "sensitivity.design",
     "shaped_release": "scenario.crest", "response_metrics": "metrics.response",
     "time_to_fraction": "metrics.response", "centroid_lag": "metrics.response",
-    "vehicle_acceleration": "metrics.response", "axle_torque": "metrics.response",
+    "vehicle_acceleration": "metrics.response", "vehicle_speed": "metrics.response",
+    "axle_torque": "metrics.response",
     "equivalent_inertia": "metrics.response",
 }
 

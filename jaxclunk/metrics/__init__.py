@@ -28,4 +28,5 @@ from .response import (
     response_windows as response_windows,
     time_to_fraction as time_to_fraction,
     vehicle_acceleration as vehicle_acceleration,
+    vehicle_speed as vehicle_speed,
 )

@@ -6,8 +6,8 @@ a number for the response. These are computed from a dense simulation (samples `
 states `ys`, e.g. `jaxclunk.simulate(scenario, ts)` or the dense output of
 `jaxclunk.measure`), all in SI units:
 
-- `vehicle_acceleration`: a(t) = dv/dt [m/s²], v = r_w θ̇_vehicle (the vehicle DOF speed,
-  no tyre slip), by central differences of the samples;
+- `vehicle_speed` v = r_w θ̇_vehicle [m/s] (the vehicle DOF speed, no tyre slip) and
+  `vehicle_acceleration` a(t) = dv/dt [m/s²], by central differences of the samples;
 - `axle_torque`: the wheel torque T_axle(t) = Σ (k x + c ẋ) [N m] over the driveshafts,
   the elements between the driveline and the braked hubs (positive when driving);
 - `time_to_fraction`: the delay t_f − t_s from an input's start t_s until a signal y has
@@ -96,10 +96,9 @@ def _dense(scenario: Scenario, ts, ys) -> tuple[np.ndarray, np.ndarray]:
     return t, y
 
 
-def vehicle_acceleration(scenario: Scenario, ts, ys) -> tuple[np.ndarray, np.ndarray]:
-    """(t [s], a [m/s²]): the vehicle's fore-aft acceleration a = dv/dt with
-    v = r_w θ̇_vehicle (rolling radius r_w, no tyre slip), central differences of the
-    dense samples (`numpy.gradient`, second order at unequal steps)."""
+def vehicle_speed(scenario: Scenario, ts, ys) -> tuple[np.ndarray, np.ndarray]:
+    """(t [s], v [m/s]): the vehicle's speed v = r_w θ̇_vehicle (rolling radius r_w, no
+    tyre slip) at the dense samples (rows with a non-finite state dropped)."""
     t, y = _dense(scenario, ts, ys)
     m = scenario.model
     w = m.dof_index(scenario.wheel_node)
@@ -108,7 +107,14 @@ def vehicle_acceleration(scenario: Scenario, ts, ys) -> tuple[np.ndarray, np.nda
         q, qd, _, _ = split_state(m, state)
         return absolute(m, q, qd)[1][w]
 
-    v = float(scenario.rolling_radius) * np.asarray(jax.vmap(speed)(y[:, : 2 * m.n_dofs + 2]))
+    return t, float(scenario.rolling_radius) * np.asarray(jax.vmap(speed)(y[:, : 2 * m.n_dofs + 2]))
+
+
+def vehicle_acceleration(scenario: Scenario, ts, ys) -> tuple[np.ndarray, np.ndarray]:
+    """(t [s], a [m/s²]): the vehicle's fore-aft acceleration a = dv/dt (`vehicle_speed`),
+    central differences of the dense samples (`numpy.gradient`, second order at unequal
+    steps)."""
+    t, v = vehicle_speed(scenario, ts, ys)
     return t, np.gradient(v, t)
 
 
