@@ -165,6 +165,15 @@ def mesh_columns(meshes, metrics=("first_separation", "n_events", "peak_impact_v
     return [(f"{mesh}.{key}", f"{short.get(mesh, mesh)} {labels[key]}") for mesh in meshes for key in metrics]
 
 
+def mean_se(x) -> tuple[float, float]:
+    """Mean of the finite values of a sample and its standard error s/√n (NaN for n < 2)."""
+    import numpy as np
+
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    return float(np.mean(x)), float(np.std(x, ddof=1) / math.sqrt(x.size)) if x.size > 1 else math.nan
+
+
 # --- tables ----------------------------------------------------------------------------
 def yes(ok: bool) -> str:
     return "yes" if ok else "NO"

@@ -44,8 +44,7 @@ def agreement(smoothed, exact) -> dict:
     import numpy as np
 
     s, e = np.asarray(smoothed, dtype=float), np.asarray(exact, dtype=float)
-    ms, me = float(s.mean()), float(e.mean())
-    ses, see = float(s.std(ddof=1) / np.sqrt(s.size)), float(e.std(ddof=1) / np.sqrt(e.size))
+    (ms, ses), (me, see) = common.mean_se(s), common.mean_se(e)
     allowed = 2 * float(np.hypot(ses, see)) + RELATIVE_ALLOWANCE * abs(me)
     return {"smoothed_mean": ms, "smoothed_se": ses, "n_smoothed": int(s.size), "exact_mean": me,
             "exact_se": see, "n_exact": int(e.size), "difference": ms - me, "allowed": allowed,

@@ -119,14 +119,6 @@ def ensemble_clunk(base, designs: list[dict], k: int, seed: int):
     return total, draws, res
 
 
-def mean_se(x):
-    import numpy as np
-
-    x = np.asarray(x, dtype=float)
-    x = x[np.isfinite(x)]
-    return float(np.mean(x)), float(np.std(x, ddof=1) / math.sqrt(x.size)) if x.size > 1 else math.nan
-
-
 def scenario_of(base, d: dict):
     import jaxclunk as jc
 
@@ -428,7 +420,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     records = []
     for d, row in zip(designs, totals):
-        m, se = mean_se(row)
+        m, se = common.mean_se(row)
         label = (f"tip-out {d['throttle_tip_out_duration']:g} s" if d["family"] == "a"
                  else f"release {d['brake_release_duration']:g} s" + (" shaped" if d["family"] == "c" else ""))
         records.append({**d, "label": label, **response_of(base, d, args.sample_dt), "clunk_smoothed_J": m,
@@ -448,8 +440,8 @@ def main(argv: list[str] | None = None) -> int:
     for r in chosen:
         i = records.index(r)
         ex = exact_clunk(base, r, draws[i], min(1e-3, 10 * args.sample_dt))
-        r["clunk_exact_J"], r["clunk_exact_se_J"] = mean_se(ex)
-        r["difference_J"], r["difference_se_J"] = mean_se(totals[i] - ex)
+        r["clunk_exact_J"], r["clunk_exact_se_J"] = common.mean_se(ex)
+        r["difference_J"], r["difference_se_J"] = common.mean_se(totals[i] - ex)
         r["exact_agrees"] = common.yes(agrees(r))
         claims.append({"claim": f"{r['label']}: the exact law confirms the smoothed expected clunk within 2 s.e.",
                        "numbers": f"smoothed {r['clunk_smoothed_J']:.4g} ± {r['clunk_smoothed_se_J']:.2g} J, exact "
