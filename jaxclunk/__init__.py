@@ -26,8 +26,15 @@ _install_runtime()
 _enable_compilation_cache()
 
 from .model import (  # noqa: E402
+    BandBrake as BandBrake,
+    Clutch as Clutch,
     Damper as Damper,
+    FrictionCoefficient as FrictionCoefficient,
     GearMesh as GearMesh,
+    PlanetaryMesh as PlanetaryMesh,
+    four_speed as four_speed,
+    gear_ratio as gear_ratio,
+    in_gear as in_gear,
     Inertia as Inertia,
     Model as Model,
     Modes as Modes,

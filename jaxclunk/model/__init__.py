@@ -1,6 +1,7 @@
-"""The torsional model: elements (inertias, shafts, gear meshes with lash, springs, dampers),
-their assembly into a `Model`, the contact laws of the lash, the second-gear preset, linear
-(modal) analysis and damping calibration.
+"""The torsional model: elements (inertias, shafts, gear meshes with lash, planetary meshes,
+clutches and bands, springs, dampers), their assembly into a `Model`, the contact laws of
+the lash and the friction laws of the clutches, the second-gear preset and the four-speed
+gearbox, linear (modal) analysis and damping calibration.
 """
 
 from .elements import (
@@ -11,7 +12,15 @@ from .elements import (
     Spring as Spring,
     Damper as Damper,
 )
+from .planetary import PlanetaryMesh as PlanetaryMesh
+from .clutches import (
+    AbstractFrictionElement as AbstractFrictionElement,
+    Clutch as Clutch,
+    BandBrake as BandBrake,
+)
+from .friction import FrictionCoefficient as FrictionCoefficient
 from .assembly import Model as Model
+from .constraints import locked as locked
 from .presets import (
     at_second_gear as at_second_gear,
     DOF_NAMES as DOF_NAMES,
@@ -28,3 +37,9 @@ from .linear import (
     normalised_shapes as normalised_shapes,
 )
 from .calibration import calibrate_damping as calibrate_damping
+from .gearbox import (
+    four_speed as four_speed,
+    in_gear as in_gear,
+    gear_ratio as gear_ratio,
+    GEARS as GEARS,
+)

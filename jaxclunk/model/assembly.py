@@ -17,7 +17,7 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-from .elements import AbstractElement, Damper, Inertia, Spring
+from .elements import AbstractElement, Inertia
 
 
 class Model(eqx.Module):
@@ -31,9 +31,9 @@ class Model(eqx.Module):
     inertias: tuple[Inertia, ...]
     elements: tuple[AbstractElement, ...]
     node_index: tuple[tuple[int, ...], ...] = eqx.field(static=True)
-    reference: int = eqx.field(static=True)
+    references: tuple[int, ...] = eqx.field(static=True)
 
-    def __init__(self, inertias, elements, reference: str | int | None = None):
+    def __init__(self, inertias, elements, reference: str | int | tuple | None = None, *, check: bool = True):
         inertias = tuple(inertias)
         elements = tuple(elements)
         if not inertias:
@@ -66,11 +66,23 @@ class Model(eqx.Module):
         self.inertias = inertias
         self.elements = elements
         self.node_index = tuple(node_index)
-        self.reference = (
-            len(names) - 1 if reference is None else _resolve("reference", reference, index, len(names))
-        )
-        if len(names) > 1:
-            _check_stiffly_connected(names, elements, self.node_index, self.reference)
+        refs = (len(names) - 1,) if reference is None else (
+            reference if isinstance(reference, tuple) else (reference,))
+        if not refs:
+            raise ValueError("model: reference must name at least one DOF")
+        self.references = tuple(_resolve("reference", r, index, len(names)) for r in refs)
+        if len(set(self.references)) != len(self.references):
+            raise ValueError(f"model: reference DOFs must be distinct, got {refs}")
+        if len(names) > 1 and check:
+            if len(self.references) == 1:
+                _check_stiffly_connected(names, elements, self.node_index, self.reference)
+            _check_references(self)
+
+    @property
+    def reference(self) -> int:
+        """The primary reference DOF (the vehicle, in a vehicle model): the first of
+        `references`."""
+        return self.references[0]
 
     # --- names -------------------------------------------------------------------------
     @property
@@ -103,6 +115,13 @@ class Model(eqx.Module):
     def lash_elements(self) -> tuple[int, ...]:
         """Indices of the elements that carry a clearance."""
         return tuple(i for i, e in enumerate(self.elements) if e.lash is not None)
+
+    @property
+    def friction_elements(self) -> tuple[int, ...]:
+        """Indices of the friction elements (clutches and bands)."""
+        from .clutches import AbstractFrictionElement
+
+        return tuple(i for i, e in enumerate(self.elements) if isinstance(e, AbstractFrictionElement))
 
     # --- assembly ----------------------------------------------------------------------
     def inertia_vector(self):
@@ -138,27 +157,61 @@ class Model(eqx.Module):
 
     def with_elements(self, *extra: AbstractElement) -> "Model":
         """A copy of the model with more elements (e.g. an absolute damper)."""
-        return Model(self.inertias, self.elements + tuple(extra), reference=self.reference)
+        return Model(self.inertias, self.elements + tuple(extra), reference=self.references)
 
     # --- rigid-body motion -------------------------------------------------------------
     @property
     def is_grounded(self) -> bool:
-        return any(isinstance(e, Spring) for e in self.elements)
+        """Whether an element holds a DOF to the ground elastically (a `Spring`; a friction
+        band or a damper does not)."""
+        return any(len(idx) == 1 and e.carries_stiffness for e, idx in zip(self.elements, self.node_index))
+
+    def rigid_body_modes(self):
+        """The rigid-body modes, shape (n_dofs, R), one per reference DOF, or None if grounded.
+
+        Column k is the motion ρ_k with bᵀρ_k = 0 for every element that carries stiffness
+        (so K ρ_k = 0) and ρ_k = 1 at reference k, 0 at the other references. A model of
+        chained two-node elements has one (`rigid_body_mode`); a planetary set whose
+        clutches slip is a mechanism with more, one per free member named as a reference.
+        With every stiff element two-node, the walk of `rigid_body_mode` is the closed form;
+        otherwise the equations B_s ρ = 0 are solved for the non-reference entries (least
+        squares on the row-normalised B_s, which the rank check makes exact).
+        """
+        if self.is_grounded:
+            return None
+        if len(self.references) == 1 and self._stiff_elements_are_two_node():
+            return self.rigid_body_mode()[:, None]
+        stiff = [i for i, e in enumerate(self.elements) if e.carries_stiffness]
+        B = self.deformation_matrix()[jnp.array(stiff)]
+        B = B / jnp.linalg.norm(B, axis=1, keepdims=True)
+        refs = list(self.references)
+        free = [i for i in range(self.n_dofs) if i not in refs]
+        Bf, Br = B[:, jnp.array(free)], B[:, jnp.array(refs)]
+        rho_f = jnp.linalg.solve(Bf.T @ Bf, -(Bf.T @ Br))
+        P = jnp.zeros((self.n_dofs, len(refs)))
+        P = P.at[jnp.array(free)].set(rho_f)
+        return P.at[jnp.array(refs), jnp.arange(len(refs))].set(1.0)
+
+    def _stiff_elements_are_two_node(self) -> bool:
+        return all(len(idx) <= 2 for e, idx in zip(self.elements, self.node_index) if e.carries_stiffness)
 
     def rigid_body_mode(self):
         """The rigid-body mode ρ (K ρ = 0) with ρ[reference] = 1, or None if grounded.
 
         Shafts carry the angle unchanged; a gear mesh imposes r_a ρ_a = r_b ρ_b, i.e.
-        ρ_b = ρ_a / n. Found by a walk over the element graph from the reference DOF.
+        ρ_b = ρ_a / n. Found by a walk over the element graph from the reference DOF. A model
+        with planetary meshes or several references: the first column of `rigid_body_modes`.
         """
         if self.is_grounded:
             return None
+        if len(self.references) > 1 or not self._stiff_elements_are_two_node():
+            return self.rigid_body_modes()[:, 0]
         rho = [None] * self.n_dofs
         rho[self.reference] = jnp.asarray(1.0)
         queue = deque([self.reference])
         adjacency = {i: [] for i in range(self.n_dofs)}
         for e, idx in zip(self.elements, self.node_index):
-            if len(idx) == 2:
+            if len(idx) == 2 and e.carries_stiffness:
                 adjacency[idx[0]].append((e, idx))
                 adjacency[idx[1]].append((e, idx))
         while queue:
@@ -194,10 +247,11 @@ def _check_stiffly_connected(names, elements, node_index, reference: int) -> Non
         return i
 
     for e, idx in zip(elements, node_index):
-        if isinstance(e, Damper):
+        if not e.carries_stiffness:
             continue
-        nodes = idx if len(idx) == 2 else (idx[0], n)
-        parent[find(nodes[0])] = find(nodes[1])
+        nodes = idx if len(idx) >= 2 else (idx[0], n)
+        for a in nodes[1:]:
+            parent[find(nodes[0])] = find(a)
     root = find(reference)
     loose = [names[i] for i in range(n) if find(i) != root]
     if loose:
@@ -205,6 +259,39 @@ def _check_stiffly_connected(names, elements, node_index, reference: int) -> Non
             f"model: DOF(s) {loose} are not connected to {names[reference]!r} through stiffness "
             "elements (a separate part would add a rigid-body mode of its own)"
         )
+
+
+def count_rigid_body_modes(model: Model) -> int:
+    """R = n − rank(B_s) (concrete values): the free motions left by the elements that carry
+    stiffness, counted on their row-normalised deformation matrix B_s."""
+    stiff = [i for i, e in enumerate(model.elements) if e.carries_stiffness]
+    if not stiff:
+        return model.n_dofs
+    B = np.asarray(model.deformation_matrix())[stiff]
+    B = B / np.linalg.norm(B, axis=1, keepdims=True)
+    return model.n_dofs - int(np.linalg.matrix_rank(B, tol=1e-9))
+
+
+def _check_references(model: Model) -> None:
+    """A free model names one reference DOF per rigid-body mode: R = n − rank(B_s), counted
+    on the row-normalised deformation matrix of the stiff elements (concrete values only)."""
+    from .._jax.validation import is_concrete
+
+    if model.is_grounded or not is_concrete(model.elements):
+        return
+    n_rigid = count_rigid_body_modes(model)
+    if n_rigid != len(model.references):
+        names = [model.dof_names[i] for i in model.references]
+        raise ValueError(
+            f"model: the elements that carry stiffness leave {n_rigid} rigid-body mode(s) (free mechanism "
+            f"motions), but {len(names)} reference DOF(s) {names} are named: name one reference per mode")
+    if n_rigid > 1:
+        stiff = [i for i, e in enumerate(model.elements) if e.carries_stiffness]
+        B = np.asarray(model.deformation_matrix())[stiff]
+        P = np.asarray(model.rigid_body_modes())
+        if not np.all(np.isfinite(P)) or not np.allclose(B @ P, 0.0, atol=1e-9):
+            raise ValueError("model: the references do not span the rigid-body motions: choose DOFs that move "
+                             "independently (the vehicle and one member of each free planetary set)")
 
 
 def _resolve(owner: str, node, index: dict, n: int) -> int:

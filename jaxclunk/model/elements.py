@@ -64,6 +64,19 @@ class AbstractElement(eqx.Module):
     def deformation_unit(self) -> str:
         return "rad"
 
+    @property
+    def carries_stiffness(self) -> bool:
+        """Whether the element holds its nodes together elastically (a friction element or a
+        damper does not: it adds no stiffness and leaves a mechanism free)."""
+        return True
+
+    def effective_mass(self, *inertias):
+        """m_eff = 1 / Σᵢ bᵢ²/Jᵢ [kg, or kg m² for an angle], the mass of the element's
+        two-body (or n-body) impact along its deformation: the inertia that a unit force
+        along x sees, with `inertias` Jᵢ [kg m²] of its nodes in order."""
+        b = self.b()
+        return 1.0 / sum(b[i] ** 2 / inertias[i] for i in range(len(inertias)))
+
 
 class Shaft(AbstractElement):
     """Torsional spring-damper between two inertias: τ = k (θ_i − θ_j) + c (θ̇_i − θ̇_j).
@@ -145,18 +158,16 @@ class GearMesh(AbstractElement):
         r_a = self.base_radius
         return jnp.stack([r_a, -self.ratio * r_a])
 
-    def effective_mass(self, inertia_a, inertia_b):
-        """m_eff = 1 / (r_a²/J_a + r_b²/J_b) [kg], the mass of the mesh's two-body impact."""
-        r_a = self.base_radius
-        r_b = self.ratio * r_a
-        return 1.0 / (r_a**2 / inertia_a + r_b**2 / inertia_b)
-
 
 class Damper(AbstractElement):
     """Viscous damper from one inertia to ground: τ = −c θ̇ (b = (1,), no stiffness).
 
     `damping` c [N m s/rad]. Used for the turbine dynamic drag in linear analysis.
     """
+
+    @property
+    def carries_stiffness(self) -> bool:
+        return False
 
     name: str = eqx.field(static=True)
     nodes: tuple[Node] = eqx.field(static=True)

@@ -104,7 +104,7 @@ def modal_analysis(model: Model, turbine_drag=0.0, drag_node: str | int = 0) -> 
     # the rigid-body modes are the lowest (ω² ≈ 0, possibly slightly negative)
     rigid = phi[:, :nr]
     elastic = phi[:, nr:]
-    freqs = jnp.sqrt(jnp.clip(w2[nr:], 0.0)) / (2 * jnp.pi)
+    freqs = jnp.sqrt(jnp.clip(rayleigh_quotients(model, elastic), 0.0)) / (2 * jnp.pi)
     zeta, fd = damping_ratios(model)
     return Modes(
         frequencies_hz=freqs,
@@ -113,6 +113,19 @@ def modal_analysis(model: Model, turbine_drag=0.0, drag_node: str | int = 0) -> 
         damping_ratios=zeta,
         damped_frequencies_hz=fd,
     )
+
+
+def rayleigh_quotients(model: Model, shapes):
+    """ω² = Σ_e k_e (b_eᵀ φ)² / φᵀ M φ [1/s²] of each column φ of `shapes`: the eigenvalues
+    refined from the eigenvectors, as element strain energies over kinetic energy.
+
+    A symmetric eigensolver's eigenvalues carry an absolute error of order ε ‖M^{-1/2} K
+    M^{-1/2}‖: with mesh modes near 10 kHz that is ~1e-9 of the 5–7 Hz shuffle's ω². The
+    Rayleigh quotient errs by the square of the eigenvector's error, and a sum of positive
+    element energies has no cancellation, so the low modes come out to ~1e-13."""
+    x = model.deformation_matrix() @ shapes
+    strain = jnp.sum(model.stiffness_vector()[:, None] * x**2, axis=0)
+    return strain / jnp.sum(model.inertia_vector()[:, None] * shapes**2, axis=0)
 
 
 def normalised_shapes(shapes):

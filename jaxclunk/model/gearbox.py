@@ -1,0 +1,202 @@
+"""A four-speed automatic transmission with a Ravigneaux gear set (the source's Figure 5
+model, the model spec §8: docs/model.md), on the driveline of the 10-DOF preset.
+
+Gear set. A Ravigneaux set: a forward (small) sun S₁ meshing with short pinions P₁, which
+mesh with long pinions P₂; the long pinions mesh with the reverse (large) sun S₂ and the
+ring R; all pinions ride on one carrier C. Six members, one DOF each, and four meshes, each
+a `PlanetaryMesh` with its own stiffness, damping and lash. The rigid kinematics (all meshes
+undeformed) are the two Willis equations
+
+    (ω_S1 − ω_C)/(ω_R − ω_C) = + z_R/z_S1      (S₁ → P₁ → P₂ → R, two external meshes),
+    (ω_S2 − ω_C)/(ω_R − ω_C) = − z_R/z_S2      (S₂ → P₂ → R).
+
+Shift elements and gears (input: the clutch drum; output: the ring):
+
+| gear | applied | ratio ω_in/ω_out |
+|---|---|---|
+| 1 | forward clutch, low–reverse band (C held) | z_R/z_S1 |
+| 2 | forward clutch, intermediate band (S₂ held) | z_R (z_S1 + z_S2) / (z_S1 (z_S2 + z_R)) |
+| 3 | forward and direct clutches (S₁ and C locked to the input) | 1 |
+| 4 | direct clutch, intermediate band (C driven, S₂ held) | z_R/(z_S2 + z_R) |
+| R | reverse clutch, low–reverse band (S₂ driven, C held) | −z_R/z_S2 |
+
+Tooth counts z_S1 = 30, z_S2 = 36, z_R = 72 and pinions of 18 give 2.40, 1.467, 1.00, 0.667
+and −2.00: the published ratios of Ford's AOD, a four-speed Ravigneaux automatic of the
+same family and era whose second gear is the spec's 1.47 (the 93LE's own tooth counts were
+not found in a published source; this set is the documented stand-in). Base radii
+r = m z cos α / 2 with module m = 1.75 mm and pressure angle α = 20°.
+
+Driveline. Turbine, input shaft and clutch drum, forward sun shaft, output shaft, propeller
+shaft, final drive, half-shafts, tyres and vehicle are the 10-DOF preset's (§1–2). The drum's
+inertia is split between the drum (with the direct clutch's housing) and the forward
+clutch's hub, so that with the forward clutch locked the input side is the preset's.
+Planetary inertias, mesh properties and clutch sizes are typical of the family (no published
+values; docs/shift.md lists them).
+"""
+
+from __future__ import annotations
+
+import math
+
+from .assembly import Model
+from .clutches import BandBrake, Clutch
+from .constraints import locked
+from .elements import GearMesh, Inertia, Shaft
+from .friction import FrictionCoefficient
+from .planetary import PlanetaryMesh
+
+#: Tooth counts of the Ravigneaux set.
+TEETH = {"forward_sun": 30, "reverse_sun": 36, "ring": 72, "short_pinion": 18, "long_pinion": 18}
+MODULE = 1.75e-3  # m
+PRESSURE_ANGLE = math.radians(20.0)
+
+#: Applied shift elements of each gear.
+GEARS = {
+    "1": ("forward_clutch", "low_reverse_band"),
+    "2": ("forward_clutch", "intermediate_band"),
+    "3": ("forward_clutch", "direct_clutch"),
+    "4": ("direct_clutch", "intermediate_band"),
+    "R": ("reverse_clutch", "low_reverse_band"),
+}
+
+#: Published ratios of the gear train (Ford AOD), ω_drum/ω_ring.
+PUBLISHED_RATIOS = {"1": 2.40, "2": 1.47, "3": 1.00, "4": 0.67, "R": -2.00}
+
+#: Lash elements of the gearbox, by short name (scenario parameters and metrics).
+GEARBOX_MESHES = {
+    "forward_sun": "forward_sun_mesh",
+    "pinions": "pinion_mesh",
+    "reverse_sun": "reverse_sun_mesh",
+    "ring": "ring_mesh",
+    "final_drive": "final_drive_mesh",
+}
+
+#: References of the free gearbox model (every shift element slipping): the vehicle, the
+#: reverse sun (the planetary set's second freedom) and the turbine (free of the set while
+#: the forward and reverse clutches slip).
+REFERENCES = ("vehicle", "reverse_sun", "turbine")
+
+
+def base_radius(teeth: int) -> float:
+    """r = m z cos α / 2 [m]."""
+    return MODULE * teeth * math.cos(PRESSURE_ANGLE) / 2.0
+
+
+def ravigneaux_set(*, stiffness=5e8, damping=1000.0, lash=0.2e-3, pinion_lash=None, members=None):
+    """The four meshes of the Ravigneaux set (module docstring) between DOFs named by
+    `members` (default: forward_sun, reverse_sun, short_pinion, long_pinion, carrier, ring),
+    each with stiffness k [N/m] (its pinions in parallel), damping c [N s/m] and lash δ [m]
+    (`pinion_lash` for the short–long pinion mesh, default `lash`)."""
+    m = {n: n for n in ("forward_sun", "reverse_sun", "short_pinion", "long_pinion", "carrier", "ring")}
+    m.update(members or {})
+    r = {name: base_radius(z) for name, z in TEETH.items()}
+    common = dict(stiffness=stiffness, damping=damping)
+    return (
+        PlanetaryMesh("forward_sun_mesh", m["forward_sun"], m["short_pinion"], m["carrier"],
+                      gear_radius=r["forward_sun"], planet_radius=r["short_pinion"], lash=lash, **common),
+        PlanetaryMesh("pinion_mesh", m["short_pinion"], m["long_pinion"], m["carrier"],
+                      gear_radius=r["short_pinion"], planet_radius=r["long_pinion"],
+                      lash=lash if pinion_lash is None else pinion_lash, **common),
+        PlanetaryMesh("reverse_sun_mesh", m["reverse_sun"], m["long_pinion"], m["carrier"],
+                      gear_radius=r["reverse_sun"], planet_radius=r["long_pinion"], lash=lash, **common),
+        PlanetaryMesh("ring_mesh", m["ring"], m["long_pinion"], m["carrier"], internal=True,
+                      gear_radius=r["ring"], planet_radius=r["long_pinion"], lash=lash, **common),
+    )
+
+
+def four_speed(*, lash=0.2e-3, lash_final_drive: float | None = 4e-3, friction: FrictionCoefficient | None = None,
+               mesh_stiffness=5e8, mesh_damping=1000.0) -> Model:
+    """The four-speed AT powertrain (module docstring): 15 DOFs, every shift element a
+    friction element (lock them with `in_gear`). `lash` δ [m] of each planetary mesh,
+    `lash_final_drive` δ [m] (the preset's), `friction` μ(v) of every clutch and band."""
+    mu = FrictionCoefficient() if friction is None else friction
+    inertias = (
+        Inertia("turbine", 0.235),
+        Inertia("clutch_drum", 1.32e-2),
+        Inertia("forward_hub", 0.30e-2),
+        Inertia("forward_sun", 2.36e-3),
+        Inertia("reverse_sun", 3.0e-3),
+        Inertia("short_pinion", 6.0e-5),
+        Inertia("long_pinion", 1.2e-4),
+        Inertia("carrier", 4.0e-3),
+        Inertia("ring", 6.60e-3),
+        Inertia("universal_joint", 8.53e-4),
+        Inertia("pinion", 3.86e-3),
+        Inertia("ring_gear", 5.33e-2),
+        Inertia("right_hub", 0.75),
+        Inertia("left_hub", 0.75),
+        Inertia("vehicle", 151.2),
+    )
+    elements = (
+        Shaft("input_shaft", "turbine", "clutch_drum", 20600.0, 2.055),
+        Clutch("forward_clutch", "clutch_drum", "forward_hub", piston_area=6.0e-3, friction_radius=0.060,
+               n_faces=8, friction=mu),
+        Clutch("direct_clutch", "clutch_drum", "carrier", piston_area=7.0e-3, friction_radius=0.065,
+               n_faces=8, friction=mu),
+        Clutch("reverse_clutch", "clutch_drum", "reverse_sun", piston_area=5.0e-3, friction_radius=0.070,
+               n_faces=6, friction=mu),
+        BandBrake("intermediate_band", "reverse_sun", piston_area=1.5e-3, friction_radius=0.080, n_faces=4,
+                  friction=mu),
+        BandBrake("low_reverse_band", "carrier", piston_area=2.0e-3, friction_radius=0.090, n_faces=6,
+                  friction=mu),
+        Shaft("forward_sun_shaft", "forward_hub", "forward_sun", 40700.0, 0.4951),
+        *ravigneaux_set(stiffness=mesh_stiffness, damping=mesh_damping, lash=lash),
+        Shaft("output_shaft", "ring", "universal_joint", 36600.0, 0.3363),
+        Shaft("propeller_shaft", "universal_joint", "pinion", 30600.0, 0.6578),
+        GearMesh("final_drive_mesh", "pinion", "ring_gear", base_radius=21.63e-3, ratio=3.45, stiffness=5e8,
+                 damping=145.7, lash=lash_final_drive),
+        Shaft("right_driveshaft", "ring_gear", "right_hub", 11100.0, 0.0),
+        Shaft("left_driveshaft", "ring_gear", "left_hub", 9390.0, 1.732),
+        Shaft("right_tyre", "right_hub", "vehicle", 22000.0, 16.35),
+        Shaft("left_tyre", "left_hub", "vehicle", 22000.0, 14.06),
+    )
+    return Model(inertias, elements, reference=REFERENCES)
+
+
+def in_gear(model: Model, gear) -> Model:
+    """`model` (a `four_speed` gearbox) with the shift elements of `gear` ("1"–"4" or "R")
+    locked: a model with one rigid-body mode, the vehicle's. An unknown gear, or a
+    combination of locks that does not give one ratio (`locked` leaves more than one
+    rigid-body mode), is refused by name."""
+    key = str(gear)
+    if key not in GEARS:
+        raise ValueError(f"in_gear: no gear {gear!r}; gears are {list(GEARS)}")
+    return locked_gear(model, GEARS[key], what=f"gear {key}")
+
+
+def locked_gear(model: Model, applied, *, what: str = "gear", input_node: str = "clutch_drum") -> Model:
+    """`model` with the friction elements `applied` locked, checked to give one ratio: one
+    rigid-body mode (not a free motion of the set, not a tie-up) in which the input turns."""
+    import numpy as np
+
+    applied = tuple(applied)
+    lead = f"{what}: applying {list(applied)} gives no gear"
+    try:
+        result = locked(model, applied)
+    except ValueError as exc:
+        if "holds every reference" in str(exc) or "leaves 0" in str(exc):
+            raise ValueError(f"{lead}: it ties up the gear set (the vehicle cannot move)") from None
+        raise ValueError(f"{lead}: {exc}") from None
+    if len(result.references) != 1:
+        raise ValueError(f"{lead}: the gear set keeps {len(result.references) - 1} free motion(s)")
+    group = [i for i, n in enumerate(result.dof_names) if input_node in n.split("+")]
+    if not group or abs(float(np.asarray(result.rigid_body_mode())[group[0]])) < 1e-12:
+        raise ValueError(f"{lead}: it holds the input ({input_node}) to the case")
+    return result
+
+
+def gear_ratio(model: Model, input_node: str = "clutch_drum", output_node: str = "ring") -> float:
+    """ω_in/ω_out of a model locked in one gear [-], from its rigid-body mode (the groups
+    that contain `input_node` and `output_node`)."""
+    import numpy as np
+
+    def group(name):
+        for i, n in enumerate(model.dof_names):
+            if name in n.split("+"):
+                return i
+        raise ValueError(f"gear_ratio: no DOF holds {name!r} (is it held by a band?)")
+
+    if len(model.references) != 1:
+        raise ValueError(f"gear_ratio: the model has {len(model.references)} rigid-body modes; lock a gear first")
+    rho = np.asarray(model.rigid_body_mode())
+    return float(rho[group(input_node)] / rho[group(output_node)])
