@@ -135,7 +135,7 @@ def four_speed(*, lash=0.2e-3, lash_final_drive: float | None = 4e-3, friction: 
                n_faces=8, friction=mu),
         Clutch("reverse_clutch", "clutch_drum", "reverse_sun", piston_area=5.0e-3, friction_radius=0.070,
                n_faces=6, friction=mu),
-        BandBrake("intermediate_band", "reverse_sun", piston_area=1.5e-3, friction_radius=0.080, n_faces=4,
+        BandBrake("intermediate_band", "reverse_sun", piston_area=2.5e-3, friction_radius=0.090, n_faces=8,
                   friction=mu),
         BandBrake("low_reverse_band", "carrier", piston_area=2.0e-3, friction_radius=0.090, n_faces=6,
                   friction=mu),

@@ -40,3 +40,5 @@ from .tolerances import (
     band_table as band_table,
     tolerance_bands as tolerance_bands,
 )
+from .shift import ShiftControl as ShiftControl
+from .upshift import power_on_upshift as power_on_upshift

@@ -14,6 +14,7 @@ from jaxtyping import ArrayLike
 
 from .._jax.validation import check_nonnegative, check_positive, is_concrete
 from ..model.assembly import Model
+from .shift import ShiftControl
 from .excitations import BrakeProfile, EngineMap, FiringHarmonics, Hill, PiecewiseLinear, ThrottleProfile, TurbineDrag
 
 
@@ -26,7 +27,9 @@ class Scenario(eqx.Module):
 
     `rolling_radius` r_w [m]; vehicle mass m = J_wheel / r_w² [kg]; `road_load` [N m]
     (constant, opposing motion); `initial_speed` v₀ [m/s]; `initial_position` x₀ [m];
-    `t0`, `t1` [s]; `epsilon` ε [m], the smoothing width of the backlash law.
+    `t0`, `t1` [s]; `epsilon` ε [m], the smoothing width of the backlash law; `shift`
+    (`jaxclunk.scenario.shift.ShiftControl`, for a model with clutches and bands): their
+    apply pressures and the engine torque reduction.
     """
 
     model: Model
@@ -46,6 +49,7 @@ class Scenario(eqx.Module):
     engine_node: str = eqx.field(static=True)
     brake_nodes: tuple[str, ...] = eqx.field(static=True)
     wheel_node: str = eqx.field(static=True)
+    shift: ShiftControl | None = None
 
     def __check_init__(self):
         check_positive("scenario: rolling_radius", self.rolling_radius)
@@ -59,6 +63,12 @@ class Scenario(eqx.Module):
                 raise ValueError(f"scenario: horizon t1 = {self.t1} must be finite and after t0 = {self.t0}")
         for node in (self.engine_node, *self.brake_nodes, self.wheel_node):
             self.model.dof_index(node)
+        if self.shift is not None:
+            self.shift.check_model(self.model)
+        elif self.model.friction_elements:
+            names = [self.model.elements[i].name for i in self.model.friction_elements]
+            raise ValueError(f"scenario: the model has friction elements {names}; a shift control (their apply "
+                             "pressures) is required")
 
     @property
     def vehicle_mass(self):
@@ -97,6 +107,8 @@ def revalidate(scenario: Scenario) -> Scenario:
             Damper(e.name, *e.nodes, e.damping)
     parts = {"harmonics": scenario.harmonics, "throttle": scenario.throttle, "brake": scenario.brake,
              "hill": scenario.hill, "turbine_drag": scenario.turbine_drag}
+    if scenario.shift is not None:
+        parts["shift"] = scenario.shift
     for part_name, part in parts.items():
         if hasattr(part, "__check_init__"):
             part.__check_init__()

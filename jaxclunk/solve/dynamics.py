@@ -37,11 +37,24 @@ N_EXTRA = 2  # vehicle position, turbine mean speed
 
 
 def rigid_twist_basis(model):
-    """(ρ, ρ̃): the rigid-body mode and the same with its reference entry zeroed."""
+    """(ρ, ρ̃): the (primary) rigid-body mode and the same with its reference entry zeroed."""
     rho = model.rigid_body_mode()
     if rho is None:
         raise ValueError("scenario: the model is grounded (no rigid-body mode); a vehicle model is free")
     return rho, rho.at[model.reference].set(0.0)
+
+
+def twist_basis(model):
+    """The columns ρ̃_k of the twist coordinates, one per reference DOF r_k: the rigid-body
+    modes of `Model.rigid_body_modes` with every reference entry zeroed. A model with one
+    reference has the one column ρ̃ of `rigid_twist_basis`; a gearbox whose clutches slip
+    has one per free motion, so that q stays a twist whichever members turn (the global
+    coordinate that is piecewise in the gear held)."""
+    if len(model.references) == 1:
+        return (rigid_twist_basis(model)[1],)
+    P = model.rigid_body_modes()
+    refs = jnp.array(model.references)
+    return tuple(P[:, k].at[refs].set(0.0) for k in range(len(model.references)))
 
 
 def split_state(model, y):
@@ -49,18 +62,60 @@ def split_state(model, y):
     return y[:n], y[n : 2 * n], y[2 * n], y[2 * n + 1]
 
 
+def from_twist(model, v):
+    """θ = q + Σ_k ρ̃_k q_{r_k} (or the same for speeds or accelerations)."""
+    out = v
+    for r, col in zip(model.references, twist_basis(model)):
+        out = out + col * v[r]
+    return out
+
+
+def to_twist(model, v):
+    """q = θ − Σ_k ρ̃_k θ_{r_k}: the inverse of `from_twist` (ρ̃_k vanishes at the references)."""
+    out = v
+    for r, col in zip(model.references, twist_basis(model)):
+        out = out - col * v[r]
+    return out
+
+
+def without_references(model, v):
+    """`v` with its reference entries zeroed (q⁰)."""
+    for r in model.references:
+        v = v.at[r].set(0.0)
+    return v
+
+
 def absolute(model, q, qd):
     """Absolute angles θ and speeds θ̇ from twist coordinates."""
-    _, rho_t = rigid_twist_basis(model)
-    r = model.reference
-    return q + rho_t * q[r], qd + rho_t * qd[r]
+    return from_twist(model, q), from_twist(model, qd)
 
 
 def deformations(model, q, qd):
-    """Element deformations x = B q⁰ and rates ẋ = B q̇⁰ (B ρ = 0 removes q_ref, q̇_ref)."""
+    """Element deformations x = B q⁰ and rates ẋ = B q̇⁰ (B ρ_k = 0 removes the reference
+    entries). A friction element carries no stiffness, so its b is not in B's null space:
+    its slip speed ẋ = bᵀθ̇ is taken from the absolute speeds (`friction_slips`)."""
     B = model.deformation_matrix()
-    r = model.reference
-    return matvec(B, q.at[r].set(0.0)), matvec(B, qd.at[r].set(0.0))
+    return matvec(B, without_references(model, q)), matvec(B, without_references(model, qd))
+
+
+def friction_slips(model, qd):
+    """Slip speeds v = bᵀ θ̇ [rad/s] of the friction elements (`model.friction_elements` order)."""
+    if not model.friction_elements:
+        return jnp.zeros(0)
+    B = model.deformation_matrix()[jnp.array(model.friction_elements)]
+    return matvec(B, from_twist(model, qd))
+
+
+def friction_torques(scenario: Scenario, t, slips):
+    """Torques [N m] of the friction elements at slip speeds `slips`, smoothed law
+    T = C(p(t)) μ(v) tanh(v/w) (`jaxclunk.model.friction`)."""
+    from ..model.friction import smoothed_friction_torque
+
+    m = scenario.model
+    p = scenario.shift.pressure(t)
+    out = [smoothed_friction_torque(slips[j], m.elements[i].capacity(p[j]), m.elements[i].friction,
+                                    scenario.shift.width) for j, i in enumerate(m.friction_elements)]
+    return jnp.stack(out)
 
 
 def linear_forces(model, x, xd):
@@ -112,9 +167,12 @@ def force_partials(model, x, xd, lash_force: Callable):
 
 def engine_torques(scenario: Scenario, t, angle, speed, mean_speed, *, harmonics=True):
     """The three torques on the engine node [N m]: the map's mean torque at the throttle
-    and speed θ̇_e, the firing harmonics in θ_e (None, not computed, if `harmonics` is
-    False), and the turbine's dynamic drag."""
+    and speed θ̇_e (times the shift's torque factor 1 − r(t), if the scenario shifts), the
+    firing harmonics in θ_e (None, not computed, if `harmonics` is False), and the
+    turbine's dynamic drag."""
     mean = scenario.engine(scenario.throttle(t), speed)
+    if scenario.shift is not None:
+        mean = mean * scenario.shift.torque_factor(t)
     harmonic = scenario.harmonics(mean, angle) if harmonics else None
     return mean, harmonic, scenario.turbine_drag.torque(speed, mean_speed)
 
@@ -173,11 +231,14 @@ def vector_field(scenario: Scenario, t, y, lash_force: Callable):
     theta, omega = absolute(m, q, qd)
     x, xd = deformations(m, q, qd)
     F = element_forces(m, x, xd, lash_force)
+    if m.friction_elements:
+        slips = friction_slips(m, qd)
+        xd = xd.at[jnp.array(m.friction_elements)].set(slips)
+        F = F.at[jnp.array(m.friction_elements)].set(friction_torques(scenario, t, slips))
     B = m.deformation_matrix()
     tau_ext, s_dot, wbar_dot = external_torques(scenario, t, theta, omega, pos, wbar)
     acc = (tau_ext - vecmat(F, B)) / m.inertia_vector()
-    _, rho_t = rigid_twist_basis(m)
-    qdd = acc - rho_t * acc[m.reference]
+    qdd = to_twist(m, acc)
     dy = jnp.concatenate([qd, qdd, jnp.stack([s_dot, wbar_dot])])
     return dy, (x, xd, F, acc)
 
@@ -197,6 +258,8 @@ def quasi_static_state(scenario: Scenario, lash_force: Callable | None = None, n
     the exact law is linear, F = k (x − δ/2): one linear solve. With `lash_force` given
     (the smoothed law), Newton iterations start from that solution.
     """
+    if scenario.shift is not None:
+        return geared_quasi_static_state(scenario, lash_force, newton_steps)
     m = scenario.model
     n = m.n_dofs
     r = m.reference
@@ -244,6 +307,87 @@ def quasi_static_state(scenario: Scenario, lash_force: Callable | None = None, n
     return y0, z[-1]
 
 
+def geared_rigid_mode(model, locked_elements):
+    """The rigid-body mode ρ_g of `model` with the friction elements `locked_elements` (indices)
+    stuck, ρ_g = 1 at the primary reference: B_s ρ_g = 0 for the stiff elements and b_fᵀ ρ_g = 0
+    for the stuck ones (least squares on the row-normalised rows, exact when the locks give one
+    gear)."""
+    rows = [i for i, e in enumerate(model.elements) if e.carries_stiffness] + list(locked_elements)
+    B = model.deformation_matrix()[jnp.array(rows)]
+    B = B / jnp.linalg.norm(B, axis=1, keepdims=True)
+    r = model.reference
+    free = jnp.array([i for i in range(model.n_dofs) if i != r])
+    rho_f = jnp.linalg.solve(B[:, free].T @ B[:, free], -(B[:, free].T @ B[:, r]))
+    return jnp.zeros(model.n_dofs).at[free].set(rho_f).at[r].set(1.0)
+
+
+def geared_quasi_static_state(scenario: Scenario, lash_force: Callable | None = None, newton_steps: int = 12):
+    """Initial state of a shift scenario: the quasi-static state in the gear it starts in.
+
+    The friction elements of `shift.locked_at_start` (S) are stuck: with their torques λ as
+    unknowns, solves J ρ_g a + Bᵀ F(Bθ, 0) + B_Sᵀ λ = τ_ext(t₀) and B_S θ = 0 for θ (θ at the
+    primary reference = 0), the common acceleration a along the gear's rigid-body mode ρ_g
+    (`geared_rigid_mode`), and λ; the other friction elements carry their torque at the rigid
+    speeds. First with the law of every lash element on the flank its load presses (linear;
+    the flank from a solve without clearance), then Newton steps of the smoothed
+    `lash_force`, as `quasi_static_state`. Speeds: ρ_g v₀/r_w. The smoothed
+    friction law carries no torque at zero slip, so a stuck element of the smoothed model
+    takes up λ within microseconds of the start, at a creep slip w λ/(μ_s C)."""
+    m = scenario.model
+    n = m.n_dofs
+    r = m.reference
+    names = [m.elements[i].name for i in m.friction_elements]
+    stuck = [m.friction_elements[names.index(nm)] for nm in scenario.shift.locked_at_start]
+    loose = [j for j, i in enumerate(m.friction_elements) if i not in stuck]
+    rho = geared_rigid_mode(m, stuck)
+    omega = rho * (scenario.initial_speed / scenario.rolling_radius)
+    J = m.inertia_vector()
+    B = m.deformation_matrix()
+    t0 = jnp.asarray(scenario.t0, dtype=float)
+    e = m.dof_index(scenario.engine_node)
+    tau, _, _ = external_torques(scenario, t0, jnp.zeros(n), omega, scenario.initial_position, omega[e],
+                                 harmonics=False)
+    if m.friction_elements:
+        slips = matvec(B[jnp.array(m.friction_elements)], omega)
+        T_f = friction_torques(scenario, t0, slips)
+        for j in loose:
+            tau = tau - B[m.friction_elements[j]] * T_f[j]
+    free = [i for i in range(n) if i != r]
+    B_S = B[jnp.array(stuck)] if stuck else jnp.zeros((0, n))
+    xd = jnp.zeros(B.shape[0])
+    k_lash, _, lash = lash_parameters(m)
+
+    def no_clearance(x_l, xd_l):
+        return k_lash * x_l
+
+    def residual(z, force_fn):
+        theta = jnp.zeros(n).at[jnp.array(free)].set(z[: n - 1])
+        a, lam = z[n - 1], z[n:]
+        F = element_forces(m, matvec(B, theta), xd, force_fn)
+        if m.friction_elements:
+            F = F.at[jnp.array(m.friction_elements)].set(0.0)
+        balance = J * rho * a + vecmat(F, B) + vecmat(lam, B_S) - tau
+        return jnp.concatenate([balance, matvec(B_S, theta)])
+
+    z = jnp.zeros(n + len(stuck))
+    z = z - jnp.linalg.solve(jax.jacfwd(residual)(z, no_clearance), residual(z, no_clearance))
+    # each mesh on the flank its load presses (in a planetary set some are loaded at x < 0)
+    flank = jnp.sign(at_lash(m, matvec(B, jnp.zeros(n).at[jnp.array(free)].set(z[: n - 1]))))
+
+    def loaded_flank(x_l, xd_l):
+        return k_lash * (x_l - 0.5 * flank * lash)
+
+    z = jnp.zeros(n + len(stuck))
+    z = z - jnp.linalg.solve(jax.jacfwd(residual)(z, loaded_flank), residual(z, loaded_flank))
+    if lash_force is not None:
+        for _ in range(newton_steps):
+            z = z - jnp.linalg.solve(jax.jacfwd(residual)(z, lash_force), residual(z, lash_force))
+    theta = jnp.zeros(n).at[jnp.array(free)].set(z[: n - 1])
+    q, qd = to_twist(m, theta), to_twist(m, omega)
+    y0 = jnp.concatenate([q, qd, jnp.stack([jnp.asarray(scenario.initial_position, float), omega[e]])])
+    return y0, z[n - 1]
+
+
 def vector_field_jacobian(scenario: Scenario, t, y, lash_force: Callable):
     """∂/∂y and ∂/∂t of the rows [q̈, ṡ, dω̄/dt] of `vector_field` (the q rows are q̇ = q̇),
     assembled from the model's structure instead of differentiating the whole field:
@@ -262,11 +406,13 @@ def vector_field_jacobian(scenario: Scenario, t, y, lash_force: Callable):
     q, qd, pos, wbar = split_state(m, y)
     theta, omega = absolute(m, q, qd)
     x, xd = deformations(m, q, qd)
-    _, rho_t = rigid_twist_basis(m)
+    cols = twist_basis(m)
     B = m.deformation_matrix()
     Jinv = 1.0 / m.inertia_vector()
     F_x, F_xd = force_partials(m, x, xd, lash_force)
-    BZ = B.at[:, r].set(0.0)
+    BZ = B
+    for ref in m.references:
+        BZ = BZ.at[:, ref].set(0.0)
     # scalar sources of the external torques
     T_t, T_th, T_om, T_wb = jax.grad(
         lambda t_, a, v, wb: engine_torque(scenario, t_, a, v, wb), argnums=(0, 1, 2, 3)
@@ -274,8 +420,9 @@ def vector_field_jacobian(scenario: Scenario, t, y, lash_force: Callable):
     brake_t = jax.grad(lambda t_: brake_torque(scenario, t_))(t)
     road_s = jax.grad(lambda p: road_torque(scenario, p))(pos)
     # θ = A q, θ̇ = A q̇ with A = I + ρ̃ e_refᵀ: the rows of A at e and w
-    A_e = jnp.zeros(n).at[e].set(1.0).at[r].add(rho_t[e])
-    A_w = jnp.zeros(n).at[w].set(1.0).at[r].add(rho_t[w])
+    A_e, A_w = jnp.zeros(n).at[e].set(1.0), jnp.zeros(n).at[w].set(1.0)
+    for ref, col in zip(m.references, cols):
+        A_e, A_w = A_e.at[ref].add(col[e]), A_w.at[ref].add(col[w])
     unit_e, unit_w = jnp.zeros(n).at[e].set(1.0), jnp.zeros(n).at[w].set(1.0)
     acc_q = Jinv[:, None] * (T_th * jnp.outer(unit_e, A_e) - matmul(B.T, F_x[:, None] * BZ))
     acc_v = Jinv[:, None] * (T_om * jnp.outer(unit_e, A_e) - matmul(B.T, F_xd[:, None] * BZ))
@@ -285,9 +432,22 @@ def vector_field_jacobian(scenario: Scenario, t, y, lash_force: Callable):
     for node in scenario.brake_nodes:
         tau_t = tau_t.at[m.dof_index(node)].add(brake_t)
     acc_t = Jinv * tau_t
+    if m.friction_elements:  # T(t, v) with v = b_fᵀ θ̇ = b_fᵀ A q̇ (absolute speeds)
+        fi = jnp.array(m.friction_elements)
+        B_f = B[fi]
+        slips = friction_slips(m, qd)
+        dT_dv = jax.jvp(lambda v: friction_torques(scenario, t, v), (slips,), (jnp.ones_like(slips),))[1]
+        dT_dt = jax.jvp(lambda t_: friction_torques(scenario, t_, slips), (t,), (jnp.ones_like(t),))[1]
+        B_fA = B_f
+        for ref, col in zip(m.references, cols):
+            B_fA = B_fA.at[:, ref].add(matvec(B_f, col))
+        acc_v = acc_v - Jinv[:, None] * matmul(B_f.T, dT_dv[:, None] * B_fA)
+        acc_t = acc_t - Jinv * vecmat(dT_dt, B_f)
 
-    def project(a):  # q̈ = θ̈ − ρ̃ θ̈_ref, row-wise on a Jacobian block
-        return a - jnp.outer(rho_t, a[r]) if a.ndim == 2 else a - rho_t * a[r]
+    def project(a):  # q̈ = θ̈ − Σ_k ρ̃_k θ̈_{r_k}, row-wise on a Jacobian block
+        for ref, col in zip(m.references, cols):
+            a = a - jnp.outer(col, a[ref]) if a.ndim == 2 else a - col * a[ref]
+        return a
 
     rows_acc = jnp.concatenate(
         [project(acc_q), project(acc_v), project(acc_s)[:, None], project(acc_wb)[:, None]], axis=1

@@ -1,0 +1,136 @@
+"""Clutch and vehicle metrics of a shift, from a dense solution (`ts`, `ys`).
+
+Per friction element f, with slip v(t) = b_fᵀ θ̇ [rad/s] and torque T(t) [N m]:
+
+- `engagement_energy` E = ∫ T v dt [J], the heat the element dissipates (T v ≥ 0: friction
+  opposes slip), by the trapezoidal rule over the samples;
+- `peak_slip_speed` max |v| [rad/s];
+- `lockup_time` [s]: the first time after the peak slip at which |v| falls to the stick
+  threshold v* (None if it never does, or never slipped); the crossing interpolated
+  linearly between samples;
+- `stick_slip_transitions`: how many times |v| crosses v* (either way) after the first
+  slip: 1 for a clean engagement, more for stick-slip;
+- an element never applied (no pressure at any sample) turns freely: no lock-up, no
+  transitions, no judder;
+- `judder_amplitude` [rad/s]: while slipping (|v| > v*), the amplitude √2 · rms of the slip
+  speed's oscillation in the band `judder_band` [Hz] around the driveline's modes (the slip
+  less its cubic trend: the FFT band-pass of the uniformly resampled slip), 0 if it never slips
+  long enough to hold one period of the band's lowest frequency.
+
+v* = `STICK_FACTOR` w for the smoothed law of width w: a stuck element of the smoothed law
+creeps at w artanh(T/μ_s C) < v* while it carries less than artanh⁻¹(4) = 99.9 % of its
+capacity.
+
+Vehicle: `peak_jerk` max |da/dt| [m/s³] and the vibration dose value of the fore-aft
+acceleration, VDV = (∫ a'(t)⁴ dt)^{1/4} [m/s^1.75], ISO 2631-1's form applied to the
+fluctuation a' = a − ā about the shift's mean acceleration, without the standard's Wd
+frequency weighting (the powertrain content of a shift, 1–30 Hz, lies in the Wd plateau to
+within its 1–2 Hz corner).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..scenario.scenario import Scenario
+
+STICK_FACTOR = 4.0
+JUDDER_BAND = (3.0, 40.0)  # Hz
+
+
+def friction_histories(scenario: Scenario, ts, ys):
+    """(names, slip v (n_t, n_f) [rad/s], torque T (n_t, n_f) [N m]) of the friction elements
+    along the samples, from the smoothed law of the scenario."""
+    import jax
+    import jax.numpy as jnp
+
+    from ..solve.dynamics import friction_slips, friction_torques, split_state
+
+    m = scenario.model
+    names = tuple(m.elements[i].name for i in m.friction_elements)
+    n_base = 2 * m.n_dofs + 2
+
+    def at(t, y):
+        _, qd, _, _ = split_state(m, y[:n_base])
+        v = friction_slips(m, qd)
+        return v, friction_torques(scenario, t, v)
+
+    v, T = jax.vmap(at)(jnp.asarray(ts), jnp.asarray(ys))
+    return names, np.asarray(v), np.asarray(T)
+
+
+def _crossings(t, s, level):
+    """Times where s crosses `level` (linear interpolation), and the crossing count."""
+    above = s > level
+    idx = np.nonzero(above[1:] != above[:-1])[0]
+    times = [t[i] + (level - s[i]) * (t[i + 1] - t[i]) / (s[i + 1] - s[i]) for i in idx]
+    return times
+
+
+def judder_amplitude(t, v, slipping, band=JUDDER_BAND) -> float:
+    """√2 · rms of the band-passed slip speed over the longest slipping stretch [rad/s]."""
+    if not np.any(slipping):
+        return 0.0
+    edges = np.diff(np.r_[0, slipping.astype(int), 0])
+    starts, ends = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]
+    k = int(np.argmax(ends - starts))
+    lo, hi = starts[k], ends[k]
+    if hi - lo < 4 or t[hi - 1] - t[lo] < 1.0 / band[0]:
+        return 0.0
+    dt = float(np.min(np.diff(t[lo:hi])))
+    grid = np.arange(t[lo], t[hi - 1], dt)
+    u = np.interp(grid, t[lo:hi], v[lo:hi])
+    u = u - np.polyval(np.polyfit(grid - grid[0], u, 3), grid - grid[0])
+    spec = np.fft.rfft(u)
+    f = np.fft.rfftfreq(grid.size, dt)
+    spec[(f < band[0]) | (f > band[1])] = 0.0
+    w = np.fft.irfft(spec, grid.size)
+    return float(np.sqrt(2.0) * np.sqrt(np.mean(w**2)))
+
+
+def clutch_metrics(scenario: Scenario, ts, ys, *, judder_band=JUDDER_BAND) -> dict:
+    """{element name: {"lockup_time", "engagement_energy", "peak_slip_speed",
+    "stick_slip_transitions", "judder_amplitude"}} (module docstring)."""
+    t = np.asarray(ts, dtype=float)
+    names, v, T = friction_histories(scenario, ts, ys)
+    threshold = STICK_FACTOR * float(scenario.shift.width)
+    pressure = np.stack([np.asarray(p(t)) for p in scenario.shift.pressures], axis=1)
+    out = {}
+    for j, name in enumerate(names):
+        s = np.abs(v[:, j])
+        power = T[:, j] * v[:, j]
+        energy = float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(t)))
+        if not np.any(pressure[:, j] > 0):  # never applied: it turns freely, no engagement
+            out[name] = {"lockup_time": None, "engagement_energy": energy, "peak_slip_speed": float(np.max(s)),
+                         "stick_slip_transitions": 0, "judder_amplitude": 0.0}
+            continue
+        slipping = s > threshold
+        peak = int(np.argmax(s))
+        crossings = _crossings(t, s, threshold)
+        if np.any(slipping):
+            first_slip = int(np.argmax(slipping))
+            n_transitions = len([c for c in crossings if c >= t[max(first_slip - 1, 0)]])
+        else:
+            n_transitions = 0
+        after_peak = [c for c in crossings if c > t[peak]] if slipping[peak] else []
+        out[name] = {
+            "lockup_time": float(after_peak[0]) if after_peak else None,
+            "engagement_energy": energy,
+            "peak_slip_speed": float(s[peak]),
+            "stick_slip_transitions": int(n_transitions),
+            "judder_amplitude": judder_amplitude(t, v[:, j], slipping, judder_band),
+        }
+    return out
+
+
+def vehicle_shift_metrics(scenario: Scenario, ts, ys) -> dict:
+    """{"peak_jerk" [m/s³], "vibration_dose_value" [m/s^1.75], "mean_acceleration" [m/s²]}
+    of the fore-aft acceleration (module docstring)."""
+    from .response import vehicle_acceleration
+
+    t, a = vehicle_acceleration(scenario, ts, ys)
+    jerk = np.gradient(a, t)
+    fluct = a - float(np.trapezoid(a, t) / (t[-1] - t[0]))
+    vdv = float(np.trapezoid(fluct**4, t) ** 0.25)
+    return {"peak_jerk": float(np.max(np.abs(jerk))), "vibration_dose_value": vdv,
+            "mean_acceleration": float(np.trapezoid(a, t) / (t[-1] - t[0]))}

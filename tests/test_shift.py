@@ -1,0 +1,97 @@
+"""The 2→3 upshift of the four-speed gearbox with the smoothed friction law.
+
+Independent expectations: the quasi-static acceleration of a rigid geared driveline (power
+balance over the gear's kinematics), the Jacobian of the field by forward-mode
+differentiation, and the third gear's ratio after the on-coming clutch locks.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxclunk  # noqa: F401
+from jaxclunk.model.gearbox import gear_ratio, in_gear
+from jaxclunk.scenario.upshift import power_on_upshift
+from jaxclunk.solve.dynamics import (absolute, friction_slips, quasi_static_state, split_state, vector_field,
+                                     vector_field_jacobian)
+from jaxclunk.solve.smoothed import smoothed_lash_force
+
+
+@pytest.fixture(scope="module")
+def upshift():
+    return power_on_upshift()
+
+
+def test_initial_state_accelerates_as_the_rigid_second_gear(upshift):
+    """a = (T_e ρ_e − T_road ρ_w − T_d v_d) / Σ J_i ρ_i², ρ the second gear's kinematics with
+    the ratio 1.467 × 3.45 (power balance of a rigid geared chain, per unit wheel speed; the
+    quasi-static twist does not change it), at the map's torque for the initial turbine
+    speed, less the drag of the filled direct clutch: T_d = n R A p μ(v) at its slip per
+    unit wheel speed v_d = ρ_drum − ρ_carrier (the other released elements have no pressure)."""
+    s = upshift
+    _, a = quasi_static_state(s, smoothed_lash_force(s))
+    gear = in_gear(s.model, "2")
+    rho = np.asarray(gear.rigid_body_mode())
+    J = np.asarray(gear.inertia_vector())
+    i_total = gear_ratio(gear) * 3.45
+    omega_e = i_total * float(s.initial_speed) / float(s.rolling_radius)
+    T_e = float(s.engine(20.0, omega_e))
+    names = gear.dof_names
+    drum = next(i for i, nm in enumerate(names) if "clutch_drum" in nm.split("+"))
+    v_d = rho[drum] - rho[names.index("carrier")]
+    slip = v_d * float(s.initial_speed) / float(s.rolling_radius)
+    mu = 0.12 + 0.01 * np.exp(-slip / 10.0)
+    T_d = 8 * 0.065 * 7.0e-3 * 0.3e5 * mu * np.tanh(slip / float(s.shift.width))
+    expected = (T_e * i_total - float(s.road_load) - T_d * v_d) / float(np.sum(J * rho**2))
+    assert float(a) == pytest.approx(expected, rel=1e-9)
+
+
+def test_structural_jacobian_equals_jacfwd_while_the_clutches_slip(upshift):
+    """The written-out Jacobian (friction partials in slip speed and pressure ramp, the
+    three twist references) equals `jax.jacfwd` of the field in the torque phase (band
+    ramping out, direct clutch ramping in) and the inertia phase, at perturbed states."""
+    s = upshift
+    force = smoothed_lash_force(s)
+    y0, _ = quasi_static_state(s, force)
+    n = s.model.n_dofs
+    rng = np.random.default_rng(7)
+    for t in (0.14, 0.3):
+        y = y0 + jnp.asarray(rng.standard_normal(y0.shape)) * jnp.r_[jnp.full(n, 1e-6), jnp.full(n, 0.5),
+                                                                        jnp.zeros(2)]
+        t = jnp.asarray(t)
+        jac, f_t = vector_field_jacobian(s, t, y, force)
+        full = jax.jacfwd(lambda y_: vector_field(s, t, y_, force)[0])(y)[n:]
+        dt = jax.jacfwd(lambda t_: vector_field(s, t_, y, force)[0])(t)[n:]
+        scale = np.max(np.abs(np.asarray(full)), axis=1, keepdims=True) + 1e-30
+        np.testing.assert_allclose(np.asarray(jac) / scale, np.asarray(full) / scale, atol=1e-10)
+        np.testing.assert_allclose(np.asarray(f_t), np.asarray(dt), rtol=1e-9, atol=1e-9 * float(np.max(np.abs(dt))))
+
+
+@pytest.mark.slow
+def test_the_upshift_ends_in_third_gear(upshift):
+    """After the inertia phase the direct clutch is stuck (slip within the smoothed law's
+    creep, a few widths) and the turbine turns at the ring's speed (third gear, 1.00: the
+    forward and direct clutches lock the set) to within the shuffle's oscillation."""
+    from jaxclunk.metrics.simulation import simulate
+    from jaxclunk.solve import SolverOptions
+
+    s = upshift
+    ts = jnp.linspace(0.0, float(s.t1), 161)
+    sim = simulate(s, ts, options=SolverOptions())
+    assert int(sim.result) == 0
+    m = s.model
+    names = [m.elements[i].name for i in m.friction_elements]
+    q, qd, _, _ = split_state(m, jnp.asarray(sim.ys[-1]))
+    _, omega = absolute(m, q, qd)
+    slips = np.asarray(friction_slips(m, qd))
+    assert abs(slips[names.index("direct_clutch")]) < 5 * float(s.shift.width)
+    third = gear_ratio(in_gear(m, "3"))
+    assert float(omega[m.dof_index("turbine")] / omega[m.dof_index("ring")]) == pytest.approx(third, abs=0.03)
+    # second gear at the start: the ratio 1.467
+    q0, qd0, _, _ = split_state(m, jnp.asarray(sim.ys[0]))
+    _, omega0 = absolute(m, q0, qd0)
+    assert float(omega0[m.dof_index("turbine")] / omega0[m.dof_index("ring")]) == pytest.approx(
+        gear_ratio(in_gear(m, "2")), rel=1e-9)
