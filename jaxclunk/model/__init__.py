@@ -1,7 +1,8 @@
 """The torsional model: elements (inertias, shafts, gear meshes with lash, planetary meshes,
 clutches and bands, springs, dampers), their assembly into a `Model`, the contact laws of
 the lash and the friction laws of the clutches, the second-gear preset and the four-speed
-gearbox, linear (modal) analysis and damping calibration.
+gearbox, linear (modal) analysis, the judder stability of a steady slip and damping
+calibration.
 """
 
 from .elements import (
@@ -35,6 +36,15 @@ from .linear import (
     damping_ratios as damping_ratios,
     undamped_modes as undamped_modes,
     normalised_shapes as normalised_shapes,
+)
+from .judder import (
+    SlipLinearisation as SlipLinearisation,
+    StabilityModes as StabilityModes,
+    JudderThreshold as JudderThreshold,
+    slip_linearisation as slip_linearisation,
+    stability_modes as stability_modes,
+    judder_threshold as judder_threshold,
+    energy_shares as energy_shares,
 )
 from .calibration import calibrate_damping as calibrate_damping
 from .gearbox import (
