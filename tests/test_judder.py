@@ -200,9 +200,23 @@ def test_upshift_judder_mode_is_the_output_driveline_mode(upshift):
     assert upshift.first == "slip runaway"
 
 
+def test_threshold_damping_is_independent_of_pressure_and_slip_speed(gearbox, upshift):
+    # the modes see only c_f = C(p) (dμ/dv − (μ_s − μ_k)/v_s e^{−v₀/v_s}): the threshold c_f is
+    # a property of the driveline, and the slope follows from it by C(p) and the Stribeck term
+    p, v0 = 1.0e5, 20.0
+    r = judder_threshold(gearbox, "direct_clutch", **{**UPSHIFT, "pressure": p, "slip_speed": v0})
+    assert r.friction_damping == pytest.approx(upshift.friction_damping, rel=1e-9)
+    capacity = 8 * 0.065 * 7.0e-3 * p
+    assert r.slope == pytest.approx(upshift.friction_damping / capacity + stribeck_term(v0), rel=1e-9)
+
+
 def test_linear_model_and_modes_are_the_hand_modified_system(gearbox):
     M, K, C, b = _full_system(gearbox)
     lin = slip_linearisation(gearbox, "direct_clutch", **UPSHIFT)
+    # the slipping clutch is a damper; the released reverse clutch and bands are gone
+    assert {"direct_clutch", "extra_damping[turbine]"} <= set(lin.model.element_names)
+    assert not {"reverse_clutch", "intermediate_band", "low_reverse_band"} & set(lin.model.element_names)
+    assert lin.model.friction_elements == ()
     cf = float(lin.friction_damping)
     assert cf == pytest.approx(8 * 0.065 * 7.0e-3 * P_DIRECT * (0.0 - stribeck_term(V0)), rel=1e-12)
     np.testing.assert_allclose(np.asarray(lin.model.damping_matrix()), C + cf * np.outer(b, b), atol=1e-12)
@@ -218,6 +232,21 @@ def test_linear_model_and_modes_are_the_hand_modified_system(gearbox):
     assert lin.modes.real.shape == (2,)
     full_real = np.sort(lam[np.abs(lam.imag) <= 1.0].real)
     np.testing.assert_allclose(lin.modes.real[-1], full_real[0], rtol=1e-8)
+
+
+def test_extra_damping_on_a_locked_member_damps_its_group(gearbox):
+    by_member = slip_linearisation(gearbox, "direct_clutch", **{**UPSHIFT, "extra_damping": {"forward_hub": 1.5}})
+    by_group = slip_linearisation(gearbox, "direct_clutch",
+                                  **{**UPSHIFT, "extra_damping": {"clutch_drum+forward_hub": 1.5}})
+    np.testing.assert_array_equal(np.asarray(by_member.model.damping_matrix()),
+                                  np.asarray(by_group.model.damping_matrix()))
+
+
+def test_a_slope_that_clips_mu_gives_no_friction_damping():
+    # μ(v₀) = μ_k + (μ_s − μ_k) e^{−v₀/v_s} + s v₀ < 0 is clipped to 0: no torque, no damping
+    mu = FrictionCoefficient(static=0.13, kinetic=0.12, stribeck_speed=10.0, slope=-0.01)
+    m = Model([Inertia("J", J)], [Spring("k", "J", K0, CS), BandBrake("band", "J", friction=mu, **BAND)])
+    assert float(slip_linearisation(m, "band", pressure=2.0e6, slip_speed=20.0).friction_damping) == 0.0
 
 
 # --- (c) validation -----------------------------------------------------------------------

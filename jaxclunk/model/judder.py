@@ -108,9 +108,9 @@ def slip_linearisation(model: Model, slipping: str, *, locked=(), pressure, slip
     `slip_speed` v₀ > 0 [rad/s] under apply `pressure` p > 0 [Pa] (module docstring): the
     element becomes the damper c_f = C(p) μ'(v₀) [N m s/rad] along its b, the friction
     elements `locked` are locked, every other friction element is released, and
-    `extra_damping` {node: c [N m s/rad]} adds absolute dampers (nodes by the model's DOF names;
-    a member locked into a group damps the group). Locks need a free model (`locked`); a
-    grounded one can be linearised without. Returns the linear model and its modes
+    `extra_damping` {node: c [N m s/rad]} adds absolute dampers (nodes by the model's DOF
+    names or indices, or a locked group's name "a+b"; a member locked into a group damps the
+    group). Locks need a free model (`locked`); a grounded one can be linearised without. Returns the linear model and its modes
     (`StabilityModes`: oscillatory eigenvalues, where judder shows, apart from real ones, where
     slip runaway shows)."""
     base, element, capacity = _base(model, slipping, locked, pressure, slip_speed, extra_damping)
@@ -162,8 +162,11 @@ def _base(model, slipping, locked, pressure, slip_speed, extra_damping):
 
 
 def _group(model, reduced, node) -> str:
-    """The DOF of `reduced` (a locked model) that holds `model`'s DOF `node`."""
-    name = model.dof_names[model.dof_index(node)] if not isinstance(node, str) else node
+    """The DOF of `reduced` (a locked model) that holds `model`'s DOF `node` (a name or index
+    of `model`, or the name of a group of `reduced`)."""
+    if isinstance(node, str) and node in reduced.dof_names:
+        return node
+    name = node if isinstance(node, str) else model.dof_names[model.dof_index(node)]
     if name not in model.dof_names:
         raise ValueError(f"slip_linearisation: extra_damping names no DOF {node!r}; DOFs are {list(model.dof_names)}")
     for dof in reduced.dof_names:
