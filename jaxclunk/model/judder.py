@@ -18,8 +18,9 @@ turbine drag D, or −dT_e/dω of an engine map, which may be negative) on the n
 
 Eigenvalues. With the steady slip the mechanism may keep R ≥ 1 free motions (the vehicle's,
 and the slip itself when a slipping element leaves a planetary set free): K ρ = 0 for R
-independent ρ, each a double zero of the first-order system [[0, I], [−M⁻¹K, −M⁻¹C]]. The
-positions of these motions appear in no equation, so they are dropped exactly: in the
+independent ρ, each a zero eigenvalue (its position; a double one where no damping acts on
+it) of the first-order system [[0, I], [−M⁻¹K, −M⁻¹C]]. The positions of these motions
+appear in no equation, so they are dropped exactly: in the
 mass-normalised undamped modal basis θ = S z (Sᵀ M S = I, Sᵀ K S = diag(0_R, Ω²)), with
 state x = (Ω z_e, ż_e, ż_r) of dimension 2 n − R,
 
@@ -41,7 +42,16 @@ beside 10 kHz mesh modes). The eigenvalues split into
 `judder_threshold` finds the friction slope dμ/dv (the `slope` field of the element's
 `FrictionCoefficient`, its other parameters held) at which the least-damped oscillatory mode
 reaches zero damping, and the slope at which slip runaway begins, so a user sees which comes
-first as the slope falls.
+first as the slope falls. The modes see the slope only through c_f, so the threshold c_f is a
+property of the driveline and the slope follows as dμ/dv = c_f/C(p) + (μ_s − μ_k)/v_s e^{−v₀/v_s}.
+
+Example (tests/test_judder.py): the four-speed gearbox in the 2→3 upshift's inertia phase
+(forward clutch locked, intermediate band released, direct clutch slipping, turbine drag
+2 N m s/rad) loses the damping of its lowest mode, 19.6 Hz (half-shafts and tyres against the
+vehicle, the turbine decoupled by the slip), at c_f = −0.246 N m s/rad: dμ/dv = −2.19e-4 s/rad
+at p = 3e5 Pa and v₀ = 50 rad/s. Slip runaway comes first there, at μ'(v₀) = 0 (the set's free
+motion in which the turbine stands still is damped by c_f alone), growing at 0.087 1/s at the
+judder threshold.
 """
 
 from __future__ import annotations
@@ -110,9 +120,9 @@ def slip_linearisation(model: Model, slipping: str, *, locked=(), pressure, slip
     elements `locked` are locked, every other friction element is released, and
     `extra_damping` {node: c [N m s/rad]} adds absolute dampers (nodes by the model's DOF
     names or indices, or a locked group's name "a+b"; a member locked into a group damps the
-    group). Locks need a free model (`locked`); a grounded one can be linearised without. Returns the linear model and its modes
-    (`StabilityModes`: oscillatory eigenvalues, where judder shows, apart from real ones, where
-    slip runaway shows)."""
+    group). Locks need a free model (`locked`); a grounded one can be linearised without.
+    Returns the linear model and its modes (`StabilityModes`: oscillatory eigenvalues, where
+    judder shows, apart from real ones, where slip runaway shows)."""
     base, element, capacity = _base(model, slipping, locked, pressure, slip_speed, extra_damping)
     dmu, cf = _friction_damping(element, capacity, slip_speed, element.friction)
     linear = _with_damping(base, slipping, cf)
@@ -245,9 +255,10 @@ class JudderThreshold:
     mode's place among the oscillatory modes by ascending frequency), `kinetic_energy` and
     `strain_energy` (its shares by DOF and by element, largest first: the shape summary).
     `runaway_slope` dμ/dv [s/rad] at which a real eigenvalue crosses zero (slip runaway), the
-    bracket's top if one is ≥ 0 there already, or None if none does in the bracket; `runaway_rate` the largest real eigenvalue [1/s] at
-    `slope`; `first` which instability the falling slope meets first ("judder" or "slip
-    runaway"); `bracket` the slopes searched; `linearisation` the linear model at `slope`.
+    bracket's top if one is > 0 there already, or None if none does in the bracket;
+    `runaway_rate` the largest real eigenvalue [1/s] at `slope`; `first` which instability the
+    falling slope meets first ("judder" or "slip runaway"); `bracket` the slopes searched;
+    `linearisation` the linear model at `slope`.
     """
 
     slope: float
