@@ -40,7 +40,7 @@ class Modes(eqx.Module):
 
 
 def n_rigid_body_modes(model: Model) -> int:
-    return 0 if model.is_grounded else 1
+    return 0 if model.is_grounded else len(model.references)
 
 
 def undamped_modes(model: Model):
