@@ -193,8 +193,14 @@ def quasi_static_state(scenario: Scenario, lash_force: Callable | None = None, n
     quasi-static twist, ω̄ = θ̇_e.
 
     Solves J ρ a + Bᵀ F(Bθ, 0) = τ_ext(t₀) (harmonics left out) for θ (θ_ref = 0) and
-    the common rigid-body acceleration a. With both lash elements on the drive flank
-    the exact law is linear, F = k (x − δ/2): one linear solve. With `lash_force` given
+    the common rigid-body acceleration a. With each lash element loaded on one flank the
+    exact law is linear there: F = k (x − δ/2) on the drive flank, k (x + δ/2) on the
+    coast flank. A first linear solve puts every element on its drive flank (the crest,
+    §6); an element whose load F = k (x − δ/2) there is negative is coasting (a closed-
+    throttle start, `jaxclunk.scenario.tipin`), and a second solve puts it on its coast
+    flank. The loads of the driveline's chain follow from the torque balance, not from
+    the flank offsets, so the second solve keeps every sign and needs no third. When every
+    element drives, the first solve is the result, bit for bit. With `lash_force` given
     (the smoothed law), Newton iterations start from that solution.
     """
     m = scenario.model
@@ -232,7 +238,18 @@ def quasi_static_state(scenario: Scenario, lash_force: Callable | None = None, n
         return jnp.concatenate([stiffness[:, jnp.array(free)], (J * rho)[:, None]], axis=1)
 
     z0 = jnp.zeros(n)
-    z = solve(jacobian(z0, drive_flank), -residual(z0, drive_flank))
+    linear_jacobian = jacobian(z0, drive_flank)
+    z = solve(linear_jacobian, -residual(z0, drive_flank))
+    if m.lash_elements:
+        # the flank of each element from the sign of its drive-flank load
+        x_lash = at_lash(m, matvec(B, theta_of(z)))
+        flank = jnp.where(drive_flank(x_lash, None) >= 0.0, 1.0, -1.0)
+
+        def loaded_flank(x_l, xd_l):
+            return k_lash * (x_l - flank * (0.5 * lash))
+
+        z_flanks = solve(linear_jacobian, -residual(z0, loaded_flank))
+        z = jnp.where(jnp.all(flank > 0.0), z, z_flanks)
     if lash_force is not None:
         for _ in range(newton_steps):
             z = z - solve(jacobian(z, lash_force), residual(z, lash_force))
