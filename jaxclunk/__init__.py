@@ -42,13 +42,17 @@ from .model import (  # noqa: E402
 from .scenario import (  # noqa: E402
     Scenario as Scenario,
     band_table as band_table,
+    SCENARIOS as SCENARIOS,
     get_parameter as get_parameter,
     parameter_unit as parameter_unit,
     hill_crest as hill_crest,
+    scenario_by_name as scenario_by_name,
     set_parameter as set_parameter,
     set_parameters as set_parameters,
     shaped_release as shaped_release,
     short_hill_crest as short_hill_crest,
+    tip_in as tip_in,
+    tip_in_bands as tip_in_bands,
     tolerance_bands as tolerance_bands,
 )
 from .solve import SolverOptions as SolverOptions  # noqa: E402

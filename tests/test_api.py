@@ -15,6 +15,8 @@ PUBLIC = {
     "Spring": "model.elements", "Damper": "model.elements", "Model": "model.assembly",
     "at_second_gear": "model.presets", "modal_analysis": "model.linear", "calibrate_damping": "model.calibration",
     "Scenario": "scenario.scenario", "hill_crest": "scenario.crest", "short_hill_crest": "scenario.crest",
+    "tip_in": "scenario.tipin", "tip_in_bands": "scenario.tipin", "SCENARIOS": "scenario.registry",
+    "scenario_by_name": "scenario.registry",
     "set_parameters": "scenario.parameters", "get_parameter": "scenario.parameters",
     "parameter_unit": "scenario.parameters", "tolerance_bands": "scenario.tolerances",
     "band_table": "scenario.tolerances",

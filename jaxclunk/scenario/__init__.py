@@ -1,6 +1,6 @@
 """The manoeuvre: excitations (engine map, firing harmonics, throttle, brake, hill, turbine
-drag), the `Scenario` that pairs them with a model, the parameter vocabulary, and the
-hill-crest presets.
+drag), the `Scenario` that pairs them with a model, the parameter vocabulary, the
+hill-crest and tip-in presets, and the registry of named scenarios.
 """
 
 from .excitations import (
@@ -20,6 +20,16 @@ from .crest import (
     hill_crest as hill_crest,
     shaped_release as shaped_release,
     short_hill_crest as short_hill_crest,
+)
+from .tipin import (
+    TIPIN_FIXED as TIPIN_FIXED,
+    tip_in as tip_in,
+    tip_in_bands as tip_in_bands,
+)
+from .registry import (
+    DEFAULT_SCENARIO as DEFAULT_SCENARIO,
+    SCENARIOS as SCENARIOS,
+    scenario_by_name as scenario_by_name,
 )
 from .parameters import (
     PARAMETERS as PARAMETERS,

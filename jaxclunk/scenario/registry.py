@@ -1,0 +1,33 @@
+"""The named scenarios: `SCENARIOS` maps a name to the builder of its preset, a function
+taking keyword options (`turbine_drag`, `epsilon`, `t1`, …) and returning a `Scenario`.
+
+The CLI's `--scenario` takes its choices from it; a new manoeuvre is one entry here.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from .crest import hill_crest
+from .scenario import Scenario
+from .tipin import tip_in
+
+#: name → builder: "crest", the hill crest of §6 (the default), and "tipin", the tip-in
+#: from a steady coast (`jaxclunk.scenario.tipin`).
+SCENARIOS: dict[str, Callable[..., Scenario]] = {
+    "crest": hill_crest,
+    "tipin": tip_in,
+}
+
+#: The scenario of the CLI and the studies when none is named.
+DEFAULT_SCENARIO = "crest"
+
+
+def scenario_by_name(name: str, **options) -> Scenario:
+    """The preset `name` of `SCENARIOS`, built with the keyword `options`; a one-line
+    ValueError listing the names for an unknown one."""
+    try:
+        builder = SCENARIOS[name]
+    except (KeyError, TypeError):
+        raise ValueError(f"scenario: unknown scenario {name!r}; choose from {', '.join(SCENARIOS)}") from None
+    return builder(**options)
