@@ -25,6 +25,11 @@ for pattern, why in NO_BAND.items():
     lines.append(f"| `{pattern}` | {why} |")
 lines += ["", "A relative band of a parameter that is 0 at the preset has no width: the right driveshaft's damping (0 in the",
 "spec's table) is left out of the band-default sensitivities; give it a half-width (`--band`) to include it.", "",
+"## The tip-in", "",
+"The tip-in (`jaxclunk.tip_in`, [its page](tipin.md)) takes the same table. Its closed throttle (`throttle_initial` = 0 %)",
+"sits on the band's floor, the pedal's stop, so it has no band there. `jaxclunk.tip_in_bands` also leaves out what has no",
+"effect on a tip-in:", "", "| parameter | why |", "|---|---|",
+*[f"| `{pattern}` | {why} |" for pattern, why in __import__("jaxclunk").scenario.TIPIN_FIXED.items()], "",
 "## At the preset's values", "", "| parameter | value | half-width h | unit |", "|---|---|---|---|"]
 for r in jc.band_table(sc):
     h = "none" if r["half_width"] is None or r["half_width"] == 0 else f"{r['half_width']:.4g}"

@@ -42,9 +42,9 @@ TIPIN_THROTTLE_FINAL = 25.0  # %
 TIPIN_T1 = 1.0  # s
 
 #: Parameters of the tip-in left out of its tolerance-band jitter (`tip_in_bands`), and why.
+#: (The closed throttle, `throttle_initial` = 0 %, needs no entry: its band stops at the
+#: pedal's stop, `Band.floor`, so it has no width there and `tolerance_bands` leaves it out.)
 TIPIN_FIXED = {
-    "throttle_initial": "a closed throttle: the pedal rests on its stop, 0 % exactly (its ± 1 % band, a held "
-                        "pedal's, would draw negative throttles, which validation refuses)",
     "hill_width": "the road is level (hill height 0): the width has no effect",
     "brake_*": "no brake: with zero tap and hold levels the brake's timings have no effect",
 }
@@ -85,9 +85,8 @@ def tip_in(
     ramp_time = _check_positive("ramp_time", ramp_time)
     initial_speed = _check_positive("initial_speed", initial_speed)
     t1 = _check_positive("t1", t1)
-    if ramp_time + ramp_duration >= t1:
-        raise ValueError(f"tip_in: the ramp must end before the horizon: ramp_time + ramp_duration = "
-                         f"{ramp_time + ramp_duration:g} s, t1 = {t1:g} s")
+    if ramp_time >= t1:
+        raise ValueError(f"tip_in: ramp_time = {ramp_time:g} s must be before the horizon t1 = {t1:g} s")
     return float_leaves_as_arrays(Scenario(
         model=at_second_gear() if model is None else model,
         engine=EngineMap.from_csv(),
@@ -112,8 +111,9 @@ def tip_in(
 
 def tip_in_bands(scenario: Scenario, exclude=()) -> dict[str, float]:
     """{name: half-width} of the tolerance bands of a tip-in (`tolerance_bands`), without
-    the parameters of `TIPIN_FIXED` and those in `exclude` (e.g. a factor a study varies
-    itself): the jitter of an ensemble at the bands of a tip-in."""
+    the parameters of `TIPIN_FIXED` (no effect on a tip-in) and those in `exclude` (e.g. a
+    factor a study varies itself): the jitter of an ensemble at the bands of a tip-in.
+    (`jitter="bands"` is valid on a tip-in too; it also jitters the no-effect ones.)"""
     import fnmatch
 
     from .tolerances import tolerance_bands

@@ -29,11 +29,14 @@ from .scenario import Scenario
 @dataclasses.dataclass(frozen=True)
 class Band:
     """A band of half-width `relative` r [-] (h = r |p| at the value p) or `absolute` h
-    [the parameter's unit], with the `source` of the number or the reasoning behind it."""
+    [the parameter's unit], with the `source` of the number or the reasoning behind it.
+    `floor`: a value the parameter cannot go below (a pedal at its stop); the band is
+    narrowed to stay above it, h = min(h, p − floor), so at the floor it has no width."""
 
     source: str
     relative: float | None = None
     absolute: float | None = None
+    floor: float | None = None
 
     def __post_init__(self):
         if (self.relative is None) == (self.absolute is None):
@@ -45,8 +48,12 @@ class Band:
     def half_width(self, value):
         """h at the parameter value(s) `value` [its unit]."""
         if self.relative is not None:
-            return self.relative * np.abs(np.asarray(value, dtype=float))
-        return np.broadcast_to(float(self.absolute), np.shape(value)).astype(float)
+            h = self.relative * np.abs(np.asarray(value, dtype=float))
+        else:
+            h = np.broadcast_to(float(self.absolute), np.shape(value)).astype(float)
+        if self.floor is not None:
+            h = np.minimum(h, np.maximum(np.asarray(value, dtype=float) - self.floor, 0.0))
+        return h
 
     def describe(self) -> str:
         return f"± {100 * self.relative:g} %" if self.relative is not None else f"± {self.absolute:g}"
@@ -80,10 +87,13 @@ TOLERANCE_BANDS: dict[str, Band] = {
     "brake_reapply_delay": Band(_DRIVER + ": ± 20 ms of the 50 ms pause", absolute=0.020),
     "brake_reapply_rise": Band(_DRIVER + ": ± 30 ms of the 100 ms rise", absolute=0.030),
     "brake_hold_level": Band("pedal force differs between applications and drivers: ± 15 %", relative=0.15),
-    "throttle_initial": Band("a driver holds a pedal position to about ± 1 % of travel", absolute=1.0),
-    "throttle_final": Band("a driver holds a pedal position to about ± 1 % of travel", absolute=1.0),
+    "throttle_initial": Band("a driver holds a pedal position to about ± 1 % of travel; a closed throttle "
+                             "(0 %, the pedal on its stop: the tip-in's start) has no band", absolute=1.0, floor=0.0),
+    "throttle_final": Band("a driver holds a pedal position to about ± 1 % of travel; a closed throttle "
+                           "(0 %, the pedal on its stop) has no band", absolute=1.0, floor=0.0),
     "throttle_tip_out_time": Band(_DRIVER + ": ± 30 ms", absolute=0.030),
-    "throttle_tip_out_duration": Band("the lift-off speed of the foot, and the throttle's lag: 200 ± 50 ms",
+    "throttle_tip_out_duration": Band("the lift-off (tip-out) or press (tip-in) speed of the foot, and the "
+                                      "throttle's lag: 200 ± 50 ms",
                                       absolute=0.050),
     "hill_height": Band("the crest is a test road; ± 10 % covers the crests near it", relative=0.10),
     "hill_width": Band("the crest is a test road; ± 10 % covers the crests near it", relative=0.10),
@@ -165,7 +175,9 @@ def band_half_widths(names, points, overrides: dict | None = None) -> np.ndarray
                              f"half-width explicitly (a number in its own unit)")
         out[:, j] = band.half_width(points[:, j])
         if np.any(out[:, j] == 0):
-            raise ValueError(f"tolerance band: parameter {name!r} is 0, where its relative band "
+            where = (f"at its floor {band.floor:g}" if band.floor is not None
+                     and np.any(points[:, j][out[:, j] == 0] <= band.floor) else "0")
+            raise ValueError(f"tolerance band: parameter {name!r} is {where}, where its band "
                              f"({band.describe()}) has no width; give its half-width explicitly")
     return out
 
