@@ -13,7 +13,9 @@ from .common import (
     Parser,
     UsageError,
     add_jitter_dist_argument,
+    add_scenario_argument,
     add_solver_argument,
+    add_t1_argument,
     finite_float,
     nonneg_float,
     positive_float,
@@ -28,9 +30,10 @@ def _build_parser() -> Parser:
     p = sub.add_parser("modes", help="natural frequencies, damping ratios and mode shapes")
     p.add_argument("--drag", type=nonneg_float, default=0.0, help="turbine drag D [N m s/rad]")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    add_scenario_argument(p)
     p.set_defaults(func=modes.run)
 
-    p = sub.add_parser("simulate", help="hill-crest transient: clunk metrics and figures")
+    p = sub.add_parser("simulate", help="transient of a scenario (default the hill crest): clunk metrics and figures")
     p.add_argument("--drag", type=nonneg_float, default=2.0, help="turbine drag D [N m s/rad] (default 2)")
     p.add_argument("--exact", action="store_true", help="use the non-smooth reference law")
     p.add_argument(
@@ -51,11 +54,12 @@ def _build_parser() -> Parser:
         help=f"scale every tolerance of the smoothed solve against SolverOptions() (default "
         f"{SIMULATE_TOLERANCE_SCALE:g}; 1e-3: the gradients' tolerances)",
     )
-    p.add_argument("--t1", type=positive_float, default=5.0, help="end of the horizon [s] (default 5)")
+    add_t1_argument(p)
     add_solver_argument(p)
+    add_scenario_argument(p)
     p.set_defaults(func=simulate.run)
 
-    p = sub.add_parser("sweep", help="batched parameter study of the hill crest (smoothed, online metrics)")
+    p = sub.add_parser("sweep", help="batched parameter study of a scenario (smoothed, online metrics)")
     p.add_argument("--grid", action="append", default=[], metavar="NAME=START:STOP:N", help="grid axis (repeatable)")
     p.add_argument("--sample", action="append", default=[], metavar="NAME=LOW:HIGH", help="sampled parameter")
     p.add_argument("--samples", type=int, default=None, help="number of samples")
@@ -95,7 +99,7 @@ def _build_parser() -> Parser:
     )
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="fixed parameter")
     p.add_argument("--drag", type=nonneg_float, default=2.0, help="turbine drag D [N m s/rad] (default 2)")
-    p.add_argument("--t1", type=positive_float, default=5.0, help="end of the horizon [s] (default 5)")
+    add_t1_argument(p)
     add_solver_argument(p)
     p.add_argument(
         "--devices",
@@ -132,6 +136,7 @@ def _build_parser() -> Parser:
     )
     p.add_argument("--figure", default=None, help="PNG heat map over the first two grid axes")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_scenario_argument(p)
     p.set_defaults(func=sweep.run)
 
     p = sub.add_parser("sensitivity", help="gradients of a clunk surrogate: ranked table, JSON or a map")
@@ -208,7 +213,7 @@ def _build_parser() -> Parser:
     )
     p.add_argument("--figure", default=None, help="PNG for the map (default sensitivity_map.png)")
     p.add_argument("--drag", type=nonneg_float, default=2.0, help="turbine drag D [N m s/rad] (default 2)")
-    p.add_argument("--t1", type=positive_float, default=5.0, help="end of the horizon [s] (default 5)")
+    add_t1_argument(p)
     p.add_argument(
         "--top",
         type=positive_int,
@@ -218,6 +223,7 @@ def _build_parser() -> Parser:
     )
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_scenario_argument(p)
     p.set_defaults(func=sensitivity.run)
     return parser
 

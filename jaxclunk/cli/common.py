@@ -81,13 +81,39 @@ def parse_set(items: list[str]) -> dict:
     return values
 
 
-def scenario_from_args(args):
-    from ..scenario import hill_crest
-    from ..scenario import set_parameters
+def add_scenario_argument(p) -> None:
+    """--scenario: the named preset of `jaxclunk.scenario.registry.SCENARIOS` (default crest)."""
+    from ..scenario.registry import DEFAULT_SCENARIO, SCENARIOS
 
-    scenario = hill_crest(turbine_drag=args.drag, t1=args.t1)
-    values = parse_set(args.set)
+    p.add_argument("--scenario", choices=list(SCENARIOS), default=DEFAULT_SCENARIO,
+                   help=f"manoeuvre (default {DEFAULT_SCENARIO}: the hill crest; tipin: a tip-in from a "
+                        "closed-throttle coast)")
+
+
+def add_t1_argument(p) -> None:
+    p.add_argument("--t1", type=positive_float, default=None,
+                   help="end of the horizon [s] (default: the scenario's, 5 for the crest, 1 for the tip-in)")
+
+
+def scenario_from_args(args):
+    """The scenario of a sub-command: `--scenario` (default crest) built with `--drag`
+    and `--t1` (where the sub-command has it; default the scenario's own horizon), then
+    `--set` values."""
+    from ..scenario import set_parameters
+    from ..scenario.registry import DEFAULT_SCENARIO, scenario_by_name
+
+    options = {"turbine_drag": args.drag}
+    if getattr(args, "t1", None) is not None:
+        options["t1"] = args.t1
+    scenario = scenario_by_name(getattr(args, "scenario", DEFAULT_SCENARIO), **options)
+    values = parse_set(getattr(args, "set", []))
     return set_parameters(scenario, values) if values else scenario
+
+
+def scenario_title(args) -> str:
+    """The name of `--scenario` for a printed title."""
+    return {"crest": "Hill crest", "tipin": "Tip-in"}.get(getattr(args, "scenario", "crest"),
+                                                           str(getattr(args, "scenario", "crest")))
 
 
 def print_metrics(metrics: dict, title: str) -> None:

@@ -12,8 +12,11 @@ def run(args) -> int:
 
     from ..model import presets
     from ..model import modal_analysis, normalised_shapes
+    from .common import scenario_from_args
 
-    model = presets.at_second_gear()
+    # the powertrain of `--scenario` (the crest and the tip-in share the second-gear
+    # preset); linear analysis needs only its model, with `--drag` as an absolute damper
+    model = scenario_from_args(args).model
     modes = modal_analysis(model, turbine_drag=args.drag, drag_node="turbine")
     f = np.asarray(modes.frequencies_hz)
     zeta = np.asarray(modes.damping_ratios)
@@ -25,11 +28,13 @@ def run(args) -> int:
             "mode_shapes": [[float(v) for v in shapes[:, r]] for r in range(shapes.shape[1])],
             "dof_names": list(model.dof_names),
             "turbine_drag": args.drag,
+            "scenario": args.scenario,
         }
         print(json.dumps(out, indent=2))
         return 0
     pub = presets.PUBLISHED_FREQUENCIES_HZ
-    print(f"Reduced AT powertrain, 2nd gear: turbine drag D = {args.drag:g} N m s/rad")
+    where = "" if args.scenario == "crest" else f" ({args.scenario} scenario)"
+    print(f"Reduced AT powertrain, 2nd gear{where}: turbine drag D = {args.drag:g} N m s/rad")
     print(f"{'mode':>4}  {'description':<30} {'f [Hz]':>9} {'published':>9} {'diff':>7} {'zeta [%]':>8}")
     for r in range(len(f)):
         diff = (f[r] - pub[r]) / pub[r] * 100

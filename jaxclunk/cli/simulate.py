@@ -1,4 +1,4 @@
-"""`jaxclunk simulate`: the hill-crest transient of one variant, its clunk metrics (and the
+"""`jaxclunk simulate`: the transient of one variant of a scenario (`--scenario`, default the hill crest), its clunk metrics (and the
 online surrogates of the same solve) and, with `--out`, its figures.
 """
 
@@ -10,6 +10,7 @@ from .common import (
     check_outputs,
     print_metrics,
     scenario_from_args,
+    scenario_title,
 )
 
 #: `simulate`'s default tolerance scale for its one smoothed solve: `SolverOptions()` × 0.1
@@ -22,7 +23,7 @@ SIMULATE_TOLERANCE_SCALE = 0.1
 
 
 def run(args) -> int:
-    """Clunk metrics of the hill crest. Smoothed law (default): one solve with `--solver`
+    """Clunk metrics of `--scenario` (default the hill crest). Smoothed law (default): one solve with `--solver`
     (default Rodas5P) at `SolverOptions()` × `--tolerance-scale` (default
     `SIMULATE_TOLERANCE_SCALE`), its |x| = δ/2 crossings located on the dense output
     (`jaxclunk.solve.crossings`), the online surrogates accumulated in the same solve (unless
@@ -53,7 +54,7 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(metrics, indent=2, default=lambda v: float(np.asarray(v))))
         return 0 if metrics["solver"]["result"] == "successful" else 1
-    print_metrics(metrics, f"Hill crest, {law} backlash law, D = {args.drag:g} N m s/rad")
+    print_metrics(metrics, f"{scenario_title(args)}, {law} backlash law, D = {args.drag:g} N m s/rad")
     if "surrogates" in metrics:
         print("surrogates: " + ", ".join(f"{k}={v:.4g}" if v is not None else f"{k}=-"
                                          for k, v in metrics["surrogates"].items()))

@@ -10,7 +10,7 @@ from .common import (
     UsageError,
     check_outputs,
     cpu_devices,
-    parse_set,
+    scenario_from_args,
     split_spec,
 )
 
@@ -49,15 +49,11 @@ def run(args) -> int:
     # before the first JAX operation (the scenario's arrays): the CPU devices are fixed then
     devices = None if on_cluster else cpu_devices(args.devices)
 
-    from ..scenario import hill_crest
-    from ..scenario import accessor, set_parameters
+    from ..scenario import accessor
     from ..sweeps import sweep
     from ..sweeps import Variants
 
-    scenario = hill_crest(turbine_drag=args.drag, t1=args.t1)
-    fixed = parse_set(args.set)
-    if fixed:
-        scenario = set_parameters(scenario, fixed)
+    scenario = scenario_from_args(args)
     variants = None
     if args.grid:
         spec = {}
