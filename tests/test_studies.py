@@ -291,3 +291,46 @@ def test_tradeoff_rejects_bad_arguments():
     for argv in (["--replicates", "1"], ["--shape-duration", "0"], ["--iterations", "-1"]):
         with pytest.raises(SystemExit):
             _load("tradeoff").main(argv)
+
+
+def test_tipin_slope_estimators():
+    """The tip-in study's slopes against independent expectations: a straight line gives its
+    slope exactly; the WLS s.e. at equal s.e. s is s/√Σ(x − x̄)² (the textbook formula); the
+    paired slope of replicates that differ only by an offset is the line's, with no spread."""
+    tipin = _load("tipin")
+    x = np.array([1.5, 1.75, 2.0, 2.25, 2.5])
+    slope, se = tipin.wls_slope(x, 0.1 + 0.04 * x, np.full(5, 0.002))
+    assert slope == pytest.approx(0.04, rel=1e-12)
+    assert se == pytest.approx(0.002 / math.sqrt(np.sum((x - x.mean()) ** 2)), rel=1e-12)
+    values = 0.1 + 0.04 * x[:, None] + np.array([0.0, 0.01, -0.02])[None, :]  # [cells, replicates]
+    p_slope, p_se = tipin.paired_slope(x, values)
+    assert p_slope == pytest.approx(0.04, rel=1e-12) and p_se == pytest.approx(0.0, abs=1e-12)
+    c, c_se = tipin.paired_curvature(x, values + 0.01 * x[:, None] ** 2)
+    assert c == pytest.approx(0.01, rel=1e-9) and c_se == pytest.approx(0.0, abs=1e-9)
+
+
+def test_tipin_rejects_bad_arguments():
+    for argv in (["--replicates", "1"], ["--cells", "1"], ["--exact", "0"], ["--replicates", "3", "--exact", "4"]):
+        with pytest.raises(SystemExit):
+            _load("tipin").main(argv)
+
+
+@pytest.mark.slow  # ~85 s: the script's own run (2 x 3 cells x K = 4 smoothed, 4 exact solves); the
+# tip-in's smoothed-vs-exact first impact and its crossing are checked in the default run by test_tipin
+def test_tipin_study(tmp_path):
+    rows, md = _run_quick("tipin", tmp_path, ("tipin",))
+    assert _finite_cells(rows) >= 2 * 3 * 4 * 3
+    v = {}
+    for r in rows:
+        v.setdefault((r["factor"], float(r["x"])), []).append(float(r["transmission.first_reengagement_velocity"]))
+    # every replicate impacts, at 0.1-0.2 m/s (the nominal tip-in: 0.154 m/s)
+    assert all(0.08 < u < 0.25 for vals in v.values() for u in vals)
+    # more lash, a faster ramp: a harder first impact, in every replicate (common draws)
+    lash = sorted(x for f, x in v if f == "lash")
+    ramp = sorted(x for f, x in v if f == "ramp")
+    assert all(a < b for a, b in zip(v[("lash", lash[0])], v[("lash", lash[-1])]))
+    assert all(a < b for a, b in zip(v[("ramp", ramp[0])], v[("ramp", ramp[-1])]))
+    exact = _rows(tmp_path / "tipin_exact.csv")
+    assert len(exact) == 4
+    for r in exact:  # the exact law at the band ends: the smoothed value within 1e-3 (test_tipin)
+        assert float(r["smoothed"]) == pytest.approx(float(r["exact"]), rel=1e-3)
