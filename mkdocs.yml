@@ -83,6 +83,7 @@ nav:
       - Sweeps and scale: methods/sweeps.md
   - Studies: studies.md
   - "Trade-off: clunk vs response": tradeoff.md
+  - "Tip-in: clunk vs lash and ramp rate": tipin.md
   - Notebooks:
       - Batched sweeps: notebooks/sweep.ipynb
       - Sensitivities: notebooks/sensitivity.ipynb
