@@ -51,5 +51,7 @@ from .gearbox import (
     four_speed as four_speed,
     in_gear as in_gear,
     gear_ratio as gear_ratio,
+    gear_modes as gear_modes,
+    modes_by_gear as modes_by_gear,
     GEARS as GEARS,
 )

@@ -200,3 +200,91 @@ def gear_ratio(model: Model, input_node: str = "clutch_drum", output_node: str =
         raise ValueError(f"gear_ratio: the model has {len(model.references)} rigid-body modes; lock a gear first")
     rho = np.asarray(model.rigid_body_mode())
     return float(rho[group(input_node)] / rho[group(output_node)])
+
+
+#: The elements and DOFs of an axle mode: a wheel hub swinging between its half-shaft and
+#: its tyre (the 10-DOF preset's ~32–33 Hz pair).
+AXLE_ELEMENTS = ("right_driveshaft", "left_driveshaft", "right_tyre", "left_tyre")
+AXLE_DOFS = ("right_hub", "left_hub")
+
+
+def _group_of(model: Model, node: str) -> str:
+    """The name of the DOF (a locked group "a+b" or a single member) that holds `node`."""
+    for name in model.dof_names:
+        if node in name.split("+"):
+            return name
+    raise ValueError(f"modes_by_gear: no DOF holds {node!r}")
+
+
+def gear_modes(model: Model, *, turbine_drag: float = 2.0, drag_node: str = "turbine", n_modes: int = 6,
+               axle_share: float = 0.5) -> list[dict]:
+    """The lowest `n_modes` elastic modes of `model` locked in one gear, each a dict
+
+        {"hz" (undamped natural frequency [Hz]), "zeta" (damping ratio [-]), "damped_hz",
+         "kind" ("shuffle", "axle" or "driveline"), "strain" (the two elements with the
+         largest shares of the strain energy, (name, share) pairs), "kinetic" (the two DOFs
+         with the largest shares of the kinetic energy), "axle_strain_share",
+         "hub_kinetic_share"},
+
+    from `modal_analysis(model, turbine_drag, drag_node=<the DOF that holds drag_node>)`
+    and `jaxclunk.model.judder.energy_shares` of the mass-normalised undamped shapes.
+
+    Classification: the lowest elastic mode is the shuffle (the whole vehicle against the
+    turbine, its strain in the half-shafts and tyres); an axle mode is any other mode whose
+    strain energy lies at least `axle_share` in the half-shafts and tyres (`AXLE_ELEMENTS`)
+    and whose kinetic energy lies at least `axle_share` in the wheel hubs (`AXLE_DOFS`);
+    every other mode is "driveline" (input shaft, propeller/output shaft, planetary set).
+
+    The damping ratios of `modal_analysis` are ordered by |λ| of the damped eigenvalues,
+    the frequencies by the undamped ω; they are paired by that order, which holds for these
+    lightly damped (ζ < 0.2), well separated modes: `damped_hz` ≈ hz √(1 − ζ²) checks it."""
+    import numpy as np
+
+    from .judder import energy_shares
+    from .linear import modal_analysis
+
+    modes = modal_analysis(model, turbine_drag=turbine_drag, drag_node=_group_of(model, drag_node))
+    freqs = np.asarray(modes.frequencies_hz)
+    zeta = np.asarray(modes.damping_ratios)
+    fd = np.asarray(modes.damped_frequencies_hz)
+    shapes = np.asarray(modes.mode_shapes)
+    hubs = {_group_of(model, n) for n in AXLE_DOFS}
+    out = []
+    for k in range(min(n_modes, freqs.size)):
+        kinetic, strain = energy_shares(model, shapes[:, k])
+        axle_strain = sum(s for n, s in strain if n in AXLE_ELEMENTS)
+        hub_kinetic = sum(s for n, s in kinetic if n in hubs)
+        if k == 0:
+            kind = "shuffle"
+        elif axle_strain >= axle_share and hub_kinetic >= axle_share:
+            kind = "axle"
+        else:
+            kind = "driveline"
+        out.append({"hz": float(freqs[k]), "zeta": float(zeta[k]), "damped_hz": float(fd[k]), "kind": kind,
+                    "strain": tuple(strain[:2]), "kinetic": tuple(kinetic[:2]),
+                    "axle_strain_share": float(axle_strain), "hub_kinetic_share": float(hub_kinetic)})
+    return out
+
+
+def modes_by_gear(model: Model | None = None, *, gears=tuple(GEARS), turbine_drag: float = 2.0,
+                  drag_node: str = "turbine", n_modes: int = 6, axle_share: float = 0.5) -> list[dict]:
+    """The per-gear modal table of the gearbox (`model`, default `four_speed()`): one row per
+    gear of `gears` (keys of `GEARS`),
+
+        {"gear", "ratio" (ω_drum/ω_ring, `gear_ratio`), "shuffle_hz", "shuffle_zeta",
+         "axle_hz" (tuple, ascending), "axle_zeta" (tuple), "modes" (`gear_modes`)},
+
+    each gear locked by `in_gear` and analysed by `gear_modes` (turbine drag D
+    `turbine_drag` [N m s/rad] on the turbine's DOF; the lowest `n_modes` elastic modes;
+    shuffle = the lowest, axle = hub-and-tyre modes, `axle_share`)."""
+    model = four_speed() if model is None else model
+    rows = []
+    for gear in gears:
+        geared = in_gear(model, gear)
+        modes = gear_modes(geared, turbine_drag=turbine_drag, drag_node=drag_node, n_modes=n_modes,
+                           axle_share=axle_share)
+        axle = [m for m in modes if m["kind"] == "axle"]
+        rows.append({"gear": str(gear), "ratio": gear_ratio(geared), "shuffle_hz": modes[0]["hz"],
+                     "shuffle_zeta": modes[0]["zeta"], "axle_hz": tuple(m["hz"] for m in axle),
+                     "axle_zeta": tuple(m["zeta"] for m in axle), "modes": modes})
+    return rows
