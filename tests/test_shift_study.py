@@ -117,7 +117,7 @@ def test_unknown_gear_is_refused():
 # --- the study ------------------------------------------------------------------------
 
 STUDIES = Path(__file__).resolve().parent.parent / "studies"
-SHIFT_FIGURES = ("speeds", "clutches", "mesh_deformation", "vehicle_acceleration")
+SHIFT_FIGURES = ("speeds", "clutches", "mesh_deformation", "vehicle_acceleration", "friction_law")
 
 
 def _load(name):
