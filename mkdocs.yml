@@ -82,6 +82,7 @@ nav:
       - Smoothing and sensitivities: methods/sensitivities.md
       - Sweeps and scale: methods/sweeps.md
   - Studies: studies.md
+  - "Gear shifts: the four-speed gearbox": shift.md
   - "Trade-off: clunk vs response": tradeoff.md
   - Notebooks:
       - Batched sweeps: notebooks/sweep.ipynb
@@ -91,6 +92,7 @@ nav:
       - Scenarios and transients: api/transient.md
       - Sweeps: api/sweeps.md
       - Sensitivities and design: api/sensitivities.md
+      - Gearbox, clutches and shifts: api/gearbox.md
   - Developer notes:
       - devdocs/index.md
       - Benchmark records: devdocs/benchmarks.md
