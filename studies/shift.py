@@ -19,8 +19,9 @@ writes into `--out` (default out/shift):
   the elements that carry each mode's strain energy), also printed;
 - `metrics.json`: clutch metrics (`jaxclunk.metrics.clutches.clutch_metrics`), vehicle
   metrics (`vehicle_shift_metrics`), per-mesh clunk metrics (`measure`), the frequency the
-  vehicle's acceleration oscillates at while the direct clutch slips and after it locks (to set
-  beside the modal table), the shift's timeline, the solver's statistics and the run time.
+  vehicle's acceleration oscillates at while the direct clutch slips (beside the lowest mode of
+  the driveline linearised about the mid inertia phase, `jaxclunk.model.judder.slip_linearisation`)
+  and after it locks (beside the modal table), the shift's timeline, the solver's statistics and the run time.
 
 If `studies/_shift_judder.py` (the judder map and `judder_threshold.csv`, written
 separately) is present its `judder_study(out_dir, quick)` runs too and its summary goes into
@@ -123,8 +124,32 @@ def observed_oscillations(res: dict) -> dict:
     start = phases.get("torque phase over", float(scenario.t0)) + 0.02
     end = lock if lock is not None else float(t[-1])
     return {"inertia_phase_hz": oscillation_hz(t, a, start, end), "inertia_phase_window_s": [start, end],
+            "inertia_phase_linear": inertia_phase_mode(scenario, sol, 0.5 * (start + end)),
             "after_lockup_hz": None if lock is None else oscillation_hz(t, a, lock + 0.01, float(t[-1])),
             "after_lockup_window_s": None if lock is None else [lock + 0.01, float(t[-1])]}
+
+
+def inertia_phase_mode(scenario, sol, t_mid: float) -> dict:
+    """The lowest oscillatory mode of the driveline linearised about the inertia phase at
+    `t_mid` (`jaxclunk.model.judder.slip_linearisation`: forward clutch locked, direct clutch
+    slipping at its slip speed and pressure there, the other elements released, turbine drag
+    on the turbine): {"t_s", "pressure_Pa", "slip_rad_s", "hz" (damped), "zeta"}."""
+    import numpy as np
+
+    from jaxclunk.metrics.clutches import friction_histories
+    from jaxclunk.model.judder import slip_linearisation
+
+    ok = np.all(np.isfinite(sol.ys), axis=1)
+    t = np.asarray(sol.ts)[ok]
+    k = int(np.argmin(np.abs(t - t_mid)))
+    names, v, _ = friction_histories(scenario, t[k:k + 1], np.asarray(sol.ys)[ok][k:k + 1])
+    j = names.index("direct_clutch")
+    pressure = float(np.asarray(scenario.shift.pressure(t[k]))[scenario.shift.elements.index("direct_clutch")])
+    slip = abs(float(v[0, j]))
+    lin = slip_linearisation(scenario.model, "direct_clutch", locked=("forward_clutch",), pressure=pressure,
+                             slip_speed=slip, extra_damping={"turbine": float(scenario.turbine_drag.drag)})
+    return {"t_s": float(t[k]), "pressure_Pa": pressure, "slip_rad_s": slip,
+            "hz": float(lin.modes.frequencies_hz[0]), "zeta": float(lin.modes.damping_ratios[0])}
 
 
 # --- the modal table -------------------------------------------------------------------
@@ -230,7 +255,10 @@ def summary_lines(res: dict) -> list[str]:
                      f"velocity {m['peak_impact_velocity']:.3f} m/s, impact energy {m['impact_energy']:.2e} J")
     o = res.get("oscillations") or {}
     if o.get("inertia_phase_hz") is not None:
-        lines.append(f"vehicle acceleration oscillates at {o['inertia_phase_hz']:.1f} Hz while the direct clutch slips")
+        lin = o["inertia_phase_linear"]
+        lines.append(f"vehicle acceleration oscillates at {o['inertia_phase_hz']:.1f} Hz while the direct clutch slips "
+                     f"(linearised about {lin['t_s']:.3f} s, slip {lin['slip_rad_s']:.1f} rad/s: lowest mode "
+                     f"{lin['hz']:.2f} Hz, zeta {lin['zeta']:.4f})")
     if o.get("after_lockup_hz") is not None:
         lines.append(f"... and at {o['after_lockup_hz']:.1f} Hz after it locks (third-gear shuffle in the table)")
     s = res["solver"]

@@ -156,3 +156,20 @@ def test_shift_study_rejects_bad_arguments():
     shift = _load("shift")
     with pytest.raises(SystemExit):
         shift.main(["--t1", "-1"])
+
+
+def test_shift_study_calls_the_judder_study_when_present(tmp_path, monkeypatch, capsys):
+    """`studies/_shift_judder.py` is written separately: with it the study calls
+    `judder_study(out_dir, quick=...)`; without it it says so and goes on."""
+    import sys
+    import types
+
+    shift = _load("shift")
+    calls = []
+    fake = types.ModuleType("_shift_judder")
+    fake.judder_study = lambda out_dir, quick=False: calls.append((out_dir, quick)) or {"threshold": 1.0}
+    monkeypatch.setitem(sys.modules, "_shift_judder", fake)
+    assert shift.judder(tmp_path, True) == {"threshold": 1.0} and calls == [(tmp_path, True)]
+    monkeypatch.setitem(sys.modules, "_shift_judder", None)  # import fails as if the file were missing
+    assert shift.judder(tmp_path, False) is None
+    assert "not available" in capsys.readouterr().out
