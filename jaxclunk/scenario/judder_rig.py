@@ -1,0 +1,276 @@
+"""A judder rig on the four-speed gearbox: the direct clutch slipping steadily, so that the
+linear judder prediction (`jaxclunk.model.judder`) applies to a simulation.
+
+Set-up. The gearbox of `jaxclunk.model.gearbox.four_speed` with the forward clutch applied
+at line pressure, the intermediate and low–reverse bands and the reverse clutch released
+(pressure 0), and the direct clutch held at a constant `pressure` p: the 2→3 upshift's
+inertia phase (`jaxclunk.scenario.upshift`) frozen at one slip speed v₀. The rig holds the
+slip steady by balancing the loads instead of letting the shift run on:
+
+* the direct clutch carries T_c = C(p) μ(v₀) tanh(v₀/w) [N m];
+* the engine torque T_e (the map's, at the throttle found here) and a road load T_road
+  [N m at the wheel] are chosen so that every free motion of the mechanism is in
+  equilibrium, i.e. ρ_kᵀ(τ_ext − Σ_f b_f T_f) = 0 for each rigid-body mode ρ_k of the
+  free gearbox (vehicle, reverse sun, turbine): the turbine, the set and the vehicle run
+  at constant speeds (for the Ravigneaux set with the reverse sun free this is
+  T_e = T_c z_R/(z_R − z_S1), the third gear's input torque, and T_road = 3.45 T_e at the
+  wheel). The forward clutch's torque T_fwd comes out of the same balance; under the
+  smoothed law it carries it at the creep slip v_f = w artanh(T_fwd/(C_f μ(v_f))), which
+  the initial speeds include;
+* no firing harmonics (they would force the mode), a level road, no brake.
+
+The initial state (`rig_initial_state`) is that equilibrium: the speeds of the three free
+motions giving slips (v₀ at the direct clutch, v_f at the forward clutch) and the turbine
+at `turbine_speed`; the quasi-static twist of every shaft and mesh under the balanced
+loads (the reverse sun's mesh carries nothing and sits in the middle of its lash), with
+the turbine's low-pass mean speed equal to its speed (no drag torque); plus an optional
+speed perturbation of the two wheel hubs that starts the driveline modes.
+
+What acts as damping on the linearised rig (`rig_extra_damping`), beyond the model's own
+dampers and the slipping clutch's c_f = C(p) μ'(v₀): the turbine drag D (above the
+low-pass corner 1/τ, i.e. at the judder frequency), and −dT_e/dω of the engine map at the
+operating point, both on the turbine; the road load is a constant torque and no damping.
+The reverse sun's mesh in its lash carries no force, so the linear model of the rig leaves
+it out (`rig_linear_model`): the reverse sun turns freely, one more free motion.
+
+The friction slope is varied with μ(v₀) held (`friction_with_slope`): μ_k and μ_s move by
+−(s − s₀) v₀ together, so every slope has the same operating point (loads, throttle,
+speeds, twist) and only μ'(v₀) changes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..model.friction import FrictionCoefficient, smoothed_friction_torque
+from ..model.gearbox import four_speed
+from .excitations import BrakeProfile, EngineMap, FiringHarmonics, Hill, PiecewiseLinear, ThrottleProfile, TurbineDrag
+from .scenario import Scenario, float_leaves_as_arrays
+from .shift import ShiftControl
+from .upshift import DEFAULT_FRICTION_WIDTH, LINE_PRESSURE
+
+#: Friction of the rig's clutches (tests/test_judder.py's gearbox example): μ_s 0.13,
+#: μ_k 0.12, Stribeck speed 10 rad/s, no slope.
+RIG_FRICTION = FrictionCoefficient(static=0.13, kinetic=0.12, stribeck_speed=10.0, slope=0.0)
+
+SLIPPING = "direct_clutch"
+LOCKED = ("forward_clutch",)
+DRAG_BAND = "intermediate_band"
+
+
+@dataclasses.dataclass(frozen=True)
+class RigOperatingPoint:
+    """The steady slip of `judder_rig`: `slip_speed` v₀ [rad/s] and `pressure` p [Pa] of the
+    direct clutch, its torque `clutch_torque` T_c [N m]; `turbine_speed` [rad/s],
+    `vehicle_speed` [m/s]; `engine_torque` T_e [N m] at `throttle` [%]; `road_load` [N m];
+    `forward_torque` T_fwd [N m] and `forward_creep` v_f [rad/s] of the forward clutch;
+    `engine_slope` dT_e/dω [N m s/rad] of the map there; `turbine_drag` D [N m s/rad];
+    `mu0` μ(v₀) [-] (held across slopes); `band_pressure` [Pa], `band_torque` [N m] and
+    `band_damping` dT/dv [N m s/rad] of the dragging intermediate band; `speeds` θ̇ [rad/s]
+    of every DOF."""
+
+    slip_speed: float
+    pressure: float
+    clutch_torque: float
+    turbine_speed: float
+    vehicle_speed: float
+    engine_torque: float
+    throttle: float
+    road_load: float
+    forward_torque: float
+    forward_creep: float
+    engine_slope: float
+    turbine_drag: float
+    mu0: float
+    band_pressure: float
+    band_torque: float
+    band_damping: float
+    speeds: tuple
+
+
+def friction_with_slope(friction: FrictionCoefficient, slope, slip_speed) -> FrictionCoefficient:
+    """`friction` with dμ/dv = `slope` and μ(v₀) unchanged at v₀ = `slip_speed`: μ_k and μ_s
+    shifted by −(slope − friction.slope) v₀ (their difference, and so the Stribeck term of
+    μ'(v₀), kept). Works on traced or batched slopes."""
+    shift = -(jnp.asarray(slope, dtype=float) - friction.slope) * slip_speed
+    return FrictionCoefficient(static=friction.static + shift, kinetic=friction.kinetic + shift,
+                               stribeck_speed=friction.stribeck_speed, slope=jnp.asarray(slope, dtype=float))
+
+
+def with_direct_friction(scenario: Scenario, friction: FrictionCoefficient) -> Scenario:
+    """`scenario` with the direct clutch's friction law replaced (the others kept)."""
+    i = scenario.model.element_index(SLIPPING)
+    return eqx.tree_at(lambda s: s.model.elements[i].friction, scenario, friction)
+
+
+def _throttle_for(engine: EngineMap, torque: float, speed: float) -> float:
+    """The throttle [%] at which the map gives `torque` at `speed` [rad/s] (bisection: the
+    map rises with throttle at every speed of the shipped table)."""
+    lo, hi = float(engine.throttle[0]), float(engine.throttle[-1])
+
+    def T(x):
+        return float(engine(jnp.asarray(x), jnp.asarray(speed)))
+
+    if not T(lo) <= torque <= T(hi):
+        raise ValueError(f"judder_rig: the engine map cannot give {torque:.1f} N m at {speed:.1f} rad/s "
+                         f"(from {T(lo):.1f} to {T(hi):.1f} N m); choose another turbine_speed or pressure")
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if T(mid) < torque else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def judder_rig(model=None, *, friction: FrictionCoefficient = RIG_FRICTION, slip_speed: float = 50.0,
+               pressure: float = 3.0e5, turbine_speed: float = 180.0, turbine_drag: float = 2.0,
+               width: float = DEFAULT_FRICTION_WIDTH, epsilon: float = 1e-9, t1: float = 3.0,
+               band_drag: float = 5.0, rolling_radius: float = 0.31):
+    """The judder rig (module docstring) on `model` (default `four_speed(friction=friction)`):
+    the direct clutch slipping steadily at `slip_speed` v₀ [rad/s] under `pressure` [Pa],
+    the turbine at `turbine_speed` [rad/s], turbine drag `turbine_drag` D [N m s/rad],
+    friction smoothing `width` w [rad/s], horizon [0, `t1`] s. Returns (scenario,
+    `RigOperatingPoint`); start it from `rig_initial_state`."""
+    from ..solve.dynamics import friction_slips  # noqa: F401  (import check: the solver layer is there)
+
+    model = four_speed(friction=friction) if model is None else model
+    names = [model.elements[i].name for i in model.friction_elements]
+    if not {SLIPPING, LOCKED[0], DRAG_BAND} <= set(names):
+        raise ValueError(f"judder_rig: the model needs a {SLIPPING!r}, a {LOCKED[0]!r} and a {DRAG_BAND!r}; "
+                         f"it has {names}")
+    engine = EngineMap.from_csv()
+    v0 = float(slip_speed)
+    direct, forward, band = model.element(SLIPPING), model.element(LOCKED[0]), model.element(DRAG_BAND)
+    mu0 = float(direct.friction(v0))
+    T_c = float(smoothed_friction_torque(v0, direct.capacity(pressure), direct.friction, width))
+    C_f = float(forward.capacity(LINE_PRESSURE))
+    # free motions of the gearbox: ρ_k, k over the references (vehicle, reverse sun, turbine)
+    P = np.asarray(model.rigid_body_modes(), dtype=float)
+    B = np.asarray(model.deformation_matrix(), dtype=float)
+    i_d, i_f, i_b = (model.element_index(n) for n in (SLIPPING, LOCKED[0], DRAG_BAND))
+    e, w = model.dof_index("turbine"), model.dof_index("vehicle")
+    S = np.stack([P[e], B[i_d] @ P, B[i_f] @ P])
+    v_f, band_pressure = 0.0, 0.0
+    for _ in range(50):
+        # speeds: ω_turbine given, slips v₀ (direct) and v_f (forward): linear in the
+        # reference speeds
+        speeds = P @ np.linalg.solve(S, np.array([turbine_speed, v0, v_f]))
+        v_b = float(B[i_b] @ speeds)
+        unit = float(smoothed_friction_torque(v_b, band.capacity(1.0), band.friction, width))
+        band_pressure = abs(band_drag / unit) if band_drag else 0.0
+        T_b = unit * band_pressure
+        # torque balance along every free motion: unknowns T_e, T_road (at the wheel), T_fwd
+        #   ρ_kᵀ(T_e e_turbine − T_road e_vehicle − b_d T_c − b_b T_b − b_f T_fwd) = 0
+        A = np.stack([P[e], -P[w], -(B[i_f] @ P)], axis=1)
+        T_e, T_road, T_fwd = np.linalg.solve(A, (B[i_d] @ P) * T_c + (B[i_b] @ P) * T_b)
+        # creep slip of the smoothed law carrying T_fwd
+        v_f = width * np.arctanh(T_fwd / (C_f * float(forward.friction(v_f))))
+    pressures = {}
+    for name in names:
+        p = {LOCKED[0]: LINE_PRESSURE, SLIPPING: pressure, DRAG_BAND: band_pressure}.get(name, 0.0)
+        pressures[name] = PiecewiseLinear([0.0], [p], name=f"pressure of {name}")
+    shift = ShiftControl(pressures, width=width)
+    if T_road < 0:
+        raise ValueError(f"judder_rig: the balance needs a negative road load ({T_road:.1f} N m)")
+    band_damping = float(jax.grad(lambda v: smoothed_friction_torque(v, band.capacity(band_pressure), band.friction,
+                                                                     width))(jnp.asarray(v_b)))
+    throttle = _throttle_for(engine, T_e, turbine_speed)
+    slope = float(jax.grad(lambda om: engine(jnp.asarray(throttle), om))(jnp.asarray(float(turbine_speed))))
+    scenario = float_leaves_as_arrays(Scenario(
+        model=model,
+        engine=engine,
+        harmonics=FiringHarmonics(fraction=0.0, offset=0.0),
+        throttle=PiecewiseLinear([0.0], [throttle], name="throttle"),
+        brake=PiecewiseLinear([0.0], [0.0], name="brake"),
+        hill=Hill(height=0.0),
+        turbine_drag=TurbineDrag(drag=turbine_drag),
+        rolling_radius=rolling_radius,
+        road_load=T_road,
+        initial_speed=speeds[w] * rolling_radius,
+        initial_position=0.0,
+        t0=0.0,
+        t1=t1,
+        epsilon=epsilon,
+        engine_node="turbine",
+        brake_nodes=("right_hub", "left_hub"),
+        wheel_node="vehicle",
+        shift=shift,
+    ))
+    op = RigOperatingPoint(
+        slip_speed=v0, pressure=float(pressure), clutch_torque=T_c, turbine_speed=float(turbine_speed),
+        vehicle_speed=float(speeds[w] * rolling_radius), engine_torque=float(T_e), throttle=float(throttle),
+        road_load=float(T_road), forward_torque=float(T_fwd), forward_creep=float(v_f), engine_slope=slope,
+        turbine_drag=float(turbine_drag), mu0=mu0, band_pressure=float(band_pressure), band_torque=float(T_b),
+        band_damping=band_damping, speeds=tuple(float(s) for s in speeds))
+    return scenario, op
+
+
+def rig_initial_state(scenario: Scenario, op: RigOperatingPoint, *, hub_kick: float = 0.0, newton_steps: int = 20):
+    """The rig's initial state (module docstring) in the solver's layout [q, q̇, s, ω̄]:
+    `op.speeds`, plus `hub_kick` [rad/s] on both wheel hubs, and the quasi-static twist
+    under the balanced loads, by Newton steps of the smoothed lash law (least squares:
+    the unloaded reverse-sun mesh is left where the linear solve puts it, mid-lash).
+    Returns (y0, the residual accelerations along the three free motions [rad/s²], ≈ 0 for
+    a balanced rig)."""
+    from ..solve.dynamics import (
+        element_forces, external_torques, friction_slips, friction_torques, lash_parameters, to_twist, at_lash,
+    )
+    from ..solve.smoothed import smoothed_lash_force
+
+    m = scenario.model
+    n = m.n_dofs
+    refs = list(m.references)
+    free = [i for i in range(n) if i not in refs]
+    P = m.rigid_body_modes()
+    J = m.inertia_vector()
+    B = m.deformation_matrix()
+    omega = jnp.asarray(op.speeds)
+    qd = to_twist(m, omega)
+    t0 = jnp.asarray(scenario.t0, dtype=float)
+    e = m.dof_index(scenario.engine_node)
+    tau, _, _ = external_torques(scenario, t0, jnp.zeros(n), omega, scenario.initial_position, omega[e],
+                                 harmonics=False)
+    fi = jnp.array(m.friction_elements)
+    T_f = friction_torques(scenario, t0, friction_slips(m, qd))
+    tau = tau - T_f @ B[fi]
+    xd = jnp.zeros(B.shape[0])
+    k_lash, _, lash = lash_parameters(m)
+
+    def unknowns(z):
+        return jnp.zeros(n).at[jnp.array(free)].set(z[: n - len(refs)]), z[n - len(refs):]
+
+    def residual(z, force_fn):
+        theta, a = unknowns(z)
+        F = element_forces(m, B @ theta, xd, force_fn).at[fi].set(0.0)
+        return J * (P @ a) + F @ B - tau
+
+    def step(z, force_fn):
+        jac = jax.jacfwd(residual)(z, force_fn)
+        return z - jnp.linalg.lstsq(jac, residual(z, force_fn))[0]
+
+    z = step(jnp.zeros(n), lambda x, _: k_lash * x)
+    theta, _ = unknowns(z)
+    flank = jnp.sign(at_lash(m, B @ theta))
+    flank = jnp.where(jnp.abs(at_lash(m, B @ theta)) < 1e-12, 0.0, flank)
+    z = step(jnp.zeros(n), lambda x, _: k_lash * (x - 0.5 * flank * lash))
+    force = smoothed_lash_force(scenario)
+    for _ in range(newton_steps):
+        z = step(z, force)
+    theta, a = unknowns(z)
+    omega0 = omega
+    if hub_kick:
+        for node in ("right_hub", "left_hub"):
+            omega0 = omega0.at[m.dof_index(node)].add(hub_kick)
+    y0 = jnp.concatenate([to_twist(m, theta), to_twist(m, omega0),
+                          jnp.stack([jnp.asarray(scenario.initial_position, float), omega[e]])])
+    return y0, a
+
+
+def rig_extra_damping(op: RigOperatingPoint) -> dict:
+    """The absolute dampers of the linearised rig [N m s/rad] (module docstring): the turbine
+    drag D minus the engine map's dT_e/dω, on the turbine, and the dragging band's dT/dv on
+    the reverse sun."""
+    return {"turbine": op.turbine_drag - op.engine_slope, "reverse_sun": op.band_damping}
