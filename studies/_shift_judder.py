@@ -1,0 +1,140 @@
+"""Clutch judder on the four-speed gearbox: the simulated onset of judder against the linear
+prediction of the friction slope (issue item 5), for `studies/shift.py` and on its own.
+
+The judder rig (`jaxclunk.scenario.judder_rig`): the 2→3 upshift's inertia phase frozen at
+a steady slip of the direct clutch (v₀ = 50 rad/s, p = 3e5 Pa, forward clutch locked at line
+pressure, turbine at 180 rad/s, turbine drag 2 N m s/rad), the engine torque and road load
+balanced so the slip stays put, a 5 N m drag of the intermediate band keeping the free
+reverse sun's mesh loaded. For each tyre damping (scale of both tyres' damping) the linear
+threshold dμ/dv (`jaxclunk.model.judder.judder_threshold` at exactly that operating point
+and damping) and slopes 0.7–1.3 × it, every lane one `jax.vmap` batch of smoothed solves
+from the rig's equilibrium plus a 0.05 rad/s kick of the wheel hubs; the growth rate σ of
+the slip speed's oscillation in ±25 % of the predicted mode frequency (band-pass and
+log-envelope fit), and the simulated onset where σ crosses 0
+(`jaxclunk.metrics.judder.judder_map`).
+
+Writes into `out_dir`: `judder_threshold.csv` (tyre_damping_scale, predicted_slope,
+simulated_slope, relative_error, frequency_hz; one row per damping) and `judder_map.png`
+(σ over slope × tyre damping, the linear boundary and the simulated onsets).
+
+    python studies/_shift_judder.py --out DIR [--quick]
+
+Tyre damping scales 0.5, 0.707, 1, 1.414, 2. Full study: 9 slopes per damping, a 2 s
+horizon (45 lanes); --quick: 3 slopes per damping (0.8, 1.0, 1.2 ×) and 1 s (15 lanes), a
+smoke test of the pipeline whose onsets are interpolated over a coarser grid.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+DAMPING_SCALES = (0.5, 0.707, 1.0, 1.414, 2.0)
+FULL = dict(factors=(0.7, 0.775, 0.85, 0.925, 1.0, 1.075, 1.15, 1.225, 1.3), t1=2.0)
+QUICK = dict(factors=(0.8, 1.0, 1.2), t1=1.0)
+TOLERANCE = 0.10  # |simulated − predicted|/|predicted|, the acceptance
+
+
+def judder_study(out_dir, quick: bool = False) -> dict:
+    """Run the study (module docstring); write `judder_threshold.csv` and `judder_map.png`
+    into `out_dir` and return the numbers: per damping scale the predicted and simulated
+    slopes [s/rad], their relative error and the mode frequency [Hz], the nominal (scale 1)
+    ones, whether all are within `TOLERANCE`, the batch's wall-clock seconds and the
+    paths."""
+    import numpy as np
+
+    from jaxclunk.metrics.judder import judder_map, rig_prediction
+    from jaxclunk.scenario.judder_rig import judder_rig
+
+    start = time.perf_counter()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    setup = QUICK if quick else FULL
+    scenario, op = judder_rig(t1=setup["t1"])
+    result = judder_map(scenario, op, tyre_damping_scales=DAMPING_SCALES, factors=np.array(setup["factors"]))
+    csv_path = out / "judder_threshold.csv"
+    result.write_csv(csv_path)
+    # the linear boundary on a fine damping grid (cheap: eigenvalues only)
+    fine = np.geomspace(min(DAMPING_SCALES) * 0.8, max(DAMPING_SCALES) * 1.25, 25)
+    boundary = np.array([rig_prediction(scenario, op, tyre_damping_scale=c).slope for c in fine])
+    png_path = out / "judder_map.png"
+    _figure(result, fine, boundary, png_path, quick)
+    nominal = int(np.argmin(np.abs(result.tyre_damping_scales - 1.0)))
+    return {
+        "tyre_damping_scales": result.tyre_damping_scales.tolist(),
+        "predicted_slope": result.predicted.tolist(),
+        "simulated_slope": result.simulated.tolist(),
+        "relative_error": result.relative_error.tolist(),
+        "frequency_hz": result.frequency_hz.tolist(),
+        "nominal": {"predicted_slope": float(result.predicted[nominal]),
+                    "simulated_slope": float(result.simulated[nominal]),
+                    "relative_error": float(result.relative_error[nominal]),
+                    "frequency_hz": float(result.frequency_hz[nominal])},
+        "within_tolerance": bool(np.all(result.relative_error <= TOLERANCE)),
+        "tolerance": TOLERANCE,
+        "operating_point": {"slip_speed": op.slip_speed, "pressure": op.pressure, "turbine_speed": op.turbine_speed,
+                            "throttle": op.throttle, "road_load": op.road_load, "band_torque": op.band_torque},
+        "lanes": int(result.sweep.slip.shape[0]),
+        "horizon_s": setup["t1"],
+        "batch_seconds": result.sweep.seconds,
+        "seconds": time.perf_counter() - start,
+        "quick": quick,
+        "paths": [str(csv_path), str(png_path)],
+    }
+
+
+def _figure(result, fine, boundary, path, quick: bool) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from matplotlib.colors import TwoSlopeNorm
+
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.5))
+    X = result.slopes * 1e4
+    Y = np.broadcast_to(result.tyre_damping_scales[:, None], X.shape)
+    lim = float(np.nanmax(np.abs(result.sigma)))
+    mesh = ax.pcolormesh(X, Y, result.sigma, shading="gouraud", cmap="RdBu_r", norm=TwoSlopeNorm(0.0, -lim, lim))
+    fig.colorbar(mesh, ax=ax, label="simulated growth rate σ [1/s]")
+    ax.plot(boundary * 1e4, fine, "k-", lw=1.5, label="linear stability boundary")
+    ax.plot(result.simulated * 1e4, result.tyre_damping_scales, "o", mfc="none", mec="k", ms=8,
+            label="simulated onset (σ = 0)")
+    ax.set_yscale("log")
+    ax.set_ylim(fine[0], fine[-1])
+    ax.set_xlabel("friction slope dμ/dv [1e-4 s/rad]")
+    ax.set_ylabel("tyre damping scale [-]")
+    ax.set_title("judder map: direct clutch slipping at 50 rad/s" + (" (--quick)" if quick else ""))
+    ax.legend(loc="lower left", fontsize=8)
+    for i, c in enumerate(result.tyre_damping_scales):
+        line, = bx.plot(X[i], result.sigma[i], "o-", label=f"simulated, tyre damping × {c:g}")
+        bx.plot(X[i], result.linear_sigma[i], "--", color=line.get_color(), label="linear max Re λ")
+    bx.axhline(0.0, color="k", lw=0.8)
+    bx.set_xlabel("friction slope dμ/dv [1e-4 s/rad]")
+    bx.set_ylabel("growth rate σ [1/s]")
+    bx.set_title("growth rate of the ~19.6 Hz output-side mode")
+    bx.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="_shift_judder.py", description=__doc__.splitlines()[0])
+    p.add_argument("--out", default="out/shift_judder", help="output directory (created if missing)")
+    p.add_argument("--quick", action="store_true", help="3 slopes per damping, 1 s horizon (a smoke test)")
+    args = p.parse_args(argv)
+    numbers = judder_study(args.out, quick=args.quick)
+    for c, ps, ss, e, f in zip(numbers["tyre_damping_scales"], numbers["predicted_slope"], numbers["simulated_slope"],
+                               numbers["relative_error"], numbers["frequency_hz"]):
+        print(f"tyre damping × {c:g}: predicted {ps:.5e} s/rad, simulated {ss:.5e} s/rad, "
+              f"error {100 * e:.2f} % ({f:.2f} Hz)")
+    print(f"{numbers['lanes']} lanes, batch {numbers['batch_seconds']:.0f} s, total {numbers['seconds']:.0f} s; "
+          f"wrote {', '.join(numbers['paths'])}")
+    return 0 if numbers["within_tolerance"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
