@@ -1,0 +1,127 @@
+"""Simulated judder onset against the linear prediction (issue item 5).
+
+Independent expectations: (a) `growth_rate` on synthetic signals whose σ is written into
+them; (b) the rig's operating point against the gear set's closed-form torque split and the
+equations of motion themselves (every acceleration ≈ 0 at the rig's initial state, every
+mesh on a flank); (c) the acceptance: the friction slope at which the simulated
+oscillation turns from decay to growth within 10 % of `judder_threshold` for the same
+operating point (slow).
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxclunk.metrics.judder import growth_rate, simulated_judder_onset, zero_crossing
+from jaxclunk.model.friction import FrictionCoefficient
+from jaxclunk.model.gearbox import TEETH
+from jaxclunk.scenario.judder_rig import (
+    RIG_FRICTION, friction_with_slope, judder_rig, rig_extra_damping, rig_initial_state,
+)
+
+
+# --- (a) the growth rate of a band --------------------------------------------------------
+
+@pytest.mark.parametrize("sigma", [-1.5, -0.2, 0.0, 0.4, 2.0])
+def test_growth_rate_of_a_synthetic_sinusoid(sigma):
+    # a 19.6 Hz oscillation growing (or decaying) at σ, on an offset and a slow drift, beside
+    # a 33 Hz tone of constant amplitude outside the band: σ comes back to 1e-2 1/s
+    ts = np.arange(0.0, 2.0, 1e-3)
+    x = (50.0 + 0.3 * ts + 0.2 * np.exp(sigma * ts) * np.cos(2 * np.pi * 19.6 * ts + 0.7)
+         + 0.1 * np.cos(2 * np.pi * 33.0 * ts))
+    assert growth_rate(ts, x, (14.7, 24.5)) == pytest.approx(sigma, abs=1e-2)
+
+
+def test_growth_rate_refuses_bad_input():
+    ts = np.arange(0.0, 1.0, 1e-3)
+    with pytest.raises(ValueError, match="band must be"):
+        growth_rate(ts, np.sin(ts), (20.0, 600.0))
+    with pytest.raises(ValueError, match="uniformly spaced"):
+        growth_rate(ts ** 2, np.sin(ts), (15.0, 25.0))
+    with pytest.raises(ValueError, match="too short"):
+        growth_rate(ts[:50], np.sin(ts[:50]), (15.0, 25.0))
+    assert math.isnan(growth_rate(ts, np.full_like(ts, np.nan), (15.0, 25.0)))
+
+
+def test_zero_crossing_interpolates_the_first_sign_change_from_the_top():
+    slopes = np.array([-3.0, -2.0, -1.0, 0.0])
+    assert zero_crossing(slopes, 2.0 * (-1.5 - slopes)) == pytest.approx(-1.5)  # σ linear: exact
+    assert zero_crossing(slopes[::-1], (2.0 * (-1.5 - slopes))[::-1]) == pytest.approx(-1.5)  # any order
+    assert math.isnan(zero_crossing(slopes, -np.ones(4)))
+
+
+def test_friction_with_slope_holds_mu_at_the_slip_speed():
+    v0, s = 50.0, -3e-4
+    mu = friction_with_slope(RIG_FRICTION, s, v0)
+    assert float(mu(v0)) == pytest.approx(float(RIG_FRICTION(v0)), rel=1e-14)
+    stribeck = (0.13 - 0.12) / 10.0 * math.exp(-v0 / 10.0)
+    assert float(mu.derivative(v0)) == pytest.approx(s - stribeck, rel=1e-12)
+    assert isinstance(mu, FrictionCoefficient)
+
+
+# --- (b) the rig's steady slip ------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def rig():
+    return judder_rig(t1=1.0)
+
+
+def test_rig_loads_are_the_gear_sets_torque_split(rig):
+    _, op = rig
+    # with the reverse sun free (only the band's drag on it) the Ravigneaux set is the
+    # double-pinion set S1–C–R: the carrier takes (z_R − z_S1)/z_S1 of the forward sun's
+    # torque, so the input carries T_c z_R/(z_R − z_S1) plus what the band's drag costs; the
+    # output is the third gear's 1:1, times the final drive's 3.45 at the wheel
+    zr, zs1 = TEETH["ring"], TEETH["forward_sun"]
+    capacity = 8 * 0.065 * 7.0e-3 * op.pressure
+    mu0 = 0.12 + 0.01 * math.exp(-5.0)
+    assert op.clutch_torque == pytest.approx(capacity * mu0, rel=1e-12)
+    _, op0 = judder_rig(t1=1.0, band_drag=0.0)
+    assert op0.engine_torque == pytest.approx(op0.clutch_torque * zr / (zr - zs1), rel=1e-9)
+    assert op0.road_load == pytest.approx(3.45 * op0.engine_torque, rel=1e-9)
+    assert op.band_torque == pytest.approx(5.0, rel=1e-9) and op.engine_torque < op0.engine_torque
+    assert op.speeds[0] == pytest.approx(op.turbine_speed)
+    # the band's drag is a constant torque (no damping) at this slip; the engine map's slope
+    # is a damper on the turbine
+    damping = rig_extra_damping(op)
+    assert abs(damping["reverse_sun"]) < 1e-4 and damping["turbine"] == pytest.approx(2.0 - op.engine_slope)
+
+
+def test_rig_starts_in_equilibrium_with_every_mesh_on_a_flank(rig):
+    from jaxclunk.solve.dynamics import at_lash, lash_parameters, split_state, vector_field
+    from jaxclunk.solve.smoothed import smoothed_lash_force
+
+    scenario, op = rig
+    m = scenario.model
+    y0, residual = rig_initial_state(scenario, op)
+    dy, (x, xd, F, acc) = vector_field(scenario, jnp.asarray(0.0), y0, smoothed_lash_force(scenario))
+    # every DOF's acceleration ≈ 0 [rad/s²] (the equations of motion, not the rig's balance)
+    assert float(jnp.max(jnp.abs(acc))) < 1e-5
+    assert float(jnp.max(jnp.abs(residual))) < 1e-6
+    slips = dict(zip([m.elements[i].name for i in m.friction_elements],
+                     np.asarray(xd)[np.array(m.friction_elements)]))
+    assert slips["direct_clutch"] == pytest.approx(op.slip_speed, rel=1e-12)
+    assert slips["forward_clutch"] == pytest.approx(op.forward_creep, rel=1e-9) and op.forward_creep < 0.05
+    _, _, lash = lash_parameters(m)
+    assert np.all(np.abs(np.asarray(at_lash(m, x))) > 0.5 * np.asarray(lash) + 1e-7)  # all in contact
+
+
+# --- (c) the acceptance -------------------------------------------------------------------
+
+@pytest.mark.slow
+def test_simulated_judder_onset_is_within_10_percent_of_the_prediction():
+    """About 60 s on two shared cores (most of it compiling the batched solve): 4 slopes,
+    1.5 s each, one vmap batch. Measured: the onset within 0.5 % of the prediction, and
+    each lane's σ within 0.05 1/s of the linearisation's max Re λ."""
+    scenario, op = judder_rig(t1=1.5)
+    onset = simulated_judder_onset(scenario, op, factors=np.array([0.8, 0.93, 1.07, 1.2]))
+    assert np.all(onset.sweep.results == 0)
+    assert onset.predicted == pytest.approx(-2.1866e-4, rel=1e-3)  # tests/test_judder.py's example
+    assert 19.0 < onset.frequency_hz < 20.5
+    assert onset.sigma[0] < 0 < onset.sigma[-1]
+    assert onset.relative_error <= 0.10
+    np.testing.assert_allclose(onset.sigma, onset.linear_sigma, atol=0.05)
