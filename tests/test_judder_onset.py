@@ -124,4 +124,6 @@ def test_simulated_judder_onset_is_within_10_percent_of_the_prediction():
     assert 19.0 < onset.frequency_hz < 20.5
     assert onset.sigma[0] < 0 < onset.sigma[-1]
     assert onset.relative_error <= 0.10
+    # the linearisation's assumptions held in every lane: each mesh stayed on a flank
+    assert np.all(onset.sweep.contact_margin > 0)
     np.testing.assert_allclose(onset.sigma, onset.linear_sigma, atol=0.05)

@@ -92,6 +92,22 @@ def solve_from(scenario, y0, ts, options: SolverOptions):
     return sol.ys, sol.result._value
 
 
+def contact_margins(scenario, ys):
+    """min over the saved states `ys` of |x| − δ/2 [m] for every lash element
+    (`model.lash_elements` order): > 0 where the mesh stayed on a flank throughout, the
+    linearisation's assumption (a mesh in its lash carries no force and stiffens nothing)."""
+    from ..solve.dynamics import at_lash, deformations, lash_parameters, split_state
+
+    m = scenario.model
+    _, _, lash = lash_parameters(m)
+
+    def margin(y):
+        q, qd, _, _ = split_state(m, y)
+        return jnp.abs(at_lash(m, deformations(m, q, qd)[0])) - 0.5 * lash
+
+    return jnp.min(jax.vmap(margin)(ys), axis=0)
+
+
 def slip_history(scenario, ys, element: str = SLIPPING):
     """The slip speed bᵀθ̇ [rad/s] of friction element `element` at every saved state `ys`."""
     from ..solve.dynamics import friction_slips, split_state
@@ -143,8 +159,9 @@ class SlopeSweep:
     """Result of `simulate_slopes`: per lane the friction `slopes` [s/rad] and
     `tyre_damping_scales` [-]; the saved times `ts` [s]; the direct clutch's `slip` speed
     [rad/s] per lane (n_lanes, n_times); the diffrax `results` codes; the residual
-    accelerations `residual` [rad/s²] of the free motions in the initial state; the
-    wall-clock `seconds` of the batch (compilation included)."""
+    accelerations `residual` [rad/s²] of the free motions in the initial state; per lane
+    and lash element the `contact_margin` [m] (`contact_margins`); the wall-clock
+    `seconds` of the batch (compilation included)."""
 
     slopes: np.ndarray
     tyre_damping_scales: np.ndarray
@@ -152,6 +169,7 @@ class SlopeSweep:
     slip: np.ndarray
     results: np.ndarray
     residual: np.ndarray
+    contact_margin: np.ndarray
     seconds: float
 
     def growth_rates(self, band, **kwargs) -> np.ndarray:
@@ -184,12 +202,13 @@ def simulate_slopes(scenario, op: RigOperatingPoint, slopes, *, tyre_damping_sca
     def lane(s, c):
         sc = with_direct_friction(with_tyre_damping(scenario, c), friction_with_slope(friction, s, op.slip_speed))
         ys, result = solve_from(sc, y0, ts, options)
-        return slip_history(sc, ys), result
+        return slip_history(sc, ys), contact_margins(sc, ys), result
 
-    slip, results = jax.vmap(lane)(jnp.asarray(slopes), jnp.asarray(scales))
+    slip, margins, results = jax.vmap(lane)(jnp.asarray(slopes), jnp.asarray(scales))
     slip, results = np.asarray(slip), np.asarray(results)
     return SlopeSweep(slopes=slopes, tyre_damping_scales=scales, ts=np.asarray(ts), slip=slip, results=results,
-                      residual=np.asarray(residual), seconds=time.perf_counter() - start)
+                      residual=np.asarray(residual), contact_margin=np.asarray(margins),
+                      seconds=time.perf_counter() - start)
 
 
 def zero_crossing(slopes, sigma) -> float:

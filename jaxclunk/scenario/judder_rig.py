@@ -8,30 +8,43 @@ inertia phase (`jaxclunk.scenario.upshift`) frozen at one slip speed v₀. The r
 slip steady by balancing the loads instead of letting the shift run on:
 
 * the direct clutch carries T_c = C(p) μ(v₀) tanh(v₀/w) [N m];
+* the intermediate band drags the reverse sun with `band_drag` [N m] (its pressure set for
+  that torque at the sun's slip speed): with the band released outright the reverse sun
+  carries nothing, its mesh sits in its lash and the sun floats free of the set, while the
+  linearisation takes every mesh as stiff. The difference is not small: the reverse sun
+  has 32 % of the kinetic energy of the 19.6 Hz judder mode, and with its mesh taken out
+  (stiffness → 0) the least-stable mode is a 44 Hz one, at dμ/dv = −1.68e-4 instead of
+  −2.19e-4 s/rad. A drag of a few N m (a released band's or clutch's drag torque) keeps
+  the mesh on a flank (preload 169 N for 5 N m); the band slips at ~88 rad/s, where its
+  torque barely changes with slip (dT/dv ≈ −6e-6 N m s/rad, kept in the linear model);
 * the engine torque T_e (the map's, at the throttle found here) and a road load T_road
   [N m at the wheel] are chosen so that every free motion of the mechanism is in
   equilibrium, i.e. ρ_kᵀ(τ_ext − Σ_f b_f T_f) = 0 for each rigid-body mode ρ_k of the
   free gearbox (vehicle, reverse sun, turbine): the turbine, the set and the vehicle run
-  at constant speeds (for the Ravigneaux set with the reverse sun free this is
-  T_e = T_c z_R/(z_R − z_S1), the third gear's input torque, and T_road = 3.45 T_e at the
-  wheel). The forward clutch's torque T_fwd comes out of the same balance; under the
-  smoothed law it carries it at the creep slip v_f = w artanh(T_fwd/(C_f μ(v_f))), which
-  the initial speeds include;
+  at constant speeds (without the band's drag: T_e = T_c z_R/(z_R − z_S1), the third
+  gear's input torque, and T_road = 3.45 T_e at the wheel). The forward clutch's torque
+  T_fwd comes out of the same balance; under the smoothed law it carries it at the creep
+  slip v_f = w artanh(T_fwd/(C_f μ(v_f))), which the initial speeds include;
 * no firing harmonics (they would force the mode), a level road, no brake.
 
 The initial state (`rig_initial_state`) is that equilibrium: the speeds of the three free
 motions giving slips (v₀ at the direct clutch, v_f at the forward clutch) and the turbine
 at `turbine_speed`; the quasi-static twist of every shaft and mesh under the balanced
-loads (the reverse sun's mesh carries nothing and sits in the middle of its lash), with
-the turbine's low-pass mean speed equal to its speed (no drag torque); plus an optional
-speed perturbation of the two wheel hubs that starts the driveline modes.
+loads, with the turbine's low-pass mean speed equal to its speed (no drag torque); plus an
+optional speed perturbation of the two wheel hubs that starts the driveline modes.
 
 What acts as damping on the linearised rig (`rig_extra_damping`), beyond the model's own
 dampers and the slipping clutch's c_f = C(p) μ'(v₀): the turbine drag D (above the
-low-pass corner 1/τ, i.e. at the judder frequency), and −dT_e/dω of the engine map at the
-operating point, both on the turbine; the road load is a constant torque and no damping.
-The reverse sun's mesh in its lash carries no force, so the linear model of the rig leaves
-it out (`rig_linear_model`): the reverse sun turns freely, one more free motion.
+low-pass corner 1/τ, i.e. at the judder frequency; the turbine has 3 % of the mode's
+kinetic energy), and −dT_e/dω of the engine map at the operating point, both on the turbine; the
+dragging band's dT/dv on the reverse sun. The road load is a constant torque and no
+damping. The forward clutch "locked" by the smoothed law is a damper of ~μ_s C_f/w ≈ 6e3
+N m s/rad, rigid at 20 Hz (the linearisation locks it).
+
+Slip runaway (`jaxclunk.model.judder`): the vehicle side has no speed-dependent load, so
+a falling μ(v) lets the slip run away slowly (0.09 1/s at the nominal threshold); the
+equilibrium start and horizons of a few seconds keep it out of the measurement, which
+band-passes the judder mode anyway.
 
 The friction slope is varied with μ(v₀) held (`friction_with_slope`): μ_k and μ_s move by
 −(s − s₀) v₀ together, so every slope has the same operating point (loads, throttle,
@@ -109,20 +122,18 @@ def with_direct_friction(scenario: Scenario, friction: FrictionCoefficient) -> S
 
 
 def _throttle_for(engine: EngineMap, torque: float, speed: float) -> float:
-    """The throttle [%] at which the map gives `torque` at `speed` [rad/s] (bisection: the
-    map rises with throttle at every speed of the shipped table)."""
-    lo, hi = float(engine.throttle[0]), float(engine.throttle[-1])
-
-    def T(x):
-        return float(engine(jnp.asarray(x), jnp.asarray(speed)))
-
-    if not T(lo) <= torque <= T(hi):
+    """The throttle [%] at which the map gives `torque` at `speed` [rad/s]: at a fixed speed
+    the bilinear map is piecewise linear in throttle between its throttle knots, so the
+    inverse is the interpolation of the knots' torques (which rise with throttle at every
+    speed of the shipped table)."""
+    knots = np.asarray(engine.throttle, dtype=float)
+    torques = np.array([float(engine(jnp.asarray(x), jnp.asarray(float(speed)))) for x in knots])
+    if np.any(np.diff(torques) <= 0):
+        raise ValueError(f"judder_rig: the engine map's torque does not rise with throttle at {speed:.1f} rad/s")
+    if not torques[0] <= torque <= torques[-1]:
         raise ValueError(f"judder_rig: the engine map cannot give {torque:.1f} N m at {speed:.1f} rad/s "
-                         f"(from {T(lo):.1f} to {T(hi):.1f} N m); choose another turbine_speed or pressure")
-    for _ in range(80):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if T(mid) < torque else (lo, mid)
-    return 0.5 * (lo + hi)
+                         f"(from {torques[0]:.1f} to {torques[-1]:.1f} N m); choose another turbine_speed or pressure")
+    return float(np.interp(torque, torques, knots))
 
 
 def judder_rig(model=None, *, friction: FrictionCoefficient = RIG_FRICTION, slip_speed: float = 50.0,
@@ -167,7 +178,11 @@ def judder_rig(model=None, *, friction: FrictionCoefficient = RIG_FRICTION, slip
         A = np.stack([P[e], -P[w], -(B[i_f] @ P)], axis=1)
         T_e, T_road, T_fwd = np.linalg.solve(A, (B[i_d] @ P) * T_c + (B[i_b] @ P) * T_b)
         # creep slip of the smoothed law carrying T_fwd
-        v_f = width * np.arctanh(T_fwd / (C_f * float(forward.friction(v_f))))
+        v_new = width * np.arctanh(T_fwd / (C_f * float(forward.friction(v_f))))
+        done = abs(v_new - v_f) <= 1e-15 * abs(v_new)
+        v_f = v_new
+        if done:
+            break
     pressures = {}
     for name in names:
         p = {LOCKED[0]: LINE_PRESSURE, SLIPPING: pressure, DRAG_BAND: band_pressure}.get(name, 0.0)
@@ -215,6 +230,11 @@ def rig_initial_state(scenario: Scenario, op: RigOperatingPoint, *, hub_kick: fl
     the unloaded reverse-sun mesh is left where the linear solve puts it, mid-lash).
     Returns (y0, the residual accelerations along the three free motions [rad/s²], ≈ 0 for
     a balanced rig)."""
+    return _rig_initial_state(scenario, jnp.asarray(op.speeds), jnp.asarray(hub_kick, dtype=float), newton_steps)
+
+
+@eqx.filter_jit
+def _rig_initial_state(scenario, speeds, hub_kick, newton_steps: int):
     from ..solve.dynamics import (
         element_forces, external_torques, friction_slips, friction_torques, lash_parameters, to_twist, at_lash,
     )
@@ -227,7 +247,7 @@ def rig_initial_state(scenario: Scenario, op: RigOperatingPoint, *, hub_kick: fl
     P = m.rigid_body_modes()
     J = m.inertia_vector()
     B = m.deformation_matrix()
-    omega = jnp.asarray(op.speeds)
+    omega = speeds
     qd = to_twist(m, omega)
     t0 = jnp.asarray(scenario.t0, dtype=float)
     e = m.dof_index(scenario.engine_node)
@@ -257,13 +277,11 @@ def rig_initial_state(scenario: Scenario, op: RigOperatingPoint, *, hub_kick: fl
     flank = jnp.where(jnp.abs(at_lash(m, B @ theta)) < 1e-12, 0.0, flank)
     z = step(jnp.zeros(n), lambda x, _: k_lash * (x - 0.5 * flank * lash))
     force = smoothed_lash_force(scenario)
-    for _ in range(newton_steps):
-        z = step(z, force)
+    z = jax.lax.fori_loop(0, newton_steps, lambda _, z_: step(z_, force), z)
     theta, a = unknowns(z)
     omega0 = omega
-    if hub_kick:
-        for node in ("right_hub", "left_hub"):
-            omega0 = omega0.at[m.dof_index(node)].add(hub_kick)
+    for node in ("right_hub", "left_hub"):
+        omega0 = omega0.at[m.dof_index(node)].add(hub_kick)
     y0 = jnp.concatenate([to_twist(m, theta), to_twist(m, omega0),
                           jnp.stack([jnp.asarray(scenario.initial_position, float), omega[e]])])
     return y0, a
