@@ -14,7 +14,17 @@ shares one operating point, so a batch of slopes is one `jax.vmap` of one solve 
 from the rig's equilibrium plus a small kick (`simulate_slopes`); σ(slope) from each lane,
 and the onset is the slope at which σ crosses 0, interpolated linearly between the two
 lanes either side (`simulated_judder_onset`), to be set beside `judder_threshold` for the
-same operating point and damping (`rig_prediction`).
+same operating point and damping (`rig_prediction`). `judder_map` does this for several
+tyre dampings in one batch (studies/_shift_judder.py draws it).
+
+Agreement (studies/_shift_judder.py, 9 slopes 0.7–1.3 × the prediction, 2 s, tyre damping
+× 0.5 … 2): the simulated onset lies 0.14–0.52 % beyond the predicted slope (nominal:
+−2.1923e-4 against −2.1866e-4 s/rad, 0.26 %), every lane's σ within a few 0.01 1/s of the
+linearisation's max Re λ, independent of the kick's size (0.01–0.2 rad/s) and of the solver
+tolerance (rtol 1e-6 or 1e-8: σ at the predicted slope −0.0121 and −0.0120 1/s). That small
+extra damping in the simulation is the smoothed law's "locked" forward clutch, a damper of
+≈ μ_s C_f/w rather than a lock: at w = 0.01 rad/s instead of 0.05, σ at the predicted slope
+is −0.004 1/s.
 """
 
 from __future__ import annotations

@@ -12,11 +12,14 @@ slip steady by balancing the loads instead of letting the shift run on:
   that torque at the sun's slip speed): with the band released outright the reverse sun
   carries nothing, its mesh sits in its lash and the sun floats free of the set, while the
   linearisation takes every mesh as stiff. The difference is not small: the reverse sun
-  has 32 % of the kinetic energy of the 19.6 Hz judder mode, and with its mesh taken out
-  (stiffness → 0) the least-stable mode is a 44 Hz one, at dμ/dv = −1.68e-4 instead of
-  −2.19e-4 s/rad. A drag of a few N m (a released band's or clutch's drag torque) keeps
-  the mesh on a flank (preload 169 N for 5 N m); the band slips at ~88 rad/s, where its
-  torque barely changes with slip (dT/dv ≈ −6e-6 N m s/rad, kept in the linear model);
+  has 32 % of the kinetic energy of the 19.6 Hz judder mode. Simulated without the drag
+  (`band_drag=0`), the sun's mesh stays mid-lash throughout and the oscillation in the
+  19.6 Hz band decays at every slope up to 1.2 × the stiff-mesh prediction (σ ≈ −1.4 to
+  −3.5 1/s, no onset); the linear model with that mesh taken out (stiffness → 0) has a
+  23.5 Hz mode instead and a 44 Hz one that loses its damping at −1.68e-4 s/rad, not
+  −2.19e-4 (not checked against a simulation). A drag of a few N m (a released band's
+  or clutch's drag torque) keeps the mesh on a flank (preload 169 N for 5 N m); the band
+  slips at ~88 rad/s, where its torque barely changes with slip (dT/dv ≈ −6e-6 N m s/rad, kept in the linear model);
 * the engine torque T_e (the map's, at the throttle found here) and a road load T_road
   [N m at the wheel] are chosen so that every free motion of the mechanism is in
   equilibrium, i.e. ρ_kᵀ(τ_ext − Σ_f b_f T_f) = 0 for each rigid-body mode ρ_k of the
