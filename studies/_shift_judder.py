@@ -76,6 +76,10 @@ def judder_study(out_dir, quick: bool = False) -> dict:
         "tolerance": TOLERANCE,
         "operating_point": {"slip_speed": op.slip_speed, "pressure": op.pressure, "turbine_speed": op.turbine_speed,
                             "throttle": op.throttle, "road_load": op.road_load, "band_torque": op.band_torque},
+        # min over lanes and time of |x| − δ/2 [m] per mesh: > 0, every mesh stayed on a flank
+        "contact_margin": {name: float(v) for name, v in zip(
+            [scenario.model.elements[i].name for i in scenario.model.lash_elements],
+            np.min(result.sweep.contact_margin, axis=0))},
         "lanes": int(result.sweep.slip.shape[0]),
         "horizon_s": setup["t1"],
         "batch_seconds": result.sweep.seconds,

@@ -127,3 +127,28 @@ def test_simulated_judder_onset_is_within_10_percent_of_the_prediction():
     # the linearisation's assumptions held in every lane: each mesh stayed on a flank
     assert np.all(onset.sweep.contact_margin > 0)
     np.testing.assert_allclose(onset.sigma, onset.linear_sigma, atol=0.05)
+
+
+@pytest.mark.slow
+def test_shift_judder_study_quick(tmp_path):
+    """studies/_shift_judder.py --quick (about 80 s): the CSV's columns and one row per
+    damping, the figure, every onset within the acceptance and every mesh on a flank."""
+    import csv
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "studies" / "_shift_judder.py"
+    spec = importlib.util.spec_from_file_location("studies__shift_judder", path)
+    study = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(study)
+    numbers = study.judder_study(tmp_path, quick=True)
+    with open(tmp_path / "judder_threshold.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == len(study.DAMPING_SCALES)
+    assert {"predicted_slope", "simulated_slope"} <= set(rows[0])
+    for row, p, s in zip(rows, numbers["predicted_slope"], numbers["simulated_slope"]):
+        assert float(row["predicted_slope"]) == pytest.approx(p, rel=1e-9)
+        assert float(row["simulated_slope"]) == pytest.approx(s, rel=1e-9)
+    assert (tmp_path / "judder_map.png").stat().st_size > 10_000
+    assert numbers["within_tolerance"] and numbers["nominal"]["relative_error"] <= 0.10
+    assert min(numbers["contact_margin"].values()) > 0

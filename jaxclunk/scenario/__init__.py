@@ -42,3 +42,4 @@ from .tolerances import (
 )
 from .shift import ShiftControl as ShiftControl
 from .upshift import power_on_upshift as power_on_upshift
+from .judder_rig import judder_rig as judder_rig
