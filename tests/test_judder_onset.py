@@ -16,11 +16,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxclunk.metrics.judder import growth_rate, simulated_judder_onset, zero_crossing
+from jaxclunk.metrics.judder import growth_rate, rig_initial_state, simulated_judder_onset, zero_crossing
 from jaxclunk.model.friction import FrictionCoefficient
 from jaxclunk.model.gearbox import TEETH
 from jaxclunk.scenario.judder_rig import (
-    RIG_FRICTION, friction_with_slope, judder_rig, rig_extra_damping, rig_initial_state,
+    RIG_FRICTION, friction_with_slope, judder_rig, rig_extra_damping,
 )
 
 

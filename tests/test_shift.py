@@ -95,3 +95,57 @@ def test_the_upshift_ends_in_third_gear(upshift):
     _, omega0 = absolute(m, q0, qd0)
     assert float(omega0[m.dof_index("turbine")] / omega0[m.dof_index("ring")]) == pytest.approx(
         gear_ratio(in_gear(m, "2")), rel=1e-9)
+
+
+@pytest.mark.slow
+def test_energy_balance_closes_with_friction_dissipation():
+    """Work of the engine (torque-reduced), drag, road = ΔT + ΔV + dissipation, with the
+    clutches' and bands' heat ∫ T v dt among the dissipation, to 1e-6 of the input work
+    (the issue's bound; measured 3e-10 at atol_energy 1e-3 J). The direct clutch's heat,
+    integrated under error control, equals the clutch metric's trapezoidal ∫ T v dt over
+    the dense samples to 0.1 % (a different quadrature of the same power)."""
+    from jaxclunk.metrics.clutches import clutch_metrics
+    from jaxclunk.metrics.energy import energy_balance
+    from jaxclunk.metrics.simulation import simulate
+    from jaxclunk.solve import SolverOptions
+
+    s = power_on_upshift(t1=0.6)
+    out = energy_balance(s, "smoothed", options=SolverOptions(), atol_energy=1e-3)
+    assert out["result"] == "successful"
+    assert out["relative_residual"] < 1e-6
+    heat = out["dissipated"]["direct_clutch"]
+    assert heat > 1000.0  # the inertia phase's engagement: kJ, not a rounding residue
+    ts = jnp.linspace(0.0, 0.6, 6001)
+    sim = simulate(s, ts, options=SolverOptions())
+    metrics = clutch_metrics(s, ts, sim.ys)
+    assert metrics["direct_clutch"]["engagement_energy"] == pytest.approx(heat, rel=1e-3)
+
+
+@pytest.mark.slow
+def test_smoothed_friction_law_matches_the_exact_stick_slip_law():
+    """At the default width w = 0.05 rad/s the smoothed law's lock-up time lies within 2 ms
+    of the exact law's located stick event and its engagement energy within 2 % (the issue's
+    bounds; measured 0.28 ms and 0.034 %); both errors shrink as w does, about linearly
+    (docs/shift.md#smoothed-against-exact: 2.6 ms at w = 0.4, 0.14 ms at 0.025). The exact
+    solve also locates the band's release (slip starts when the reaction exceeds μ_s C(p)) and
+    one clean engagement of the direct clutch. About 8–10 min: the exact law's compile is
+    ~3 min."""
+    from jaxclunk.metrics import measure
+    from jaxclunk.solve import SolverOptions
+
+    s = power_on_upshift(t1=0.6)
+    _, exact = measure(s, "exact", sample_dt=2e-4)
+    assert exact["solver"]["result"] == "successful"
+    ex = exact["clutches"]["direct_clutch"]
+    assert ex["stick_slip_transitions"] == 1
+    assert exact["clutches"]["intermediate_band"]["stick_slip_transitions"] == 1
+    errors = []
+    for w in (0.2, 0.05):
+        _, sm = measure(power_on_upshift(t1=0.6, width=w), "smoothed", options=SolverOptions().scaled(0.1),
+                        sample_dt=2e-4)
+        c = sm["clutches"]["direct_clutch"]
+        errors.append((abs(c["lockup_time"] - ex["lockup_time"]),
+                       abs(c["engagement_energy"] - ex["engagement_energy"]) / ex["engagement_energy"]))
+    (dt_wide, de_wide), (dt, de) = errors
+    assert dt < 2e-3 and de < 0.02
+    assert dt < dt_wide and de < de_wide  # converging as w → 0

@@ -122,7 +122,7 @@ def test_bad_input_is_named_in_one_line():
         assert "\n" not in str(err.value)
     with pytest.raises(ValueError, match="tip_out_duration"):
         jc.set_parameter(jc.tip_in(), "throttle_tip_out_duration", -0.1)
-    with pytest.raises(ValueError, match="crest, tipin") as err:
+    with pytest.raises(ValueError, match="crest, tipin, upshift") as err:
         jc.scenario_by_name("upshift")
     assert "\n" not in str(err.value)
 
@@ -194,6 +194,6 @@ def test_cli_modes_tipin(capsys):
 
 @pytest.mark.parametrize("command", ["modes", "simulate", "sweep", "sensitivity"])
 def test_cli_bad_scenario_is_one_line_status_2(capsys, command):
-    code, out, err = run(capsys, command, "--scenario", "upshift")
+    code, out, err = run(capsys, command, "--scenario", "downhill")
     assert code == 2 and out == ""
     assert len(err.strip().splitlines()) == 1 and "--scenario" in err and "tipin" in err

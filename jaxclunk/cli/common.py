@@ -143,7 +143,29 @@ def print_metrics(metrics: dict, title: str) -> None:
         listing = ", ".join(f"{e['t']:.4f} s ({e['velocity']:.3f} m/s)" for e in ev) or "none"
         print(f"clunk events, {n}: {listing}")
     print(f"vehicle peak jerk [m/s^3]: {metrics['vehicle']['peak_jerk']:.2f}")
+    if "clutches" in metrics:
+        print_clutch_metrics(metrics)
     print(f"solver: {metrics['solver']}")
+
+
+def print_clutch_metrics(metrics: dict) -> None:
+    """The clutch table of a shift (`jaxclunk.metrics.clutches`) and the vehicle's VDV."""
+    rows = [
+        ("lock-up time [s]", "lockup_time", "{:.4f}"),
+        ("engagement energy [J]", "engagement_energy", "{:.4g}"),
+        ("peak slip speed [rad/s]", "peak_slip_speed", "{:.2f}"),
+        ("stick-slip transitions", "stick_slip_transitions", "{:d}"),
+        ("judder amplitude [rad/s]", "judder_amplitude", "{:.3g}"),
+    ]
+    names = list(metrics["clutches"])
+    print(f"{'clutch metric':<28}" + "".join(f"{n:>19}" for n in names))
+    for label, key, fmt in rows:
+        cells = ["-" if metrics["clutches"][n][key] is None else fmt.format(metrics["clutches"][n][key])
+                 for n in names]
+        print(f"{label:<28}" + "".join(f"{c:>19}" for c in cells))
+    v = metrics["vehicle"]
+    print(f"vehicle vibration dose value [m/s^1.75]: {v['vibration_dose_value']:.4f}; "
+          f"mean acceleration [m/s^2]: {v['mean_acceleration']:.3f}")
 
 
 def add_jitter_dist_argument(p, what: str) -> None:

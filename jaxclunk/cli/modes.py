@@ -17,6 +17,8 @@ def run(args) -> int:
     # the powertrain of `--scenario` (the crest and the tip-in share the second-gear
     # preset); linear analysis needs only its model, with `--drag` as an absolute damper
     model = scenario_from_args(args).model
+    if model.friction_elements:  # a gearbox: every gear's modes, its clutches locked
+        return _gear_table(model, args)
     modes = modal_analysis(model, turbine_drag=args.drag, drag_node="turbine")
     f = np.asarray(modes.frequencies_hz)
     zeta = np.asarray(modes.damping_ratios)
@@ -46,4 +48,25 @@ def run(args) -> int:
         "Shuffle comes out at 7.00 Hz: the published 6.54 Hz is not reachable from the\n"
         "published parameters (docs/model.md §3); one rigid-body mode (0 Hz) is not listed."
     )
+    return 0
+
+
+def _gear_table(model, args) -> int:
+    """The per-gear table of a gearbox (`jaxclunk.model.gearbox.modes_by_gear`)."""
+    from ..model.gearbox import modes_by_gear
+
+    rows = modes_by_gear(model, turbine_drag=args.drag)
+    if args.json:
+        out = [{"gear": r["gear"], "ratio": r["ratio"], "shuffle_hz": r["shuffle_hz"],
+                "shuffle_zeta": r["shuffle_zeta"], "axle_hz": list(r["axle_hz"]), "axle_zeta": list(r["axle_zeta"]),
+                "frequencies_hz": [m["hz"] for m in r["modes"]], "damping_ratios": [m["zeta"] for m in r["modes"]]}
+               for r in rows]
+        print(json.dumps({"gears": out, "turbine_drag": args.drag, "scenario": args.scenario}, indent=2))
+        return 0
+    print(f"Four-speed gearbox ({args.scenario} scenario), each gear's shift elements locked: "
+          f"turbine drag D = {args.drag:g} N m s/rad")
+    print(f"{'gear':>4} {'ratio':>7} {'shuffle [Hz]':>13} {'zeta [%]':>9} {'axle modes [Hz]':>20}")
+    for r in rows:
+        axle = ", ".join(f"{f:.2f}" for f in r["axle_hz"])
+        print(f"{r['gear']:>4} {r['ratio']:7.3f} {r['shuffle_hz']:13.2f} {r['shuffle_zeta'] * 100:9.2f} {axle:>20}")
     return 0

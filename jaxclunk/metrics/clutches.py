@@ -17,11 +17,13 @@ Per friction element f, with slip v(t) = b_fᵀ θ̇ [rad/s] and torque T(t) [N 
   less its cubic trend: the FFT band-pass of the uniformly resampled slip), 0 if it never slips
   long enough to hold one period of the band's lowest frequency.
 
-v* = `STICK_FACTOR` w for the smoothed law of width w: a stuck element of the smoothed law
+With an exact-law solve the lock-up time and the transitions are its located events
+(`jaxclunk.solve.reference.FrictionHistory`). v* = `STICK_FACTOR` w for the smoothed law of
+width w: a stuck element of the smoothed law
 creeps at w artanh(T/μ_s C) < v* while it carries less than artanh⁻¹(4) = 99.9 % of its
 capacity.
 
-Vehicle: `peak_jerk` max |da/dt| [m/s³] and the vibration dose value of the fore-aft
+Vehicle (beside the peak jerk of `jaxclunk.metrics.exact`): the vibration dose value of the fore-aft
 acceleration, VDV = (∫ a'(t)⁴ dt)^{1/4} [m/s^1.75], ISO 2631-1's form applied to the
 fluctuation a' = a − ā about the shift's mean acceleration, without the standard's Wd
 frequency weighting (the powertrain content of a shift, 1–30 Hz, lies in the Wd plateau to
@@ -38,24 +40,34 @@ STICK_FACTOR = 4.0
 JUDDER_BAND = (3.0, 40.0)  # Hz
 
 
-def friction_histories(scenario: Scenario, ts, ys):
+def friction_histories(scenario: Scenario, ts, ys, modes=None):
     """(names, slip v (n_t, n_f) [rad/s], torque T (n_t, n_f) [N m]) of the friction elements
-    along the samples, from the smoothed law of the scenario."""
+    along the samples: the smoothed law, or with `modes` (n_t, n_lash + n_f: every element's
+    exact mode at each sample) the exact law, stuck torques included."""
     import jax
     import jax.numpy as jnp
 
-    from ..solve.dynamics import friction_slips, friction_torques, split_state
+    from ..solve.dynamics import vector_field
+    from ..solve.reference import friction_modes, mode_lash_force
+    from ..solve.smoothed import smoothed_lash_force
 
     m = scenario.model
     names = tuple(m.elements[i].name for i in m.friction_elements)
     n_base = 2 * m.n_dofs + 2
+    fi = jnp.array(m.friction_elements)
 
-    def at(t, y):
-        _, qd, _, _ = split_state(m, y[:n_base])
-        v = friction_slips(m, qd)
-        return v, friction_torques(scenario, t, v)
+    def at(t, y, md):
+        if md is None:
+            _, (_, xd, F, _) = vector_field(scenario, t, y[:n_base], smoothed_lash_force(scenario))
+        else:
+            _, (_, xd, F, _) = vector_field(scenario, t, y[:n_base], mode_lash_force(scenario, "exact", md),
+                                            friction_modes(scenario, "exact", md))
+        return xd[fi], F[fi]
 
-    v, T = jax.vmap(at)(jnp.asarray(ts), jnp.asarray(ys))
+    if modes is None:
+        v, T = jax.vmap(lambda t, y: at(t, y, None))(jnp.asarray(ts), jnp.asarray(ys))
+    else:
+        v, T = jax.vmap(at)(jnp.asarray(ts), jnp.asarray(ys), jnp.asarray(modes))
     return names, np.asarray(v), np.asarray(T)
 
 
@@ -88,11 +100,21 @@ def judder_amplitude(t, v, slipping, band=JUDDER_BAND) -> float:
     return float(np.sqrt(2.0) * np.sqrt(np.mean(w**2)))
 
 
-def clutch_metrics(scenario: Scenario, ts, ys, *, judder_band=JUDDER_BAND) -> dict:
+def clutch_metrics(scenario: Scenario, ts, ys, *, judder_band=JUDDER_BAND, exact=None) -> dict:
     """{element name: {"lockup_time", "engagement_energy", "peak_slip_speed",
-    "stick_slip_transitions", "judder_amplitude"}} (module docstring)."""
+    "stick_slip_transitions", "judder_amplitude"}} (module docstring), from the smoothed law's
+    samples; or, with `exact` = (lash modes (n_t, n_lash), `FrictionHistory`) of an exact-law
+    solve, its torques, and its located stick and slip events for the lock-up time (the first
+    entry into STICK after the peak slip) and the transitions (every mode change)."""
     t = np.asarray(ts, dtype=float)
-    names, v, T = friction_histories(scenario, ts, ys)
+    ok = np.all(np.isfinite(np.asarray(ys)), axis=1)
+    t, ys = t[ok], np.asarray(ys)[ok]
+    if exact is None:
+        names, v, T = friction_histories(scenario, t, ys)
+    else:
+        lash_modes, friction = exact
+        names, v, T = friction_histories(scenario, t, ys, np.concatenate(
+            [np.asarray(lash_modes)[ok], np.asarray(friction.modes)[ok]], axis=1))
     threshold = STICK_FACTOR * float(scenario.shift.width)
     pressure = np.stack([np.asarray(p(t)) for p in scenario.shift.pressures], axis=1)
     out = {}
@@ -113,6 +135,12 @@ def clutch_metrics(scenario: Scenario, ts, ys, *, judder_band=JUDDER_BAND) -> di
         else:
             n_transitions = 0
         after_peak = [c for c in crossings if c > t[peak]] if slipping[peak] else []
+        if exact is not None:
+            from ..model.friction import STICK
+
+            events = [tr for tr in exact[1].transitions if tr.mesh == name]
+            n_transitions = len(events)
+            after_peak = [tr.t for tr in events if tr.after == STICK and tr.t > t[peak]] if s[peak] > 0 else []
         out[name] = {
             "lockup_time": float(after_peak[0]) if after_peak else None,
             "engagement_energy": energy,
@@ -124,13 +152,13 @@ def clutch_metrics(scenario: Scenario, ts, ys, *, judder_band=JUDDER_BAND) -> di
 
 
 def vehicle_shift_metrics(scenario: Scenario, ts, ys) -> dict:
-    """{"peak_jerk" [m/s³], "vibration_dose_value" [m/s^1.75], "mean_acceleration" [m/s²]}
-    of the fore-aft acceleration (module docstring)."""
+    """{"vibration_dose_value" [m/s^1.75], "mean_acceleration" [m/s²]} of the fore-aft
+    acceleration (module docstring; the peak jerk is `jaxclunk.metrics.exact.clunk_metrics`'s,
+    from the field)."""
     from .response import vehicle_acceleration
 
-    t, a = vehicle_acceleration(scenario, ts, ys)
-    jerk = np.gradient(a, t)
-    fluct = a - float(np.trapezoid(a, t) / (t[-1] - t[0]))
-    vdv = float(np.trapezoid(fluct**4, t) ** 0.25)
-    return {"peak_jerk": float(np.max(np.abs(jerk))), "vibration_dose_value": vdv,
-            "mean_acceleration": float(np.trapezoid(a, t) / (t[-1] - t[0]))}
+    ok = np.all(np.isfinite(np.asarray(ys)), axis=1)
+    t, a = vehicle_acceleration(scenario, np.asarray(ts)[ok], np.asarray(ys)[ok])
+    mean = float(np.trapezoid(a, t) / (t[-1] - t[0]))
+    vdv = float(np.trapezoid((a - mean) ** 4, t) ** 0.25)
+    return {"vibration_dose_value": vdv, "mean_acceleration": mean}

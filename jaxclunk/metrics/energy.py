@@ -15,6 +15,8 @@ remainder F_e(x, ẋ) − F_e(x, 0):
   across contact onset and separation, the same in every contact mode, no jump terms),
   D = c ẋ² in contact, 0 in the gap, and −k g ẋ in the clipped modes (the flanks are
   apart-moving faster than the spring relaxes, F = 0): D ≥ 0 throughout.
+- Friction element (clutch, band): no elastic part, D = T v ≥ 0 with T its torque and v
+  its slip speed (the exact law's stuck torque does no work: v = 0).
 - Smoothed law: F(x, 0) = k ε [φ(ξ) − φ(η)] with φ(z) = σ(z) sp(sp(z)/σ(z)) (the
   smoothed clip included), so V = k ε² [Φ(ξ) + Φ(η)], Φ(z) = ∫_{−∞}^z φ. Φ is written as
   −Li₂(−e^z) (the integral of the softplus dead zone, closed form via the dilogarithm)
@@ -22,7 +24,7 @@ remainder F_e(x, ẋ) − F_e(x, 0):
   smoothed force rises monotonically with ẋ, so D = (F − F(x, 0)) ẋ ≥ 0 pointwise too.
 
 External work ∫ P dt is reported per source, each P = τ_source · θ̇ of the DOFs it acts
-on: `engine` (mean map torque), `harmonics` (firing torque), `turbine_drag`
+on: `engine` (mean map torque, reduced by a shift's torque factor), `harmonics` (firing torque), `turbine_drag`
 (−D (θ̇₁ − ω̄₁) θ̇₁), `brake`, `gradient` (−m g sin φ r_w θ̇_wheel) and `road_load`. All
 six are external work: the turbine drag is a torque from the torque converter, whose
 power is not sign-definite (ω̄₁ lags θ̇₁), so it is not counted as element dissipation;
@@ -55,7 +57,7 @@ from ..model import contact
 from ..scenario.excitations import GRAVITY
 from ..scenario.scenario import Scenario
 from ..solve.accumulators import AbstractAccumulator
-from ..solve.dynamics import absolute, deformations, split_state
+from ..solve.dynamics import absolute, deformations, engine_torques, split_state
 from ..solve.options import SolverOptions, result_name
 from ..solve.reference import event_driven_solve, padded
 from ..solve.smoothed import integrate
@@ -144,9 +146,7 @@ def source_powers(scenario: Scenario, t, theta, omega, position, mean_speed):
     e = m.dof_index(scenario.engine_node)
     w = m.dof_index(scenario.wheel_node)
     speed = omega[e]
-    mean = scenario.engine(scenario.throttle(t), speed)
-    harmonics = scenario.harmonics(mean, theta[e])
-    drag = scenario.turbine_drag.torque(speed, mean_speed)
+    mean, harmonics, drag = engine_torques(scenario, t, theta[e], speed, mean_speed)
     brake_nodes = [m.dof_index(n) for n in scenario.brake_nodes]
     brake = -scenario.brake(t) / len(brake_nodes) * sum(omega[i] for i in brake_nodes)
     sin_phi, _ = scenario.hill.sin_cos(position)
@@ -156,12 +156,15 @@ def source_powers(scenario: Scenario, t, theta, omega, position, mean_speed):
 
 
 def dissipation_rates(scenario: Scenario, law: str, x, xd, F):
-    """D_e = (F_e − F_e(x, 0)) ẋ_e [W] per element: c ẋ² for linear elements."""
+    """D_e = (F_e − F_e(x, 0)) ẋ_e [W] per element: c ẋ² for linear elements, T v for a
+    friction element (torque T, slip speed v: it has no elastic part)."""
     m = scenario.model
     D = m.damping_vector() * xd**2
     for i in m.lash_elements:
         elastic = lash_elastic_force(law, m.elements[i], x[i], scenario.epsilon)
         D = D.at[i].set((F[i] - elastic) * xd[i])
+    for i in m.friction_elements:  # T v: the heat of a slipping clutch (0 while stuck, v = 0)
+        D = D.at[i].set(F[i] * xd[i])
     return D
 
 

@@ -31,7 +31,7 @@ import numpy as np
 from ..model.contact import GAP
 from ..scenario.scenario import Scenario
 from ..solve.dynamics import vector_field
-from ..solve.reference import EventSolution, mode_lash_force
+from ..solve.reference import EventSolution, friction_modes, mode_lash_force
 from ..solve.smoothed import lash_properties, wheel_jerk
 
 BURST_GAP = 5e-3  # s
@@ -67,12 +67,13 @@ def _dense_forces_and_jerk(scenario: Scenario, sol: EventSolution):
     ok = np.all(np.isfinite(sol.ys), axis=1)
     ts = jnp.asarray(sol.ts[ok])
     ys = jnp.asarray(sol.ys[ok])
-    modes = jnp.asarray(sol.modes[ok])
+    modes = sol.modes if sol.friction is None else np.concatenate([sol.modes, sol.friction.modes], axis=1)
+    modes = jnp.asarray(modes[ok])
 
     @jax.jit
     def one(t, y, md):
         force = mode_lash_force(scenario, sol.law, md)
-        dy, (x, xd, F, acc) = vector_field(scenario, t, y, force)
+        dy, (x, xd, F, acc) = vector_field(scenario, t, y, force, friction_modes(scenario, sol.law, md))
         return F[lash_idx], wheel_jerk(scenario, t, y, dy, acc, force)
 
     F, jerk = jax.vmap(one)(ts, ys, modes)

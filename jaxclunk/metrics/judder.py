@@ -39,7 +39,7 @@ import numpy as np
 
 from ..scenario.judder_rig import (
     LOCKED, RIG_FRICTION, SLIPPING, RigOperatingPoint, friction_with_slope, judder_rig, rig_extra_damping,
-    rig_initial_state, with_direct_friction,
+    with_direct_friction,
 )
 from ..solve.accumulators import NoAccumulators
 from ..solve.options import SolverOptions
@@ -338,3 +338,67 @@ def judder_map(scenario=None, op: RigOperatingPoint | None = None, *, tyre_dampi
     simulated = np.array([zero_crossing(row, g) for row, g in zip(slopes, sigma)])
     return JudderMap(tyre_damping_scales=scales, slopes=slopes, sigma=sigma, linear_sigma=linear, predicted=predicted,
                      simulated=simulated, frequency_hz=freq, sweep=sweep)
+
+
+def rig_initial_state(scenario: Scenario, op: RigOperatingPoint, *, hub_kick: float = 0.0, newton_steps: int = 20):
+    """The rig's initial state (module docstring) in the solver's layout [q, q̇, s, ω̄]:
+    `op.speeds`, plus `hub_kick` [rad/s] on both wheel hubs, and the quasi-static twist
+    under the balanced loads, by Newton steps of the smoothed lash law (least squares:
+    the unloaded reverse-sun mesh is left where the linear solve puts it, mid-lash).
+    Returns (y0, the residual accelerations along the three free motions [rad/s²], ≈ 0 for
+    a balanced rig)."""
+    return _rig_initial_state(scenario, jnp.asarray(op.speeds), jnp.asarray(hub_kick, dtype=float), newton_steps)
+
+
+@eqx.filter_jit
+def _rig_initial_state(scenario, speeds, hub_kick, newton_steps: int):
+    from ..solve.dynamics import (
+        element_forces, external_torques, friction_slips, friction_torques, lash_parameters, to_twist, at_lash,
+    )
+    from ..solve.smoothed import smoothed_lash_force
+
+    m = scenario.model
+    n = m.n_dofs
+    refs = list(m.references)
+    free = [i for i in range(n) if i not in refs]
+    P = m.rigid_body_modes()
+    J = m.inertia_vector()
+    B = m.deformation_matrix()
+    omega = speeds
+    qd = to_twist(m, omega)
+    t0 = jnp.asarray(scenario.t0, dtype=float)
+    e = m.dof_index(scenario.engine_node)
+    tau, _, _ = external_torques(scenario, t0, jnp.zeros(n), omega, scenario.initial_position, omega[e],
+                                 harmonics=False)
+    fi = jnp.array(m.friction_elements)
+    T_f = friction_torques(scenario, t0, friction_slips(m, qd))
+    tau = tau - T_f @ B[fi]
+    xd = jnp.zeros(B.shape[0])
+    k_lash, _, lash = lash_parameters(m)
+
+    def unknowns(z):
+        return jnp.zeros(n).at[jnp.array(free)].set(z[: n - len(refs)]), z[n - len(refs):]
+
+    def residual(z, force_fn):
+        theta, a = unknowns(z)
+        F = element_forces(m, B @ theta, xd, force_fn).at[fi].set(0.0)
+        return J * (P @ a) + F @ B - tau
+
+    def step(z, force_fn):
+        jac = jax.jacfwd(residual)(z, force_fn)
+        return z - jnp.linalg.lstsq(jac, residual(z, force_fn))[0]
+
+    z = step(jnp.zeros(n), lambda x, _: k_lash * x)
+    theta, _ = unknowns(z)
+    flank = jnp.sign(at_lash(m, B @ theta))
+    flank = jnp.where(jnp.abs(at_lash(m, B @ theta)) < 1e-12, 0.0, flank)
+    z = step(jnp.zeros(n), lambda x, _: k_lash * (x - 0.5 * flank * lash))
+    force = smoothed_lash_force(scenario)
+    z = jax.lax.fori_loop(0, newton_steps, lambda _, z_: step(z_, force), z)
+    theta, a = unknowns(z)
+    omega0 = omega
+    for node in ("right_hub", "left_hub"):
+        omega0 = omega0.at[m.dof_index(node)].add(hub_kick)
+    y0 = jnp.concatenate([to_twist(m, theta), to_twist(m, omega0),
+                          jnp.stack([jnp.asarray(scenario.initial_position, float), omega[e]])])
+    return y0, a

@@ -64,6 +64,12 @@ def measure(scenario: Scenario, law: str = "exact", *, options=None, sample_dt: 
         **{name: float(getattr(options, name)) for name in ("rtol", "atol_angle", "atol_speed", "atol_position")},
         **sol.info,
     )
+    if scenario.shift is not None:
+        from .clutches import clutch_metrics, vehicle_shift_metrics
+
+        exact = None if sol.friction is None else (sol.modes, sol.friction)
+        metrics["clutches"] = clutch_metrics(scenario, sol.ts, sol.ys, exact=exact)
+        metrics["vehicle"].update(vehicle_shift_metrics(scenario, sol.ts, sol.ys))
     if surrogates is not None:  # None where undefined (no re-engagement: no first_reengagement_time)
         metrics["surrogates"] = {k: float(v) if np.isfinite(v) else None for k, v in sol.surrogates.items()}
         metrics["surrogate_classes"] = {k: metric_class(k) for k in sol.surrogates}

@@ -26,8 +26,8 @@ Smoothed law at width w [rad/s]:
     T = C μ(v) tanh(v / w),
 
 differentiable everywhere; a stuck element creeps at v ≈ w artanh(T / μ_s C) instead of
-holding v = 0, and the law tends to the exact one as w → 0 (shown in tests/test_friction.py
-and docs/shift.md).
+holding v = 0, and the law tends to the exact one as w → 0, about linearly in w
+(tests/test_shift.py, docs/shift.md#smoothed-against-exact).
 """
 
 from __future__ import annotations

@@ -11,12 +11,15 @@ from typing import Callable
 from .crest import hill_crest
 from .scenario import Scenario
 from .tipin import tip_in
+from .upshift import power_on_upshift
 
-#: name → builder: "crest", the hill crest of §6 (the default), and "tipin", the tip-in
-#: from a steady coast (`jaxclunk.scenario.tipin`).
+#: name → builder: "crest", the hill crest of §6 (the default), "tipin", the tip-in from a
+#: steady coast (`jaxclunk.scenario.tipin`), and "upshift", the power-on 2→3 upshift of the
+#: four-speed gearbox (`jaxclunk.scenario.upshift`).
 SCENARIOS: dict[str, Callable[..., Scenario]] = {
     "crest": hill_crest,
     "tipin": tip_in,
+    "upshift": power_on_upshift,
 }
 
 #: The scenario of the CLI and the studies when none is named.

@@ -224,19 +224,50 @@ def external_torques(scenario: Scenario, t, theta, omega, position, mean_speed, 
     return tau, s_dot, wbar_dot
 
 
-def vector_field(scenario: Scenario, t, y, lash_force: Callable):
-    """dy/dt and the element forces F, for the state layout of the module docstring."""
+def exact_friction_torques(scenario: Scenario, t, slips, modes, F, tau_ext):
+    """Torques [N m] of the friction elements under the exact law in `modes`
+    (`jaxclunk.model.friction`: STICK, SLIP_POS, SLIP_NEG): ±C(p) μ(v) while slipping; while
+    stuck, the torques λ that keep every stuck slip speed constant,
+
+        (G_S J⁻¹ G_Sᵀ) λ = G_S J⁻¹ (τ_ext − Bᵀ F_others),
+
+    G_S the rows b_fᵀ of the stuck elements and F_others every other element force (the
+    slipping elements' included). Fixed shapes: the system is written over every friction
+    element with the rows of the slipping ones replaced by λ = 0."""
+    from ..model.friction import STICK, slip_torque
+
+    m = scenario.model
+    fi = jnp.array(m.friction_elements)
+    p = scenario.shift.pressure(t)
+    T_slip = jnp.stack([slip_torque(slips[j], m.elements[i].capacity(p[j]), m.elements[i].friction, modes[j])
+                        for j, i in enumerate(m.friction_elements)])
+    B = m.deformation_matrix()
+    G = B[fi]
+    Jinv = 1.0 / m.inertia_vector()
+    stuck = modes == STICK
+    acc_free = (tau_ext - vecmat(F.at[fi].set(T_slip), B)) * Jinv
+    A = matmul(G * Jinv[None, :], G.T)
+    A = jnp.where(stuck[:, None] & stuck[None, :], A, jnp.eye(len(m.friction_elements)))
+    lam = solve(A, jnp.where(stuck, matvec(G, acc_free), 0.0))
+    return jnp.where(stuck, lam, T_slip)
+
+
+def vector_field(scenario: Scenario, t, y, lash_force: Callable, friction_modes=None):
+    """dy/dt and the element forces F, for the state layout of the module docstring. The
+    friction elements follow the smoothed law, or the exact law in `friction_modes`."""
     m = scenario.model
     q, qd, pos, wbar = split_state(m, y)
     theta, omega = absolute(m, q, qd)
     x, xd = deformations(m, q, qd)
     F = element_forces(m, x, xd, lash_force)
+    tau_ext, s_dot, wbar_dot = external_torques(scenario, t, theta, omega, pos, wbar)
     if m.friction_elements:
         slips = friction_slips(m, qd)
         xd = xd.at[jnp.array(m.friction_elements)].set(slips)
-        F = F.at[jnp.array(m.friction_elements)].set(friction_torques(scenario, t, slips))
+        T = (friction_torques(scenario, t, slips) if friction_modes is None
+             else exact_friction_torques(scenario, t, slips, friction_modes, F, tau_ext))
+        F = F.at[jnp.array(m.friction_elements)].set(T)
     B = m.deformation_matrix()
-    tau_ext, s_dot, wbar_dot = external_torques(scenario, t, theta, omega, pos, wbar)
     acc = (tau_ext - vecmat(F, B)) / m.inertia_vector()
     qdd = to_twist(m, acc)
     dy = jnp.concatenate([qd, qdd, jnp.stack([s_dot, wbar_dot])])

@@ -31,7 +31,8 @@ import optimistix as optx
 from ..model import contact
 from ..model.contact import GAP, NEG_CLIPPED, NEG_CONTACT, POS_CLIPPED, POS_CONTACT
 from ..scenario.scenario import Scenario
-from .dynamics import deformations, lash_parameters, quasi_static_state, split_state, vector_field
+from .dynamics import (deformations, friction_slips, lash_parameters, quasi_static_state, split_state,
+                       vector_field)
 from .options import SolverOptions, result_code, result_name
 from .smoothed import mesh_names, smoothed_lash_force
 
@@ -82,6 +83,18 @@ class EventSolution:
     root_find_failures: int = 0
     surrogates: dict | None = None  # online metrics accumulated in the same solve (`jaxclunk.solve.crossings`)
     info: dict = dataclasses.field(default_factory=dict)  # method-specific diagnostics
+    friction: "FrictionHistory | None" = None  # the exact friction law's modes and transitions
+
+
+@dataclasses.dataclass
+class FrictionHistory:
+    """The exact friction law along an event-driven solve: element `names`, their `modes`
+    at each dense sample (n_samples, n_friction) and every mode change (`transitions`, a
+    `Transition` with the element's name and its slip speed [rad/s])."""
+
+    names: tuple
+    modes: np.ndarray
+    transitions: list
 
     @property
     def ok(self) -> bool:
@@ -115,8 +128,10 @@ def padded(a: np.ndarray, size: int | None = None) -> np.ndarray:
 
 
 def mode_lash_force(scenario: Scenario, law: str, modes):
+    """The lash law in `modes` (the lash elements' entries lead; a friction element's follow)."""
     if law == "exact":
         k, c, lash = lash_parameters(scenario.model)
+        modes = modes[..., : len(scenario.model.lash_elements)]
 
         def force(x, xd):
             return contact.exact_lash_force(x, xd, k, c, lash, modes)
@@ -125,7 +140,21 @@ def mode_lash_force(scenario: Scenario, law: str, modes):
     return smoothed_lash_force(scenario)
 
 
-def _guards(scenario: Scenario, law: str, y, modes):
+def friction_modes(scenario: Scenario, law: str, modes):
+    """The exact friction law's modes (the entries after the lash elements'), or None for the
+    smoothed law."""
+    if law != "exact" or not scenario.model.friction_elements:
+        return None
+    return modes[..., len(scenario.model.lash_elements):]
+
+
+#: Friction guards are scaled to the root finder's absolute tolerance (1e-13): slip speeds
+#: by 1e-6 (located to 1e-7 rad/s), torque margins by 1e-6 (to 1e-7 N m).
+FRICTION_GUARD_SCALE = 1e-6
+
+
+@eqx.filter_jit  # traced once per program: every event function of a segment calls it
+def _guards(scenario: Scenario, law: str, y, modes, t=None):
     m = scenario.model
     q, qd, _, _ = split_state(m, y)
     x, xd = deformations(m, q, qd)
@@ -142,6 +171,35 @@ def _guards(scenario: Scenario, law: str, y, modes):
                 jnp.where(mode == GAP, x[i] + half, 1.0),
             )
         out.extend(g)
+    fm = friction_modes(scenario, law, modes)
+    if fm is not None:
+        out.extend(_friction_guards_full(scenario, law, t, y, modes))
+    return out
+
+
+def _friction_guards_full(scenario, law, t, y, modes):
+    """Two guards per friction element, positive while its exact mode holds: slipping,
+    (±v, 1) until the slip speed reaches 0; stuck, (μ_s C − λ, μ_s C + λ) until the torque λ
+    it must carry (with every other element force in its mode) exceeds its static capacity
+    either way (`jaxclunk.model.friction`)."""
+    from ..model.friction import SLIP_POS, STICK
+
+    m = scenario.model
+    fm = friction_modes(scenario, law, modes)
+    _, aux = vector_field(scenario, t, y[: 2 * m.n_dofs + 2], mode_lash_force(scenario, law, modes), fm)
+    _, xd, F, _ = aux
+    p = scenario.shift.pressure(t)
+    out = []
+    for j, i in enumerate(m.friction_elements):
+        e = m.elements[i]
+        v, lam = xd[i], F[i]
+        cap = e.torque_capacity(p[j])
+        mode = fm[j]
+        # an element without capacity (no pressure) carries no torque either way: its slip
+        # may cross zero freely (a released clutch of a set turning as one, in third gear)
+        g1 = jnp.where(mode == STICK, cap - lam, jnp.where(cap > 0, jnp.where(mode == SLIP_POS, v, -v), 1.0))
+        g2 = jnp.where(mode == STICK, cap + lam, 1.0)
+        out.extend([FRICTION_GUARD_SCALE * g1, FRICTION_GUARD_SCALE * g2])
     return out
 
 
@@ -159,14 +217,15 @@ def _exact_field(scenario: Scenario, law: str, modes, extra, t, y):
     """d/dt of [base state, accumulators of `extra`] under the contact law `law` in the
     flank modes `modes`."""
     n_base = 2 * scenario.model.n_dofs + 2
-    dy, aux = vector_field(scenario, t, y[:n_base], mode_lash_force(scenario, law, modes))
+    dy, aux = vector_field(scenario, t, y[:n_base], mode_lash_force(scenario, law, modes),
+                           friction_modes(scenario, law, modes))
     return dy if extra is None else jnp.concatenate([dy, extra.rates(scenario, t, y, dy, aux)])
 
 
 @eqx.filter_jit
 def _segment(scenario: Scenario, law: str, options: SolverOptions, modes, t_start, y_start, grid, order, extra=None):
     m = scenario.model
-    n_lash = len(m.lash_elements)
+    n_guards = 2 * len(m.lash_elements) + (2 * len(m.friction_elements) if law == "exact" else 0)
 
     def field(t, y, args):
         sc, md = args
@@ -175,14 +234,15 @@ def _segment(scenario: Scenario, law: str, options: SolverOptions, modes, t_star
     def make_cond(k):
         def cond(t, y, args, **kwargs):
             sc, md = args
-            return jnp.stack(_guards(sc, law, y, md))[order[k]]
+            return jnp.stack(_guards(sc, law, y, md, t))[order[k]]
 
         return cond
 
     # One event function per guard: a guard that starts on its switching surface (the
     # one just crossed) never masks another's crossing in the same step. Guards are
-    # lengths [m], so the Newton root find stops at |g| < 1e-13 m.
-    conds = [make_cond(k) for k in range(2 * n_lash)]
+    # lengths [m], so the Newton root find stops at |g| < 1e-13 m (friction guards are
+    # scaled alike: FRICTION_GUARD_SCALE).
+    conds = [make_cond(k) for k in range(n_guards)]
     event = diffrax.Event(conds, root_finder=optx.Newton(rtol=1e-10, atol=1e-13), direction=False)
     ts = jnp.clip(grid, t_start, scenario.t1)
     sol = diffrax.diffeqsolve(
@@ -201,7 +261,7 @@ def _segment(scenario: Scenario, law: str, options: SolverOptions, modes, t_star
     )
     y_end = sol.ys[1][0]
     fired = order[jnp.argmax(jnp.stack([jnp.asarray(v) for v in sol.event_mask]))]
-    guards = jnp.stack(_guards(scenario, law, y_end, modes))
+    guards = jnp.stack(_guards(scenario, law, y_end, modes, sol.ts[1][0]))
     return sol.ts[1][0], sol.ys[0], y_end, fired, guards, sol.result._value, sol.stats["num_steps"]
 
 
@@ -216,7 +276,39 @@ def _initial_modes(scenario: Scenario, law: str, y0):
         if law != "exact":
             mode = {POS_CLIPPED: POS_CONTACT, NEG_CLIPPED: NEG_CONTACT}.get(mode, mode)
         modes.append(mode)
+    if law == "exact" and m.friction_elements:
+        from ..model.friction import SLIP_NEG, SLIP_POS, STICK
+
+        slips = np.asarray(friction_slips(m, qd))
+        for j, i in enumerate(m.friction_elements):
+            if m.elements[i].name in scenario.shift.locked_at_start:
+                modes.append(STICK)
+            else:
+                modes.append(SLIP_NEG if slips[j] < 0 else SLIP_POS)
     return modes
+
+
+def _friction_transition(scenario: Scenario, t, y, modes, j: int, guard: int) -> int:
+    """The mode a friction element enters when its guard `guard` crosses zero: from a slip,
+    STICK if the torque it would carry stuck is within μ_s C(p), else a slip the other way;
+    from STICK, a slip in the direction of the torque that exceeded the capacity."""
+    from ..model.friction import SLIP_NEG, SLIP_POS, STICK
+
+    m = scenario.model
+    n_lash = len(m.lash_elements)
+    mode = modes[n_lash + j]
+    if mode == STICK:
+        return SLIP_POS if guard == 0 else SLIP_NEG
+    trial = list(modes)
+    trial[n_lash + j] = STICK
+    trial = jnp.asarray(trial)
+    _, aux = vector_field(scenario, jnp.asarray(t), y[: 2 * m.n_dofs + 2], mode_lash_force(scenario, "exact", trial),
+                          friction_modes(scenario, "exact", trial))
+    lam = float(aux[2][m.friction_elements[j]])
+    cap = float(m.elements[m.friction_elements[j]].torque_capacity(scenario.shift.pressure(jnp.asarray(t))[j]))
+    if abs(lam) <= cap:
+        return STICK
+    return SLIP_NEG if mode == SLIP_POS else SLIP_POS
 
 
 def event_driven_solve(
@@ -258,7 +350,7 @@ def event_driven_solve(
     t = t0
     n_grid = grid_np.shape[0]
     ys = np.full((n_grid, y.shape[0]), np.nan)
-    mode_samples = np.zeros((n_grid, len(modes)), dtype=int)
+    mode_samples = np.zeros((n_grid, len(m.lash_elements)), dtype=int)
     transitions: list[Transition] = []
     mode_time = {name: {} for name in names}
     n_steps = 0
@@ -268,7 +360,11 @@ def event_driven_solve(
     event_code = result_code("event_occurred")
     root_find_codes = {result_code("nonlinear_max_steps_reached"), result_code("nonlinear_divergence")}
     root_find_failures = 0
+    n_lash = len(m.lash_elements)
     n_guards = 2 * len(modes)
+    friction_names = [m.elements[i].name for i in m.friction_elements]
+    friction_transitions: list[Transition] = []
+    friction_mode_samples = np.zeros((n_grid, len(modes) - n_lash), dtype=int)
     while t < t1:
         # diffrax locates the first triggered guard in list order, not in time: if
         # another guard has already gone negative at the located event, it crossed
@@ -288,7 +384,8 @@ def event_driven_solve(
         seg_ys = np.asarray(seg_ys)[:n_grid]
         sel = (grid_np >= t) & (grid_np <= t_end) if t_end < t1 else (grid_np >= t)
         ys[sel] = seg_ys[sel]
-        mode_samples[sel] = modes
+        mode_samples[sel] = modes[:n_lash]
+        friction_mode_samples[sel] = modes[n_lash:]
         for name, mode in zip(names, modes):
             mode_time[name][mode] = mode_time[name].get(mode, 0.0) + (t_end - t)
         y = y_end
@@ -306,13 +403,19 @@ def event_driven_solve(
         j, guard = divmod(int(fired), 2)
         q, qd, _, _ = split_state(m, y)
         _, xd = deformations(m, q, qd)
-        vel = float(xd[m.lash_elements[j]])
-        new = _next_mode(law, modes[j], guard)
-        transitions.append(Transition(t_end, names[j], int(modes[j]), int(new), vel))
         modes = list(modes)
+        if j < n_lash:
+            vel = float(xd[m.lash_elements[j]])
+            new = _next_mode(law, modes[j], guard)
+            transitions.append(Transition(t_end, names[j], int(modes[j]), int(new), vel))
+        else:
+            jf = j - n_lash
+            new = _friction_transition(scenario, t_end, y, modes, jf, guard)
+            vel = float(np.asarray(friction_slips(m, qd))[jf])
+            friction_transitions.append(Transition(t_end, friction_names[jf], int(modes[j]), int(new), vel))
         modes[j] = new
         t = t_end
-        if len(transitions) >= max_events:
+        if len(transitions) + len(friction_transitions) >= max_events:
             result = "max_events_reached"
             break
     return EventSolution(
@@ -327,4 +430,6 @@ def event_driven_solve(
         law=law,
         mesh_names=names,
         root_find_failures=root_find_failures,
+        friction=FrictionHistory(tuple(friction_names), friction_mode_samples, friction_transitions)
+        if friction_names and law == "exact" else None,
     )
