@@ -123,7 +123,7 @@ def test_bad_input_is_named_in_one_line():
     with pytest.raises(ValueError, match="tip_out_duration"):
         jc.set_parameter(jc.tip_in(), "throttle_tip_out_duration", -0.1)
     with pytest.raises(ValueError, match="crest, tipin, upshift") as err:
-        jc.scenario_by_name("upshift")
+        jc.scenario_by_name("downhill")
     assert "\n" not in str(err.value)
 
 
