@@ -5,6 +5,29 @@ vocabulary: `get_parameter(s, "lash_transmission")`, `set_parameter(s, "turbine_
 0.5)`, or a dotted path for anything else, e.g. `element.input_shaft.stiffness` or
 `inertia.turbine`. Setting a parameter validates the scenario again, so a bad value is
 named before anything is traced or solved.
+
+Shift parameters (`SHIFT_PARAMETERS`, for `jaxclunk.scenario.upshift.power_on_upshift` on
+the `four_speed` gearbox) are composite: one number that sets several leaves, or one knot
+of a pressure profile (`Composite`):
+
+- `friction_slope` dμ/dv [s/rad]: the slope of the friction coefficient of every clutch
+  and band at once. `four_speed` gives every friction element one `FrictionCoefficient`
+  (one lining and one fluid), so one number moves them together; per element it is the
+  dotted `element.<name>.friction.slope` (also `.static`, `.kinetic`, `.stribeck_speed`).
+  Reading it where the elements' slopes differ is refused (name them one by one).
+- `lash_planetary` δ [m], `mesh_damping_planetary` c [N s/m], `mesh_stiffness_planetary`
+  k [N/m]: all four meshes of the Ravigneaux set at once (per mesh: `element.ring_mesh.lash` ...).
+- `direct_clutch_transfer_pressure` [Pa]: the direct clutch's pressure at the end of the
+  torque phase (knot 3 of its profile), `direct_clutch_lockup_pressure` [Pa] at the end of
+  the inertia phase (knot 4), `direct_clutch_ramp_rate` [Pa/s] the inertia phase's apply
+  ramp, (lockup − transfer)/inertia phase: setting it moves the lock-up knot, from the
+  transfer pressure (applied after the knot values when both are set at once);
+- `torque_reduction` r [-]: the engine torque reduction held through the inertia phase
+  (both interior knots of its profile);
+- `friction_width` w [rad/s]: the smoothed friction law's width (numerical, no band).
+
+On a scenario without a shift (the crest), or whose profiles are not the upshift's knot
+layout, each of them raises a one-line ValueError saying it does not apply.
 """
 
 from __future__ import annotations
@@ -16,7 +39,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._jax.validation import check_bounds
+from .._jax.validation import check_bounds, is_concrete
 from ..model.presets import MESHES
 from .scenario import Scenario, revalidate
 
@@ -61,6 +84,152 @@ PARAMETERS: dict[str, tuple[Callable, str, str]] = {
 RELEASE_LEVEL = "brake_release_level_"
 
 
+# --- composite parameters of a shift ----------------------------------------------------
+class Composite:
+    """A parameter that is not one leaf: `nodes(s)` the leaves it sets (a tuple; the value
+    is written to each, or with `knots` to entries of one array leaf), `unit`,
+    `description`; `late` parameters are applied after the others in one `set_parameters`
+    call (a rate reads the knot it starts from). `check(s)` raises ValueError when it does
+    not apply to `s`."""
+
+    def __init__(self, nodes, unit, description, *, knots=None, check=None, get=None, put=None, late=False):
+        self.nodes, self.unit, self.description = nodes, unit, description
+        self.knots, self._check, self._get, self._put, self.late = knots, check, get, put, late
+
+    def check(self, s):
+        if self._check is not None:
+            self._check(s)
+
+    def __call__(self, s):
+        """The value: the first node's (or the knot's); tied leaves that differ are refused."""
+        self.check(s)
+        if self._get is not None:
+            return self._get(s)
+        leaves = self.nodes(s)
+        if self.knots is not None:
+            return leaves[0][..., self.knots[0]]
+        first = leaves[0]
+        if is_concrete(leaves) and any(np.shape(x) != np.shape(first) or np.any(np.asarray(x) != np.asarray(first))
+                                       for x in leaves[1:]):
+            raise ValueError(f"is ambiguous here: the {len(leaves)} values it ties differ ({[np.asarray(x).tolist() for x in leaves]}); "
+                             "set it to tie them, or address them one by one by their dotted names")
+        return first
+
+    def put(self, s, value):
+        self.check(s)
+        value = jnp.asarray(value, dtype=float)
+        if self._put is not None:
+            return self._put(s, value)
+        leaves = self.nodes(s)
+        if self.knots is not None:
+            (arr,) = leaves
+            arr = jnp.asarray(arr, dtype=float)
+            shape = jnp.broadcast_shapes(arr.shape, value.shape + arr.shape[-1:])
+            new = jnp.broadcast_to(arr, shape)
+            for k in self.knots:
+                new = new.at[..., k].set(value)
+            return eqx.tree_at(self.nodes, s, (new,))
+        return eqx.tree_at(self.nodes, s, tuple(value for _ in leaves))
+
+
+#: The knot layout of `power_on_upshift`'s direct clutch: 0, shift, end of the torque phase,
+#: end of the inertia phase, line pressure.
+_DIRECT_KNOTS = 5
+_TRANSFER, _LOCKUP = 2, 3
+
+
+def _shift_required(what):
+    def check(s):
+        if getattr(s, "shift", None) is None:
+            raise ValueError("does not apply to this scenario: it has no shift control (an upshift parameter)")
+    return check
+
+
+def _direct_profile(s):
+    return s.shift.pressures[s.shift.elements.index("direct_clutch")]
+
+
+def _check_direct(s):
+    _shift_required("a direct-clutch pressure parameter")(s)
+    if "direct_clutch" not in s.shift.elements or np.shape(_direct_profile(s).times)[-1] != _DIRECT_KNOTS:
+        raise ValueError("does not apply to this scenario: it needs the "
+                         f"direct clutch's {_DIRECT_KNOTS}-knot profile of power_on_upshift")
+
+
+def _check_reduction(s):
+    _shift_required("torque_reduction")(s)
+    if np.shape(s.shift.torque_reduction.times)[-1] != 5:
+        raise ValueError("does not apply to this scenario: it needs power_on_upshift's 5-knot "
+                         "torque reduction profile")
+
+
+def _friction_elements(s):
+    return tuple(s.model.elements[i] for i in s.model.friction_elements)
+
+
+def _check_friction(s):
+    if not s.model.friction_elements:
+        raise ValueError("does not apply to this scenario: its model has no clutches or bands")
+
+
+def _planetary(s):
+    from ..model.planetary import PlanetaryMesh
+
+    return tuple(e for e in s.model.elements if isinstance(e, PlanetaryMesh))
+
+
+def _check_planetary(name):
+    def check(s):
+        if not _planetary(s):
+            raise ValueError("does not apply to this scenario: its model has no planetary meshes")
+    return check
+
+
+def _ramp_get(s):
+    p = _direct_profile(s)
+    t, v = p.times, p.values
+    return (v[..., _LOCKUP] - v[..., _TRANSFER]) / (t[..., _LOCKUP] - t[..., _TRANSFER])
+
+
+def _ramp_put(s, rate):
+    p = _direct_profile(s)
+    t, v = p.times, p.values
+    lockup = v[..., _TRANSFER] + rate * (t[..., _LOCKUP] - t[..., _TRANSFER])
+    return SHIFT_PARAMETERS["direct_clutch_lockup_pressure"].put(s, lockup)
+
+
+#: The composite parameters of a shift (module docstring): name → `Composite`.
+SHIFT_PARAMETERS: dict[str, Composite] = {
+    "friction_slope": Composite(lambda s: tuple(e.friction.slope for e in _friction_elements(s)), "s/rad",
+                                "friction slope dμ/dv of every clutch and band", check=_check_friction),
+    "lash_planetary": Composite(lambda s: tuple(e.lash for e in _planetary(s)), "m",
+                                "lash δ of every planetary mesh", check=_check_planetary("lash_planetary")),
+    "mesh_damping_planetary": Composite(lambda s: tuple(e.damping for e in _planetary(s)), "N s/m",
+                                        "damping of every planetary mesh",
+                                        check=_check_planetary("mesh_damping_planetary")),
+    "mesh_stiffness_planetary": Composite(lambda s: tuple(e.stiffness for e in _planetary(s)), "N/m",
+                                          "stiffness of every planetary mesh",
+                                          check=_check_planetary("mesh_stiffness_planetary")),
+    "direct_clutch_transfer_pressure": Composite(lambda s: (_direct_profile(s).values,), "Pa",
+                                                 "direct clutch pressure at the end of the torque phase",
+                                                 knots=(_TRANSFER,), check=_check_direct),
+    "direct_clutch_lockup_pressure": Composite(lambda s: (_direct_profile(s).values,), "Pa",
+                                               "direct clutch pressure at the end of the inertia phase",
+                                               knots=(_LOCKUP,), check=_check_direct),
+    "direct_clutch_ramp_rate": Composite(lambda s: (_direct_profile(s).values,), "Pa/s",
+                                         "direct clutch apply ramp of the inertia phase", check=_check_direct,
+                                         get=_ramp_get, put=_ramp_put, late=True),
+    "torque_reduction": Composite(lambda s: (s.shift.torque_reduction.values,), "-",
+                                  "engine torque reduction of the inertia phase", knots=(2, 3),
+                                  check=_check_reduction),
+    "friction_width": Composite(lambda s: (s.shift.width,), "rad/s", "smoothing width of the friction law",
+                                check=_shift_required("friction_width")),
+}
+
+#: Fields of a friction element's `FrictionCoefficient` addressable as `element.<name>.friction.<field>`.
+FRICTION_FIELDS = ("static", "kinetic", "stribeck_speed", "slope")
+
+
 def _release_level(scenario: Scenario, name: str) -> Callable | None:
     """The accessor of `brake_release_level_<i>` when the brake has an i-th release level."""
     suffix = name[len(RELEASE_LEVEL):]
@@ -77,6 +246,12 @@ def _dotted(scenario: Scenario, name: str) -> Callable | None:
         return _release_level(scenario, name)
     parts = name.split(".")
     model = scenario.model
+    if (len(parts) == 4 and parts[0] == "element" and parts[2] == "friction" and parts[3] in FRICTION_FIELDS
+            and parts[1] in model.element_names):
+        i = model.element_index(parts[1])
+        if i not in model.friction_elements:
+            return None
+        return lambda s: getattr(s.model.elements[i].friction, parts[3])
     if len(parts) == 3 and parts[0] == "element" and parts[1] in model.element_names:
         i = model.element_index(parts[1])
         field = parts[2]
@@ -93,7 +268,9 @@ def _dotted(scenario: Scenario, name: str) -> Callable | None:
 
 def parameter_names(scenario: Scenario) -> list[str]:
     """Every name `set_parameter` accepts for `scenario` (named + dotted)."""
-    names = list(PARAMETERS)
+    names = list(PARAMETERS) + [n for n, c in SHIFT_PARAMETERS.items() if _applies(c, scenario)]
+    for i in scenario.model.friction_elements:
+        names += [f"element.{scenario.model.elements[i].name}.friction.{f}" for f in FRICTION_FIELDS]
     for e in scenario.model.elements:
         for field in ("stiffness", "damping", "base_radius", "ratio", "lash"):
             if hasattr(e, field) and getattr(e, field) is not None:
@@ -110,10 +287,14 @@ def parameter_unit(scenario: Scenario, name: str) -> str:
     (a fraction of the tap level) "-", an inertia kg m^2."""
     if name in PARAMETERS:
         return PARAMETERS[name][1]
+    if name in SHIFT_PARAMETERS:
+        return SHIFT_PARAMETERS[name].unit
     accessor(scenario, name)  # an unknown name raises with the valid list
     if name.startswith(RELEASE_LEVEL):
         return "-"
     parts = name.split(".")
+    if len(parts) == 4:  # element.<name>.friction.<field>
+        return {"stribeck_speed": "rad/s", "slope": "s/rad"}.get(parts[3], "-")
     if parts[0] == "inertia":
         return "kg m^2"
     field = parts[2]
@@ -126,9 +307,19 @@ def parameter_unit(scenario: Scenario, name: str) -> str:
     return f"{force}/{per}" if field == "stiffness" else f"{force} s/{per}"
 
 
+def _applies(composite: Composite, scenario: Scenario) -> bool:
+    try:
+        composite.check(scenario)
+    except ValueError:
+        return False
+    return True
+
+
 def accessor(scenario: Scenario, name: str) -> Callable:
     if name in PARAMETERS:
         return PARAMETERS[name][0]
+    if name in SHIFT_PARAMETERS:
+        return SHIFT_PARAMETERS[name]
     acc = _dotted(scenario, name)
     if acc is None:
         valid = ", ".join(parameter_names(scenario))
@@ -143,6 +334,10 @@ def _read(scenario: Scenario, name: str, acc: Callable):
         return acc(scenario)
     except AttributeError as err:
         raise ValueError(f"scenario parameter {name!r} does not apply to this scenario: {err}") from None
+    except ValueError as err:
+        if isinstance(acc, Composite):
+            raise ValueError(f"scenario parameter {name!r} {err}") from None
+        raise
 
 
 def get_parameter(scenario: Scenario, name: str):
@@ -160,8 +355,17 @@ def set_parameter(scenario: Scenario, name: str, value) -> Scenario:
 def set_parameters(scenario: Scenario, values: dict) -> Scenario:
     """A copy with several parameters replaced at once, then every check re-run, so a
     combination (e.g. knot order) is validated as a whole."""
-    for name, value in values.items():
+    late = [n for n in values if isinstance(accessor(scenario, n), Composite) and accessor(scenario, n).late]
+    for name in [n for n in values if n not in late] + late:
+        value = values[name]
         acc = accessor(scenario, name)
+        if isinstance(acc, Composite):
+            try:
+                acc.check(scenario)
+            except ValueError as err:
+                raise ValueError(f"scenario parameter {name!r} {err}") from None
+            scenario = acc.put(scenario, value)
+            continue
         if _read(scenario, name, acc) is None:
             raise ValueError(f"scenario parameter {name!r} is not set in this scenario (None)")
         scenario = eqx.tree_at(acc, scenario, jnp.asarray(value, dtype=float))
@@ -173,7 +377,14 @@ def leaf_positions(scenario: Scenario, names) -> list[int]:
     position (a named parameter and its dotted alias) are one parameter."""
     leaves, treedef = jax.tree_util.tree_flatten(scenario)
     indexed = jax.tree_util.tree_unflatten(treedef, list(range(len(leaves))))
-    return [accessor(scenario, n)(indexed) for n in names]
+    out = []
+    for n in names:
+        acc = accessor(scenario, n)
+        if isinstance(acc, Composite):  # the tuple of its leaves (and knots): a parameter of its own
+            out.append((*acc.nodes(indexed), acc.knots or acc.late))
+        else:
+            out.append(acc(indexed))
+    return out
 
 
 def scalar_parameters(scenario: Scenario) -> tuple[str, ...]:

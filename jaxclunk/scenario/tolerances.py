@@ -55,6 +55,13 @@ class Band:
 _DRIVER = ("the driver's timing: foot movements of a driver repeating a manoeuvre scatter by tens of ms "
            "(simple reaction times have a spread of 20-50 ms)")
 
+_PRESSURE = ("a shift's apply pressures come from a variable-force solenoid and a regulator valve, which hold "
+             "a commanded pressure to about ± 0.2 bar (± 20 kPa) between units and over the fluid's temperature")
+_SLOPE = ("the slope dmu/dv of a wet paper lining moves with the fluid's friction modifier (it falls, and may "
+          "turn negative, as the fluid ages), with temperature and with lining wear; ± 2e-4 s/rad is ± 0.02 in mu "
+          "over 100 rad/s of slip, about the spread of mu-v curves of one lining over a fluid's life")
+_MU = "friction coefficients of a wet lining move with temperature, the fluid and break-in: ± 10 %"
+
 #: The bands of the hill-crest preset, by parameter name or by a pattern of dotted names
 #: (`fnmatch`; the first match wins, so the specific patterns come first).
 TOLERANCE_BANDS: dict[str, Band] = {
@@ -96,6 +103,28 @@ TOLERANCE_BANDS: dict[str, Band] = {
                             relative=0.20),
     "rolling_radius": Band("tread wear and inflation pressure move the rolling radius by ± 6 mm: ± 2 %",
                            relative=0.02),
+    # the 2->3 upshift of the four-speed gearbox (`power_on_upshift`, SHIFT_PARAMETERS)
+    "direct_clutch_transfer_pressure": Band(_PRESSURE + ": ± 0.2 bar", absolute=0.2e5),
+    "direct_clutch_lockup_pressure": Band(_PRESSURE + ": ± 0.2 bar", absolute=0.2e5),
+    "direct_clutch_ramp_rate": Band(_PRESSURE + ": ± 0.2 bar at the lock-up knot over the 0.3 s inertia phase, "
+                                    "± 0.67 bar/s", absolute=0.2e5 / 0.3),
+    "torque_reduction": Band("the torque a spark retard or cut-off takes away scatters with combustion and the "
+                             "engine's torque model: ± 5 % of the engine torque", absolute=0.05),
+    "friction_slope": Band(_SLOPE, absolute=2e-4),
+    "element.*.friction.slope": Band(_SLOPE, absolute=2e-4),
+    "element.*.friction.static": Band(_MU, relative=0.10),
+    "element.*.friction.kinetic": Band(_MU, relative=0.10),
+    "element.*.friction.stribeck_speed": Band("the Stribeck speed of a wet lining is a fit to a measured mu-v curve, "
+                                              "which moves with temperature and the fluid: ± 30 %", relative=0.30),
+    "lash_planetary": Band("planetary backlash is set by the tooth thickness tolerances of the sun, pinion and ring "
+                           "(DIN 3967 fields) and the pinion pin clearance: ± 25 %, as the crest's lashes",
+                           relative=0.25),
+    "element.*_mesh.lash": Band("gear backlash tolerance fields (DIN 3967): ± 25 %, as the crest's lashes",
+                                relative=0.25),
+    "mesh_damping_planetary": Band("mesh damping is a modelling value (a damping ratio of the mesh mode), not "
+                                   "measured: ± 20 %, as the element dampings", relative=0.20),
+    "mesh_stiffness_planetary": Band("the mesh stiffness varies with load and over the mesh cycle (contact "
+                                     "ratio): ± 15 %, as the element.*_mesh stiffnesses", relative=0.15),
     "element.*_tyre.stiffness": Band("a tyre's torsional and longitudinal stiffness moves with pressure, load "
                                      "and temperature: ± 15 %", relative=0.15),
     "element.*_mesh.stiffness": Band("the mesh stiffness varies with load and over the mesh cycle (contact "
@@ -115,6 +144,7 @@ TOLERANCE_BANDS: dict[str, Band] = {
 #: Parameters without a band, and why.
 NO_BAND: dict[str, str] = {
     "epsilon": "a numerical smoothing width, not a property of the car",
+    "friction_width": "a numerical smoothing width of the friction law, not a property of the car",
     "element.*.ratio": "a ratio of tooth counts: exact",
     "brake_release_level_*": "a level of a shaped brake release (`shaped_release`): a design choice, not a spread",
 }
