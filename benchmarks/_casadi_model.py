@@ -11,7 +11,13 @@ vector field as `jaxclunk.solve.smoothed.integrate` integrates, term by term:
   turbine drag and its mean-speed low-pass, brake and throttle knot profiles
   (`jnp.interp`, held at the ends: a sum of clipped ramps), parabolic hill, road load;
 - the online surrogates of `jaxclunk.metrics.surrogates.Surrogates.rates`, with the vehicle jerk
-  of `jaxclunk.solve.smoothed.wheel_jerk` (directional derivatives by `casadi.jtimes`).
+  of `jaxclunk.solve.smoothed.wheel_jerk` (directional derivatives by `casadi.jtimes`);
+- for a gearbox shift (`scenario.shift`, benchmarks/shift_batch.py): twist coordinates with
+  one column per reference (`twist_basis`), planetary meshes (three-node lash elements, read
+  from B like every element), the friction elements' smoothed law T = C(p(t)) μ(v) tanh(v/w)
+  on the slip from the absolute speeds, the pressure profiles with their oscillation and the
+  torque reduction of the engine torque, and the clutch accumulators of `SurrogateRates`
+  (slip time, engagement energy).
 
 Swept parameters (named scenario parameters, e.g. lash_transmission, turbine_drag,
 brake_release_time) are CasADi parameters `p`, so one integrator, built once, solves
@@ -39,11 +45,12 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxclunk  # noqa: F401  (float64)
-from jaxclunk.solve.dynamics import quasi_static_state, vector_field
+from jaxclunk.metrics.clutches import STICK_FACTOR
+from jaxclunk.solve.dynamics import quasi_static_state, twist_basis, vector_field
 from jaxclunk.scenario.excitations import GRAVITY, RAD_S_TO_RPM, PiecewiseLinear
 from jaxclunk.model.presets import MESHES
 from jaxclunk.scenario.parameters import get_parameter, set_parameters
-from jaxclunk.metrics.surrogates import SurrogateRates
+from jaxclunk.metrics.surrogates import SLIP_WIDTH, SurrogateRates
 from jaxclunk.solve.smoothed import augmented_field, lash_properties, mesh_names, smoothed_lash_force
 from jaxclunk.solve.options import SolverOptions
 from jaxclunk.metrics.surrogates import Surrogates
@@ -129,7 +136,8 @@ class CasadiModel:
         n = self.n = m.n_dofs
         self.n_lash = len(m.lash_elements)
         self.n_base = 2 * n + 2
-        self.n_state = self.n_base + (sg.n_states(self.n_lash) if self.accumulators else 0)
+        n_clutch = 2 * len(m.friction_elements) if s.shift is not None else 0
+        self.n_state = self.n_base + (sg.n_states(self.n_lash) + n_clutch if self.accumulators else 0)
         self.names = mesh_names(s)
         p = ca.SX.sym("p", len(self.params))
         t = ca.SX.sym("t")
@@ -155,10 +163,9 @@ class CasadiModel:
         B = np.asarray(m.deformation_matrix(), dtype=float)
         kv = np.asarray(m.stiffness_vector(), dtype=float)
         cv = np.asarray(m.damping_vector(), dtype=float)
-        rho = np.asarray(m.rigid_body_mode(), dtype=float)
-        rho_t = rho.copy()
-        r = m.reference
-        rho_t[r] = 0.0
+        refs = list(m.references)
+        # twist coordinates (jaxclunk.solve.dynamics.twist_basis): one column per reference
+        cols = [np.asarray(c, dtype=float) for c in twist_basis(m)]
         eps = par("epsilon")
         e = m.dof_index(s.engine_node)
         w = m.dof_index(s.wheel_node)
@@ -180,6 +187,31 @@ class CasadiModel:
                 else:
                     F.append(kv[i] * x[i] + cv[i] * xd[i])
             return ca.vertcat(*F)
+
+        # friction elements (jaxclunk.model.friction, smoothed law) and the shift control
+        fric = list(m.friction_elements)
+        shift = s.shift
+        if fric:
+            prof = [[list(np.asarray(a, dtype=float)) for a in pr.knots()] for pr in shift.pressures]
+            red = [list(np.asarray(a, dtype=float)) for a in shift.torque_reduction.knots()]
+            f_w = float(shift.width)
+            osc_a, osc_f = float(shift.oscillation_amplitude), float(shift.oscillation_frequency)
+
+        def friction_torques(tt, omega_abs):
+            """T_f = n R A max(p_f(t), 0) μ(v) tanh(v/w), v = b_fᵀ θ̇ (absolute speeds)."""
+            out, slips = [], []
+            for j, i in enumerate(fric):
+                el = m.elements[i]
+                mu = el.friction
+                v = ca.mtimes(ca.DM(B[i]).T, omega_abs)
+                pr = interp(tt, *prof[j]) * (1.0 + osc_a * ca.sin(2.0 * np.pi * osc_f * tt))
+                cap = float(el.n_faces) * float(el.friction_radius) * float(el.piston_area) * ca.fmax(pr, 0.0)
+                sv = ca.fabs(v)
+                mu_v = ca.fmax(float(mu.kinetic) + (float(mu.static) - float(mu.kinetic))
+                               * ca.exp(-sv / float(mu.stribeck_speed)) + float(mu.slope) * sv, 0.0)
+                out.append(cap * mu_v * ca.tanh(v / f_w))
+                slips.append(v)
+            return out, slips
 
         # excitations
         thr_grid = np.asarray(s.engine.throttle, dtype=float)
@@ -220,6 +252,8 @@ class CasadiModel:
             tau = [0.0] * n
             speed = omega[e]
             mean = engine(throttle(tt), speed)
+            if fric:  # the shift's torque reduction
+                mean = mean * (1.0 - interp(tt, *red))
             tau[e] = tau[e] + mean + (frac * ca.fmax(mean, 0.0) + offs) * ca.sin(order * theta[e]) - D * (speed - wbar)
             b = brake(tt)
             for i in brake_idx:
@@ -229,16 +263,23 @@ class CasadiModel:
             return ca.vertcat(*tau), r_w * omega[w] * ca.cos(phi), (speed - wbar) / tau_c
 
         q, qd, pos, wbar = y[:n], y[n : 2 * n], y[2 * n], y[2 * n + 1]
-        theta = q + rho_t * q[r]
-        omega = qd + rho_t * qd[r]
-        q0 = ca.vertcat(*[0.0 if i == r else q[i] for i in range(n)])
-        qd0 = ca.vertcat(*[0.0 if i == r else qd[i] for i in range(n)])
+        theta, omega = q, qd
+        for ref, col in zip(refs, cols):
+            theta = theta + ca.DM(col) * q[ref]
+            omega = omega + ca.DM(col) * qd[ref]
+        q0 = ca.vertcat(*[0.0 if i in refs else q[i] for i in range(n)])
+        qd0 = ca.vertcat(*[0.0 if i in refs else qd[i] for i in range(n)])
         x = ca.mtimes(ca.DM(B), q0)
         xd = ca.mtimes(ca.DM(B), qd0)
         F = forces(x, xd)
+        if fric:
+            T_f, v_f = friction_torques(t, omega)
+            F = ca.vertcat(*[T_f[fric.index(i)] if i in fric else F[i] for i in range(B.shape[0])])
         tau, s_dot, wbar_dot = external(t, theta, omega, pos, wbar)
         acc = (tau - ca.mtimes(ca.DM(B.T), F)) / ca.DM(J)
-        qdd = acc - ca.DM(rho_t) * acc[r]
+        qdd = acc
+        for ref, col in zip(refs, cols):
+            qdd = qdd - ca.DM(col) * acc[ref]
         dy = ca.vertcat(qd, qdd, s_dot, wbar_dot)
         self.lash_x = ca.vertcat(*[x[i] for i in lash_el])
         self.lash_xd = ca.vertcat(*[xd[i] for i in lash_el])
@@ -273,8 +314,7 @@ class CasadiModel:
         rates = []
         for i in lash_el:
             el = m.elements[i]
-            a_, b_ = m.node_index[i]
-            meff = float(el.effective_mass(Jn[a_], Jn[b_]))
+            meff = float(el.effective_mass(*[Jn[k] for k in m.node_index[i]]))
             lash = lash_of(i)
             half = 0.5 * lash
             xi, xdi = x[i], xd[i]
@@ -288,6 +328,11 @@ class CasadiModel:
             sp_ = sigmoid((xi - a) / wid)
             sn = sigmoid((-xi - a) / wid)
             flux = ca.fmax((sp_ * (1 - sp_) - sn * (1 - sn)) * xdi / wid, 0.0)
+            # the peak velocity's moment reads the wider band (peak_width w_p, 4 w_p inside the flank)
+            wp = float(sg.peak_width)
+            ap = half - 4.0 * wp
+            spp, snp = sigmoid((xi - ap) / wp), sigmoid((-xi - ap) / wp)
+            peak_flux = ca.fmax((spp * (1 - spp) - snp * (1 - snp)) * xdi / wp, 0.0)
             # first re-engagement: armed time, first onsets, weight and its velocity and time moments
             wf = float(sg.first_width)
             af = half - 4.0 * wf
@@ -300,12 +345,17 @@ class CasadiModel:
             deep = 1.0 - (sigmoid((xi - ad) / wa) + sigmoid((-xi - ad) / wa))
             first_flux = armed * flux_f
             weight = ca.exp(-float(sg.first_decay) * y[own + 5]) * first_flux
-            rates += [gap, flux, 0.5 * meff * xdi**2 * flux, (ca.fabs(xdi) / vs) ** pexp * flux,
+            rates += [gap, flux, 0.5 * meff * xdi**2 * flux, (ca.fabs(xdi) / vs) ** pexp * peak_flux,
                       deep, first_flux, weight, ca.fabs(xdi) * weight, t * weight]
         rates.append((ca.fabs(jerk) / js) ** pexp)
+        if fric:  # the clutch accumulators of a shift (SurrogateRates): slip time and engagement energy
+            v_star = STICK_FACTOR * f_w
+            for j in range(len(fric)):
+                v = v_f[j]
+                rates += [sigmoid((v * v - v_star * v_star) / (2.0 * v_star * (SLIP_WIDTH * f_w))), T_f[j] * v]
         self.rhs_expr = ca.vertcat(dy, *rates)
         self.rhs = ca.Function("rhs", [t, y, p], [self.rhs_expr])
-        self.atol = np.asarray(self.options.atol_vector(n, sg.atol(self.n_lash)), dtype=float)
+        self.atol = np.asarray(self.options.atol_vector(n, SurrogateRates(s, sg).atol), dtype=float)
 
     def scenario_for(self, values):
         return set_parameters(self.s, dict(zip(self.params, [float(v) for v in values])))
@@ -354,8 +404,7 @@ class CasadiModel:
         """The surrogate metrics from the accumulators of a final state (accumulators only)."""
         if not self.accumulators:
             raise ValueError("casadi translator: built without accumulators, no surrogate metrics")
-        fin = self.surrogates.finalise(jnp.asarray(y1[self.n_base :]), self.names, float(self.s.t1) - float(self.s.t0),
-                                      lash_properties(self.s)[1])
+        fin = SurrogateRates(self.s, self.surrogates).metrics(self.s, jnp.asarray(y1))
         return {k: float(v) for k, v in fin.items()}
 
     def jax_rhs(self, t, y, values):
@@ -401,7 +450,7 @@ class CasadiModel:
             y0 = self.initial_state(values)
             for _ in range(n_states):
                 y = y0.copy()
-                y[: self.n] += rng.normal(scale=2e-3, size=self.n) * (np.arange(self.n) != m.reference)
+                y[: self.n] += rng.normal(scale=2e-3, size=self.n) * ~np.isin(np.arange(self.n), m.references)
                 y[self.n : 2 * self.n] += rng.normal(scale=0.5, size=self.n)
                 y[2 * self.n] = rng.uniform(-60, 60)
                 y[self.n_base :] = rng.uniform(0, 1, size=self.n_state - self.n_base)
@@ -411,8 +460,8 @@ class CasadiModel:
                 for off in (-3.0, 0.0, 2.0):
                     y = y0.copy()
                     q = y[: self.n].copy()
-                    q[m.reference] = 0.0
-                    a_ = m.node_index[i][0]
+                    q[list(m.references)] = 0.0
+                    a_ = next(k for k in m.node_index[i] if k not in m.references)
                     y[a_] += (0.5 * li + off * float(sc.epsilon) - B[i] @ q) / B[i, a_]
                     y[self.n + a_] += rng.normal(scale=0.05)
                     worst = max(worst, compare(float(rng.uniform(float(self.s.t0), float(self.s.t1))), y, values))

@@ -18,7 +18,8 @@ VEHICLE_METRICS = ("vehicle.jerk_lp",)
 #: SI unit of each reported metric (by its last name part; "1": a count).
 METRIC_UNITS = {"time_in_clearance": "s", "onsets": "1", "impact_energy": "J", "peak_impact_velocity": "m/s",
                 "first_reengagement_time": "s", "first_reengagement_velocity": "m/s",
-                "first_reengagement_energy": "J", "jerk_lp": "m/s^3"}
+                "first_reengagement_energy": "J", "jerk_lp": "m/s^3",
+                "slip_time": "s", "engagement_energy": "J", "lockup_time": "s", "final_speed": "m/s"}
 
 
 def metric_unit(name: str) -> str:
@@ -85,4 +86,12 @@ def metric_names(of, surrogates=None) -> tuple[str, ...]:
     meshes = mesh_names(of) if hasattr(of, "model") else list(of)
     first = True if surrogates is None else surrogates.first_reengagement
     names = SURROGATE_NAMES if first else SURROGATE_NAMES[:-FIRST_METRICS]
-    return tuple(f"{m}.{n}" for m in meshes for n in names) + VEHICLE_METRICS
+    out = tuple(f"{m}.{n}" for m in meshes for n in names) + VEHICLE_METRICS
+    if hasattr(of, "model") and getattr(of, "shift", None) is not None:
+        # the clutch accumulators of a shift (`jaxclunk.metrics.surrogates.SurrogateRates`)
+        from .surrogates import clutch_metric_names
+
+        m = of.model
+        clutches = tuple(m.elements[i].name for i in m.friction_elements)
+        out = out + clutch_metric_names(clutches, tuple(n not in of.shift.locked_at_start for n in clutches))
+    return out

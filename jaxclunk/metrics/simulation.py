@@ -19,10 +19,8 @@ from jaxtyping import Array
 from .._jax.validation import is_concrete
 from ..scenario.scenario import Scenario
 from ..solve.options import SolverOptions, result_code
-from ..solve.smoothed import (
-    integrate,
-    mesh_names,
-)
+from ..solve.smoothed import integrate
+from .names import metric_names
 from .surrogates import SurrogateRates, Surrogates
 
 
@@ -91,5 +89,5 @@ def simulate(
                 raise ValueError(f"simulate: ts must be non-decreasing times within [t0, t1] = [{t0}, {t1}]")
     sim = solve_surrogates(scenario, surrogates, options, ts)  # positional, as jaxclunk.sweeps.engine calls it
     # a program's dict output comes back in sorted key order: give the metrics theirs
-    names = surrogates.metric_names(mesh_names(scenario))
+    names = metric_names(scenario, surrogates)
     return dataclasses.replace(sim, surrogates={k: sim.surrogates[k] for k in names})

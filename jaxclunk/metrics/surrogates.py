@@ -108,30 +108,114 @@ class SurrogateRates(AbstractAccumulator):
     """The online surrogates as accumulators for `integrate` (and the `extra` hook of
     `jaxclunk.solve.reference.event_driven_solve`): `atol` per state, `rates(scenario, t, y,
     dy, aux)` their time derivatives from the state y (base state, then the
-    accumulators) and `vector_field`'s output."""
+    accumulators) and `vector_field`'s output.
+
+    A scenario with a shift (`scenario.shift`) adds two accumulators per friction element
+    f (`clutches`, static), after the surrogates, out of the error control (as the jerk
+    moment: the steps the dynamics take integrate them):
+
+        slip time            S_f = ∫ σ((v² − v*²)/(2 v* w_s)) dt   [s]   (≈ ∫ 1[|v| > v*] dt),
+        engagement energy    E_f = ∫ T v dt                       [J],
+
+    v the slip speed, T the smoothed law's torque, w the friction width and v* =
+    `jaxclunk.metrics.clutches.STICK_FACTOR` w the stick threshold of `clutch_metrics`
+    (`SLIP_WIDTH` w_s = w/10 the indicator's width about v*: a stuck element creeping at
+    |v| ≤ v*/2 adds σ(−7.5) = 6e-4 of its time, at v = 0 σ(−20) = 2e-9; as wide as w, the
+    creep of a locked clutch would add 10-20 % of the time it is stuck). An element that slips from t0 until it locks,
+    once (the on-coming clutch of a clean shift: it turns at the start gear's slip), has
+    its lock-up time t0 + S_f: `<f>.lockup_time`, reported for the elements not locked at
+    the start, NaN while the element still slips at t1. With stick-slip, S_f is the total
+    time slipping and the lock-up time it gives is too late by the time stuck in between
+    (`clutch_metrics` on a dense solution gives the first lock-up). Also `vehicle.final_speed`
+    [m/s], from the final state."""
 
     surrogates: Surrogates
     atol: Array
+    clutches: tuple[str, ...] = eqx.field(static=True)
+    oncoming: tuple[bool, ...] = eqx.field(static=True)
 
     def __init__(self, scenario: Scenario, surrogates: Surrogates):
         self.surrogates = surrogates
-        self.atol = surrogates.atol(len(scenario.model.lash_elements))
+        base = surrogates.atol(len(scenario.model.lash_elements))
+        m = scenario.model
+        if scenario.shift is None:
+            self.clutches, self.oncoming = (), ()
+            self.atol = base
+            return
+        self.clutches = tuple(m.elements[i].name for i in m.friction_elements)
+        self.oncoming = tuple(n not in scenario.shift.locked_at_start for n in self.clutches)
+        self.atol = jnp.concatenate([base, jnp.full(2 * len(self.clutches), OUT_OF_ERROR_CONTROL)])
+
+    @property
+    def n_surrogates(self) -> int:
+        return int(self.atol.shape[0]) - 2 * len(self.clutches)
 
     def metrics(self, scenario: Scenario, y1) -> dict:
         """The surrogate metrics {name: value} from a final state y1 (base + accumulators)."""
         n_base = 2 * scenario.model.n_dofs + 2
         _, meff = lash_properties(scenario)
-        return self.surrogates.finalise(y1[n_base:], mesh_names(scenario), scenario.t1 - scenario.t0, meff)
+        out = self.surrogates.finalise(y1[n_base:n_base + self.n_surrogates], mesh_names(scenario),
+                                       scenario.t1 - scenario.t0, meff)
+        if not self.clutches:
+            return out
+        from ..solve.dynamics import absolute, friction_slips, split_state, vehicle_speed
+
+        m = scenario.model
+        q, qd, pos, _ = split_state(m, y1[:n_base])
+        still = _slipping(scenario, friction_slips(m, qd)) > 0.5
+        acc = y1[n_base + self.n_surrogates:].reshape(len(self.clutches), 2)
+        for j, name in enumerate(self.clutches):
+            out[f"{name}.slip_time"] = acc[j, 0]
+            out[f"{name}.engagement_energy"] = acc[j, 1]
+            if self.oncoming[j]:
+                out[f"{name}.lockup_time"] = jnp.where(still[j], jnp.nan, scenario.t0 + acc[j, 0])
+        _, omega = absolute(m, q, qd)
+        out["vehicle.final_speed"] = vehicle_speed(scenario, omega[m.dof_index(scenario.wheel_node)], pos)
+        return out
 
     def metric_names(self, mesh_names) -> tuple[str, ...]:
-        return self.surrogates.metric_names(mesh_names)
+        return self.surrogates.metric_names(mesh_names) + clutch_metric_names(self.clutches, self.oncoming)
 
     def rates(self, scenario, t, y, dy, aux):
-        x, xd, _, acc = aux
+        x, xd, F, acc = aux
         jerk = wheel_jerk(scenario, t, y, dy, acc, smoothed_lash_force(scenario))
         lash, meff = lash_properties(scenario)
         m = scenario.model
-        return self.surrogates.rates(t, lash, meff, at_lash(m, x), at_lash(m, xd), jerk, y[2 * m.n_dofs + 2:])
+        n_base = 2 * m.n_dofs + 2
+        out = self.surrogates.rates(t, lash, meff, at_lash(m, x), at_lash(m, xd), jerk,
+                                    y[n_base:n_base + self.n_surrogates])
+        if not self.clutches:
+            return out
+        fi = jnp.array(m.friction_elements)
+        v, T = xd[fi], F[fi]  # vector_field puts the slips and friction torques there
+        per = jnp.stack([_slipping(scenario, v), T * v], axis=-1).reshape(-1)
+        return jnp.concatenate([out, per])
+
+
+#: Width of the slip indicator about the stick threshold, as a fraction of the friction width.
+SLIP_WIDTH = 0.1
+
+
+def _slipping(scenario: Scenario, v):
+    """σ((v² − v*²)/(2 v* w_s)): ≈ 1 where |v| > v* = STICK_FACTOR w, ≈ 0 below, smooth in v;
+    w_s = SLIP_WIDTH w (SurrogateRates)."""
+    import jax
+
+    from .clutches import STICK_FACTOR
+
+    w = scenario.shift.width
+    v_star = STICK_FACTOR * w
+    return jax.nn.sigmoid((v * v - v_star * v_star) / (2.0 * v_star * (SLIP_WIDTH * w)))
+
+
+def clutch_metric_names(clutches, oncoming) -> tuple[str, ...]:
+    """The shift metrics `SurrogateRates.metrics` adds, in its order."""
+    if not clutches:
+        return ()
+    names = []
+    for name, on in zip(clutches, oncoming):
+        names += [f"{name}.slip_time", f"{name}.engagement_energy"] + ([f"{name}.lockup_time"] if on else [])
+    return tuple(names) + ("vehicle.final_speed",)
 
 
 #: The absolute tolerance of an accumulator left out of the step-size control.

@@ -36,10 +36,10 @@ import math
 
 import numpy as np
 
+from ..metrics.names import metric_names as all_metric_names
 from ..metrics.surrogates import Surrogates
 from ..scenario.scenario import Scenario
 from ..solve.options import SolverOptions, result_code
-from ..solve.smoothed import mesh_names
 from .chunks import deal, map_chunks
 from .ensemble import jittered_variants
 from .lanes import (
@@ -143,7 +143,7 @@ def sweep(
         if store.complete is not None:
             return store.complete
 
-    metric_names = surrogates.metric_names(mesh_names(base))
+    metric_names = all_metric_names(base, surrogates)  # with a shift's clutch metrics
 
     def build(rows):
         return lane_inputs(base, names, rows, surrogates, options)
