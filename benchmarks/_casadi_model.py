@@ -26,6 +26,10 @@ control is per component, so CVODES integrates the scaled state z = y / atol wit
 abstol = 1 and the same rtol: CVODES' weight 1/(rtol |z_i| + 1) on z is jaxclunk's
 1/(rtol |y_i| + atol_i) on y, the same error norm.
 
+With `accumulators="clutch"` (a shift) it writes the dynamic states and the clutch
+accumulators (slip time, engagement energy per friction element) without the lash
+surrogates: the state benchmarks/shift_batch.py integrates with CVODES.
+
 With `accumulators=False` the translator writes the 22 dynamic states only (no
 surrogates, no jerk): the right-hand side that benchmarks/cvodes_user.py integrates with
 CVODES' own root finding on the flank crossings, as a CVODES user would. The lash
@@ -129,6 +133,7 @@ class CasadiModel:
                  options: SolverOptions | None = None, accumulators: bool = True):
         self.s = s = scenario
         self.params = tuple(params)
+        self.clutch_only = accumulators == "clutch"
         self.accumulators = bool(accumulators)
         self.surrogates = sg = Surrogates() if surrogates is None else surrogates
         self.options = SolverOptions() if options is None else options
@@ -137,7 +142,9 @@ class CasadiModel:
         self.n_lash = len(m.lash_elements)
         self.n_base = 2 * n + 2
         n_clutch = 2 * len(m.friction_elements) if s.shift is not None else 0
-        self.n_state = self.n_base + (sg.n_states(self.n_lash) + n_clutch if self.accumulators else 0)
+        self.n_surrogates = sg.n_states(self.n_lash)
+        self.n_state = self.n_base + (n_clutch if self.clutch_only else
+                                      self.n_surrogates + n_clutch if self.accumulators else 0)
         self.names = mesh_names(s)
         p = ca.SX.sym("p", len(self.params))
         t = ca.SX.sym("t")
@@ -281,6 +288,14 @@ class CasadiModel:
         for ref, col in zip(refs, cols):
             qdd = qdd - ca.DM(col) * acc[ref]
         dy = ca.vertcat(qd, qdd, s_dot, wbar_dot)
+        def clutch_rates():  # the clutch accumulators of a shift (SurrogateRates): slip time, engagement energy
+            v_star = STICK_FACTOR * f_w
+            out = []
+            for j in range(len(fric)):
+                v = v_f[j]
+                out += [sigmoid((v * v - v_star * v_star) / (2.0 * v_star * (SLIP_WIDTH * f_w))), T_f[j] * v]
+            return out
+
         self.lash_x = ca.vertcat(*[x[i] for i in lash_el])
         self.lash_xd = ca.vertcat(*[xd[i] for i in lash_el])
         self.lash_widths = [lash_of(i) for i in lash_el]
@@ -289,6 +304,12 @@ class CasadiModel:
             self.rhs_expr = dy
             self.rhs = ca.Function("rhs", [t, y, p], [self.rhs_expr])
             self.atol = np.asarray(self.options.atol_vector(n), dtype=float)
+            return
+        if self.clutch_only:  # the shift's clutch accumulators alone (benchmarks/shift_batch.py)
+            self.rhs_expr = ca.vertcat(dy, *clutch_rates())
+            self.rhs = ca.Function("rhs", [t, y, p], [self.rhs_expr])
+            extra = np.asarray(SurrogateRates(s, sg).atol, dtype=float)[self.n_surrogates:]
+            self.atol = np.asarray(self.options.atol_vector(n, jnp.asarray(extra)), dtype=float)
             return
 
         # vehicle jerk (jaxclunk.solve.smoothed.wheel_jerk): d/dt of the wheel's torque balance
@@ -339,20 +360,19 @@ class CasadiModel:
             spf, snf = sigmoid((xi - af) / wf), sigmoid((-xi - af) / wf)
             flux_f = ca.fmax((spf * (1 - spf) - snf * (1 - snf)) * xdi / wf, 0.0)
             own = self.n_base + len(rates)  # this mesh's first accumulator
-            armed = 1.0 - ca.exp(-y[own + 4] / float(sg.arm_time))
+            # (clipped at 0, where the exact solution never is: a Newton iterate of CVODES that
+            # overshoots below it gave exp(+inf) · 0 = NaN; jaxclunk's Rodas5P never evaluates there)
+            armed = 1.0 - ca.exp(-ca.fmax(y[own + 4], 0.0) / float(sg.arm_time))
             ad = half - float(sg.arm_depth)
             wa = float(sg.arm_depth) / 20.0
             deep = 1.0 - (sigmoid((xi - ad) / wa) + sigmoid((-xi - ad) / wa))
             first_flux = armed * flux_f
-            weight = ca.exp(-float(sg.first_decay) * y[own + 5]) * first_flux
+            weight = ca.exp(-float(sg.first_decay) * ca.fmax(y[own + 5], 0.0)) * first_flux
             rates += [gap, flux, 0.5 * meff * xdi**2 * flux, (ca.fabs(xdi) / vs) ** pexp * peak_flux,
                       deep, first_flux, weight, ca.fabs(xdi) * weight, t * weight]
         rates.append((ca.fabs(jerk) / js) ** pexp)
-        if fric:  # the clutch accumulators of a shift (SurrogateRates): slip time and engagement energy
-            v_star = STICK_FACTOR * f_w
-            for j in range(len(fric)):
-                v = v_f[j]
-                rates += [sigmoid((v * v - v_star * v_star) / (2.0 * v_star * (SLIP_WIDTH * f_w))), T_f[j] * v]
+        if fric:
+            rates += clutch_rates()
         self.rhs_expr = ca.vertcat(dy, *rates)
         self.rhs = ca.Function("rhs", [t, y, p], [self.rhs_expr])
         self.atol = np.asarray(self.options.atol_vector(n, SurrogateRates(s, sg).atol), dtype=float)
@@ -379,6 +399,7 @@ class CasadiModel:
             "abstol": 1.0,
             "max_num_steps": int(max_num_steps),
             "step0": float(self.options.dt0),
+            "show_eval_warnings": False,
         }
         if jit:
             fopts = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"], "verbose": False},
@@ -404,15 +425,28 @@ class CasadiModel:
         """The surrogate metrics from the accumulators of a final state (accumulators only)."""
         if not self.accumulators:
             raise ValueError("casadi translator: built without accumulators, no surrogate metrics")
-        fin = SurrogateRates(self.s, self.surrogates).metrics(self.s, jnp.asarray(y1))
+        fin = SurrogateRates(self.s, self.surrogates).metrics(self.s, jnp.asarray(self.full_state(y1)))
+        if self.clutch_only:  # only the clutch metrics and the final speed were integrated
+            names = set(SurrogateRates(self.s, self.surrogates).metric_names(())) - set(
+                self.surrogates.metric_names(()))
+            fin = {k: v for k, v in fin.items() if k in names}
         return {k: float(v) for k, v in fin.items()}
+
+    def full_state(self, y):
+        """`y` with zeros in place of the surrogate states it leaves out (clutch_only)."""
+        if not self.clutch_only:
+            return y
+        return np.concatenate([y[: self.n_base], np.zeros(self.n_surrogates), y[self.n_base:]])
 
     def jax_rhs(self, t, y, values):
         """jaxclunk's own right-hand side (base state, and surrogates if translated) at (t, y)."""
         sc = self.scenario_for(values)
         if not self.accumulators:
             return np.asarray(_jax_base_rhs(sc, jnp.asarray(t), jnp.asarray(y)))
-        return np.asarray(_jax_rhs(sc, self.surrogates, jnp.asarray(t), jnp.asarray(y)))
+        full = np.asarray(_jax_rhs(sc, self.surrogates, jnp.asarray(t), jnp.asarray(self.full_state(y))))
+        if self.clutch_only:
+            return np.concatenate([full[: self.n_base], full[self.n_base + self.n_surrogates:]])
+        return full
 
     def blocks(self):
         """Index blocks of the state for the normwise comparison: q̇, q̈, (ṡ, dω̄/dt),
