@@ -20,7 +20,7 @@ Variants: `jaxclunk.scenario.upshift.power_on_upshift()` with `direct_clutch_ram
    blocked until ready), wall and CPU seconds, per variant.
 2. Accuracy: a reference solve of the baseline's first sample variant by `simulate` at the
    tolerances × --tight; jaxclunk's error is its batch lane's against it, on the direct
-   clutch's lock-up time (primary) and the final vehicle speed.
+   clutch's lock-up time (primary), the final vehicle speed and the clutch's energy.
 3. CVODES (SUNDIALS, through CasADi: BDF, max order --cvodes-max-order (5, its default;
    2 as benchmarks/cvodes_user.py took 2.3x its steps and time here), dense Newton on the SX
    Jacobian, the SX graph evaluated by CasADi's virtual machine or with --cvodes-jit
@@ -30,8 +30,9 @@ Variants: `jaxclunk.scenario.upshift.power_on_upshift()` with `direct_clutch_ram
    them CVODES took minutes for 0.3 s: the narrow bands under its error control), so
    CVODES does less work per variant than the batch; jaxclunk's rtol and per-component
    atol on the scaled state, at jaxclunk's tolerances × each of
-   --cvodes-factors on the first sample variant: the loosest factor whose errors on the
-   lock-up time and the final speed are both within jaxclunk's is the matched one, and
+   --cvodes-factors on the first sample variant: the loosest factor whose error on the
+   lock-up time (the engagement energy where the horizon ends before lock-up, --quick) is
+   within jaxclunk's is the matched one (the final speed's error is reported beside), and
    CVODES is timed at it on --baseline-samples variants (evenly spaced in the grid).
    The translation is built per variant (untimed) and the integration call timed.
 4. scipy Radau is not run: at ~25k steps of an 88-state system with its Jacobian called
@@ -84,9 +85,17 @@ def load() -> str:
 
 
 def errors(metrics: dict, ref: dict) -> dict:
-    """Lock-up time error [s] and final-speed error (relative) against the reference."""
+    """Lock-up time error [s] (NaN where the horizon ends before it), final-speed and
+    engagement-energy errors (relative) against the reference."""
     return {"lockup_time_s": abs(float(metrics[LOCKUP]) - float(ref[LOCKUP])),
-            "final_speed_rel": abs(float(metrics[SPEED]) - float(ref[SPEED])) / abs(float(ref[SPEED]))}
+            "final_speed_rel": abs(float(metrics[SPEED]) - float(ref[SPEED])) / abs(float(ref[SPEED])),
+            "energy_rel": abs(float(metrics[ENERGY]) - float(ref[ENERGY])) / abs(float(ref[ENERGY]))}
+
+
+def primary(ref: dict) -> str:
+    """The error the match is made on: the lock-up time, or the engagement energy where the
+    horizon ends before the clutch locks (--quick)."""
+    return "lockup_time_s" if np.isfinite(ref[LOCKUP]) else "energy_rel"
 
 
 def run_jax(base, variants, args) -> dict:
@@ -153,7 +162,7 @@ def main(argv=None):
     ap.add_argument("--chunk", type=int, default=0, help="variants per compiled program (default: all, one batch)")
     ap.add_argument("--devices", type=int, default=1, help="XLA host devices the batch is split over")
     ap.add_argument("--baseline-samples", type=int, default=3)
-    ap.add_argument("--cvodes-factors", default="1,0.3,0.1",
+    ap.add_argument("--cvodes-factors", default="1,0.3,0.1,0.03,0.01,0.003,0.001",
                     help="CVODES tolerances as multiples of jaxclunk's, tried loosest first for the match")
     ap.add_argument("--cvodes-jit", action="store_true", help="compile CVODES' right-hand side to C")
     ap.add_argument("--cvodes-max-order", type=int, default=5, help="BDF order limit (5: CVODES' default)")
@@ -208,6 +217,8 @@ def main(argv=None):
           flush=True)
     if not args.skip_cvodes:
         factors = [float(f) for f in args.cvodes_factors.split(",")]
+        key = primary(ref)
+        record["matched_on"] = key
         trials = []
         matched = None
         for f in factors:
@@ -218,15 +229,14 @@ def main(argv=None):
                 "metrics": {m: r["metrics"][m] for m in (LOCKUP, SPEED, ENERGY)}})
             print(f"[cvodes] x{f:g}: {r['wall_s']:.2f} s wall, {r['cpu_s']:.2f} s CPU, {r['steps']} steps, error "
                   f"{r['error']}  load {load()}", flush=True)
-            if r["error"]["lockup_time_s"] <= err_jax["lockup_time_s"] and \
-                    r["error"]["final_speed_rel"] <= err_jax["final_speed_rel"]:
+            if r["error"][key] <= err_jax[key]:
                 matched = f
                 break
         if matched is None:
             matched = factors[-1]
             print(f"[cvodes] no factor reached jaxclunk's error; timing at the tightest, x{matched:g}")
         record["cvodes_trials"] = trials
-        runs = [trials[[t["factor"] for t in trials].index(matched)]]
+        runs = [dict(trials[[t["factor"] for t in trials].index(matched)])]
         runs[0]["variant"] = int(sample[0])
         for i, sc in zip(sample[1:], scen[1:]):
             r = run_cvodes(cvodes_model(sc, SolverOptions().scaled(matched)), args.cvodes_jit, args.cvodes_max_order)
@@ -255,8 +265,8 @@ def main(argv=None):
         print(f"| CVODES (CasADi) x{c['factor']:g} | {len(c['runs'])} | - | - | {c['per_variant_s']:.3f} | "
               f"{c['per_variant_cpu_s']:.3f} | {steps:.0f} |")
         print(f"\nCVODES / jaxclunk per variant: {record['ratio_wall']:.2f}x wall, {record['ratio_cpu']:.2f}x CPU; "
-              f"errors against the x{args.tight:g} reference: jaxclunk {err_jax}, CVODES "
-              f"{c['runs'][0].get('error')}")
+              f"matched on {record['matched_on']}; errors against the x{args.tight:g} reference: jaxclunk "
+              f"{err_jax}, CVODES {c['runs'][0].get('error')}")
     record["load_end"] = load()
     if args.out:
         with open(args.out, "w") as fh:

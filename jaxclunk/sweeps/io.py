@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ..metrics.names import metric_class, metric_unit
-from ..scenario.parameters import PARAMETERS
+from ..scenario.parameters import PARAMETERS, SHIFT_PARAMETERS
 from .ensemble import Ensemble
 from .result import ChunkTiming, SweepResult
 from .variants import Variants
@@ -85,12 +85,14 @@ def to_xarray(result: SweepResult):
         attrs["parameters"] = ",".join(v.names)
     for name, value in result.defaults.items():
         attrs[f"default.{name}"] = float(value)
-        attrs[f"unit.{name}"] = PARAMETERS[name][1]
+        attrs[f"unit.{name}"] = PARAMETERS[name][1] if name in PARAMETERS else SHIFT_PARAMETERS[name].unit
     attrs.update(result.attrs)
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
 def _unit(name: str) -> dict:
+    if name in SHIFT_PARAMETERS:
+        return {"units": SHIFT_PARAMETERS[name].unit}
     return {"units": PARAMETERS[name][1]} if name in PARAMETERS else {}
 
 

@@ -8,7 +8,7 @@ import dataclasses
 
 import numpy as np
 
-from ..scenario.parameters import PARAMETERS, get_parameter
+from ..scenario.parameters import PARAMETERS, SHIFT_PARAMETERS, get_parameter
 from ..scenario.scenario import Scenario
 from ..solve.options import result_code, result_name
 from .ensemble import Ensemble
@@ -108,7 +108,7 @@ def scenario_defaults(scenario: Scenario) -> dict:
     """{name: value} of every named scalar parameter `scenario` has (SI units,
     `jaxclunk.scenario.parameters.PARAMETERS`)."""
     out = {}
-    for name in PARAMETERS:
+    for name in (*PARAMETERS, *SHIFT_PARAMETERS):  # (a shift's composite ones raise where they do not apply)
         try:
             value = get_parameter(scenario, name)
         except ValueError:
