@@ -2,7 +2,8 @@
 
     python benchmarks/pieces.py [--lanes 1,256] [--iterations 2000] [--out pieces.json]
 
-Each piece runs `--iterations` times inside one jitted `fori_loop` (its input nudged by its
+`--scenario upshift`: the same pieces for the four-speed gearbox's 2→3 upshift at t = 0.3 s
+(inertia phase: 32 dynamic states, 56 accumulators). Each piece runs `--iterations` times inside one jitted `fori_loop` (its input nudged by its
 own output every iteration, so nothing is hoisted), `jax.vmap`-ed over `--lanes` copies
 of the full-crest augmented state at t = 4.5 s (in the rattle), compiled first, then timed as the
 best of 3 calls with `block_until_ready`:
@@ -41,17 +42,17 @@ from jaxclunk.solve.options import SolverOptions
 from jaxclunk.metrics.surrogates import Surrogates
 
 
-def state_in_the_rattle(scenario):
-    """The augmented state (dynamics and the accumulators so far) at t = 4.5 s of the crest."""
-    sim = simulate(scenario, ts=jax.numpy.array([4.5]))
+def state_in_the_rattle(scenario, t: float = 4.5):
+    """The augmented state (dynamics and the accumulators so far) at t [s] (4.5 s of the crest)."""
+    sim = simulate(scenario, ts=jax.numpy.array([t]))
     return jnp.asarray(sim.ys[0])
 
 
-def pieces(scenario, extra):
+def pieces(scenario, extra, t: float = 4.5):
     term, solver, _, _ = smoothed_problem(scenario, extra, SolverOptions())
     n_base = 2 * scenario.model.n_dofs + 2
     force = smoothed_lash_force(scenario)
-    t = jnp.asarray(4.5)
+    t = jnp.asarray(t)
 
     def field(y):
         return vector_field(scenario, t, y[:n_base], force)[0]
@@ -99,17 +100,24 @@ def main(argv=None) -> int:
     ap.add_argument("--lanes", default="1,256")
     ap.add_argument("--iterations", type=int, default=2000)
     ap.add_argument("--out", default=None)
+    ap.add_argument("--scenario", choices=("crest", "upshift"), default="crest",
+                    help="upshift: the four-speed gearbox's 2->3 upshift at t = 0.3 s (inertia phase)")
     args = ap.parse_args(argv)
     lanes = [int(v) for v in args.lanes.split(",")]
     if any(n < 1 for n in lanes) or args.iterations < 1:
         ap.error("--lanes and --iterations must be positive")
-    scenario = hill_crest()
+    if args.scenario == "upshift":
+        from jaxclunk.scenario.upshift import power_on_upshift
+
+        scenario, t = power_on_upshift(), 0.3
+    else:
+        scenario, t = hill_crest(), 4.5
     extra = SurrogateRates(scenario, Surrogates())
-    y0 = state_in_the_rattle(scenario)
+    y0 = state_in_the_rattle(scenario, t)
     table = {}
     print(f"XLA CPU pool: {os.environ.get('JAXCLUNK_XLA_CPU_POOL', 'single')}; µs per lane per call")
     print(f"{'piece':18s}" + "".join(f"{n:>12d}" for n in lanes))
-    for name, fn in pieces(scenario, extra).items():
+    for name, fn in pieces(scenario, extra, t).items():
         table[name] = {n: time_piece(fn, y0, n, args.iterations) for n in lanes}
         print(f"{name:18s}" + "".join(f"{table[name][n]:12.2f}" for n in lanes), flush=True)
     if args.out:
