@@ -10,7 +10,9 @@ best of 3 calls with `block_until_ready`:
 
 - `vector_field`: the dynamics alone (22 states), `jaxclunk.solve.dynamics.vector_field`;
 - `augmented_field`: dynamics + the surrogate rates (the field the solve integrates);
-- `jacobian`: `vector_field_jacobian`, the structural Jacobian of the dynamics rows;
+- `jacobian`: `vector_field_jacobian`, the structural Jacobian of the dynamics rows (its first
+  column and ∂f/∂t only: XLA drops the rest, so this understates it);
+- `jacobian_full`: the same with every entry used (the row sums), what a step pays;
 - `factor`: the stage matrix's factorisation (reduced 12×12 matrix, Gauss–Jordan inverse);
 - `step`: one whole Rodas5P step (8 stages) of the augmented state.
 
@@ -64,6 +66,10 @@ def pieces(scenario, extra, t: float = 4.5):
         jac, f_t = vector_field_jacobian(scenario, t, y[:n_base], force)
         return jac[:, 0] + f_t
 
+    def jacobian_full(y):  # every entry used: "jacobian" (one column) lets XLA drop most of the work
+        jac, f_t = vector_field_jacobian(scenario, t, y[:n_base], force)
+        return jnp.sum(jac, axis=1) + f_t
+
     def factor(y):
         (inv, *_), f_t = solver.stage_matrix.factor(lambda t_, y_: term.vf(t_, y_, scenario), t, y, 1e5, scenario)
         return inv[:, 0]
@@ -71,8 +77,8 @@ def pieces(scenario, extra, t: float = 4.5):
     def step(y):
         return solver.step(term, t, t + 1e-6, y, scenario, None, False)[0]
 
-    return {"vector_field": field, "augmented_field": augmented, "jacobian": jacobian, "factor": factor,
-            "step": step}
+    return {"vector_field": field, "augmented_field": augmented, "jacobian": jacobian,
+            "jacobian_full": jacobian_full, "factor": factor, "step": step}
 
 
 def time_piece(fn, y0, lanes: int, iterations: int) -> float:
