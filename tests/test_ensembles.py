@@ -43,7 +43,9 @@ def test_every_parameter_has_a_band_or_a_reason(crest):
             jc.tolerance_bands(crest, [name])
     with pytest.raises(ValueError, match="no band is known for parameter 'nonsense'"):
         band_of("nonsense")
-    assert set(NO_BAND) == {"epsilon", "element.*.ratio", "brake_release_level_*"} and len(TOLERANCE_BANDS) >= 25
+    # (friction_width: the upshift's smoothing width of the friction law, no parameter of the crest)
+    assert set(NO_BAND) == {"epsilon", "element.*.ratio", "brake_release_level_*", "friction_width"}
+    assert len(TOLERANCE_BANDS) >= 25
 
 
 def test_a_shaped_release_has_design_levels_not_bands(crest):
