@@ -51,6 +51,20 @@ def test_friction_slope_sets_every_clutch_and_band_and_the_ramp_moves_the_lockup
     assert bands == {"direct_clutch_transfer_pressure": 2e4, "friction_slope": 2e-4, "lash_planetary": 5e-5}
 
 
+def test_timing_parameters_move_the_knots_as_the_preset_builds_them(upshift):
+    """shift_time, torque_phase and inertia_phase set on the default upshift give the knots
+    `power_on_upshift` builds with those timings, every profile (one lane and two)."""
+    timing = {"shift_time": 0.12, "torque_phase": 0.1, "inertia_phase": 0.25}
+    ref = power_on_upshift(**timing)
+    got = set_parameters(upshift, timing)
+    for a, b in zip((*ref.shift.pressures, ref.shift.torque_reduction), (*got.shift.pressures, got.shift.torque_reduction)):
+        np.testing.assert_allclose(np.asarray(b.times), np.asarray(a.times), rtol=0, atol=1e-15)
+    assert float(get_parameter(got, "torque_phase")) == pytest.approx(0.1, rel=1e-12)
+    two = set_parameters(upshift, {"shift_time": np.array([0.1, 0.12])})
+    np.testing.assert_allclose(np.asarray(two.shift.torque_reduction.times)[1],
+                               np.asarray(power_on_upshift(shift_time=0.12).shift.torque_reduction.times), atol=1e-15)
+
+
 @pytest.mark.parametrize("scenario, name, value, match", [
     ("crest", "friction_slope", 1e-4, "does not apply to this scenario: its model has no clutches"),
     ("crest", "direct_clutch_ramp_rate", 5e5, "does not apply to this scenario: it has no shift control"),
@@ -59,6 +73,8 @@ def test_friction_slope_sets_every_clutch_and_band_and_the_ramp_moves_the_lockup
     ("upshift", "direct_clutch_transfer_pressure", -1.0, "must be non-negative"),
     ("upshift", "friction_slope", float("nan"), "slope must be finite"),
     ("upshift", "friction_slop", 0.0, "unknown scenario parameter 'friction_slop'"),
+    ("crest", "shift_time", 0.1, "does not apply to this scenario: it has no shift control"),
+    ("upshift", "torque_phase", -0.2, "knot times must not be negative"),
 ])
 def test_a_bad_shift_parameter_is_one_line(upshift, scenario, name, value, match):
     base = hill_crest() if scenario == "crest" else upshift
@@ -77,7 +93,7 @@ def test_a_sweep_refuses_a_bad_value_before_solving(upshift):
 SHORT_T1 = 0.15
 
 
-@pytest.mark.slow  # 90 s here (two programs compiled: the 4-lane batch and simulate's), load ~5 on 2 cores
+@pytest.mark.slow  # 65 s with a cold compile at load 3.8 (two programs: the 4-lane batch and simulate's); 17 s cached
 def test_upshift_sweep_lanes_equal_single_solves(upshift):
     """Four variants of the direct clutch's transfer pressure as one batch give, per lane,
     the bits `simulate` gives each alone: every metric (surrogates and the clutch

@@ -24,7 +24,10 @@ of a pressure profile (`Composite`):
   transfer pressure (applied after the knot values when both are set at once);
 - `torque_reduction` r [-]: the engine torque reduction held through the inertia phase
   (both interior knots of its profile);
-- `friction_width` w [rad/s]: the smoothed friction law's width (numerical, no band).
+- `friction_width` w [rad/s]: the smoothed friction law's width (numerical, no band);
+- `shift_time` t_a [s], `torque_phase` and `inertia_phase` [s]: the upshift's timeline, each
+  moving the knots of the band's and the direct clutch's pressures and of the torque
+  reduction that follow it (a longer torque phase delays the inertia phase as a whole).
 
 On a scenario without a shift (the crest), or whose profiles are not the upshift's knot
 layout, each of them raises a one-line ValueError saying it does not apply.
@@ -198,6 +201,60 @@ def _ramp_put(s, rate):
     return SHIFT_PARAMETERS["direct_clutch_lockup_pressure"].put(s, lockup)
 
 
+#: The knots each timing of `power_on_upshift` moves, by profile (indices into its knots):
+#: the start of the shift t_a moves every knot after t = 0, the torque phase's length the
+#: knots from its end t_b on, the inertia phase's length those from its end t_c on.
+_TIMING_KNOTS = {
+    "shift_time": {"intermediate_band": (1, 2), "direct_clutch": (1, 2, 3, 4), "reduction": (1, 2, 3, 4)},
+    "torque_phase": {"intermediate_band": (2,), "direct_clutch": (2, 3, 4), "reduction": (1, 2, 3, 4)},
+    "inertia_phase": {"direct_clutch": (3, 4), "reduction": (3, 4)},
+}
+#: The knot layout `power_on_upshift` builds: knots per profile.
+_LAYOUT = {"intermediate_band": 3, "direct_clutch": 5, "reduction": 5}
+
+
+def _check_timing(s):
+    _shift_required("a shift timing")(s)
+    knots = {n: np.shape(p.times)[-1] for n, p in zip(s.shift.elements, s.shift.pressures)}
+    knots["reduction"] = np.shape(s.shift.torque_reduction.times)[-1]
+    if any(knots.get(n) != k for n, k in _LAYOUT.items()):
+        raise ValueError("does not apply to this scenario: it needs power_on_upshift's knot layout (band 3, direct "
+                         f"clutch 5, torque reduction 5 knots), got {knots}")
+
+
+def _timing_get(name):
+    def get(s):
+        t = _direct_profile(s).times
+        if name == "shift_time":
+            return t[..., 1]
+        if name == "torque_phase":
+            return t[..., 2] - t[..., 1]
+        return t[..., 3] - t[..., 2]
+    return get
+
+
+def _timing_put(name):
+    def put(s, value):
+        delta = value - _timing_get(name)(s)
+        profiles = {n: p for n, p in zip(s.shift.elements, s.shift.pressures)}
+        for profile_name, idx in _TIMING_KNOTS[name].items():
+            if profile_name == "reduction":
+                where = lambda s_: s_.shift.torque_reduction.times  # noqa: E731
+                times = s.shift.torque_reduction.times
+            else:
+                j = s.shift.elements.index(profile_name)
+                where = lambda s_, j=j: s_.shift.pressures[j].times  # noqa: E731
+                times = profiles[profile_name].times
+            times = jnp.asarray(times, dtype=float)
+            shape = jnp.broadcast_shapes(times.shape, jnp.shape(delta) + times.shape[-1:])
+            new = jnp.broadcast_to(times, shape)
+            for k in idx:
+                new = new.at[..., k].add(delta)
+            s = eqx.tree_at(where, s, new)
+        return s
+    return put
+
+
 #: The composite parameters of a shift (module docstring): name → `Composite`.
 SHIFT_PARAMETERS: dict[str, Composite] = {
     "friction_slope": Composite(lambda s: tuple(e.friction.slope for e in _friction_elements(s)), "s/rad",
@@ -224,6 +281,13 @@ SHIFT_PARAMETERS: dict[str, Composite] = {
                                   check=_check_reduction),
     "friction_width": Composite(lambda s: (s.shift.width,), "rad/s", "smoothing width of the friction law",
                                 check=_shift_required("friction_width")),
+    "shift_time": Composite(lambda s: (_direct_profile(s).times,), "s", "start of the torque phase t_a",
+                            check=_check_timing, get=_timing_get("shift_time"), put=_timing_put("shift_time")),
+    "torque_phase": Composite(lambda s: (_direct_profile(s).times,), "s", "length of the torque phase",
+                              check=_check_timing, get=_timing_get("torque_phase"), put=_timing_put("torque_phase")),
+    "inertia_phase": Composite(lambda s: (_direct_profile(s).times,), "s", "length of the inertia phase",
+                               check=_check_timing, get=_timing_get("inertia_phase"),
+                               put=_timing_put("inertia_phase")),
 }
 
 #: Fields of a friction element's `FrictionCoefficient` addressable as `element.<name>.friction.<field>`.
@@ -381,7 +445,7 @@ def leaf_positions(scenario: Scenario, names) -> list[int]:
     for n in names:
         acc = accessor(scenario, n)
         if isinstance(acc, Composite):  # the tuple of its leaves (and knots): a parameter of its own
-            out.append((*acc.nodes(indexed), acc.knots or acc.late))
+            out.append((*acc.nodes(indexed), acc.knots or acc.late, acc.description))
         else:
             out.append(acc(indexed))
     return out

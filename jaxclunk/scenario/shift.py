@@ -98,7 +98,15 @@ class ShiftControl(eqx.Module):
             raise ValueError(f"shift: pressure profiles must follow the model's order of friction elements {friction}")
         # a friction element locked at the start must hold: pressure > 0 at t0
         for name, profile in zip(self.elements, self.pressures):
-            if name in self.locked_at_start and is_concrete(profile.values) and np.any(
-                    np.asarray(profile(jnp.asarray(0.0))) <= 0):
+            if name in self.locked_at_start and is_concrete((profile.times, profile.values)) and np.any(
+                    _at_start(profile) <= 0):
                 raise ValueError(f"shift: {name!r} is locked at the start but has no apply pressure there "
                                  "(a clutch with no capacity cannot hold)")
+
+
+def _at_start(profile: PiecewiseLinear) -> np.ndarray:
+    """The profile's value(s) at t = 0, per lane where its knots carry a lane axis (a swept
+    knot time or value; `np.interp` row by row, for the check only)."""
+    times, values = np.broadcast_arrays(np.asarray(profile.times, dtype=float), np.asarray(profile.values, dtype=float))
+    rows = zip(times.reshape(-1, times.shape[-1]), values.reshape(-1, values.shape[-1]))
+    return np.array([np.interp(0.0, t, v) for t, v in rows])

@@ -110,6 +110,12 @@ TOLERANCE_BANDS: dict[str, Band] = {
                                     "± 0.67 bar/s", absolute=0.2e5 / 0.3),
     "torque_reduction": Band("the torque a spark retard or cut-off takes away scatters with combustion and the "
                              "engine's torque model: ± 5 % of the engine torque", absolute=0.05),
+    "shift_time": Band("the moment the controller commands the shift, from its sampled speed and the shift map's "
+                       "hysteresis: ± 10 ms (a few control periods)", absolute=0.010),
+    "torque_phase": Band("the torque phase's length is the pressure ramps' and the clutch fill's: solenoid and "
+                         "valve response scatter by about ± 10 ms", absolute=0.010),
+    "inertia_phase": Band("the inertia phase's length is the commanded lock-up ramp's: ± 10 ms of the valve's "
+                          "response", absolute=0.010),
     "friction_slope": Band(_SLOPE, absolute=2e-4),
     "element.*.friction.slope": Band(_SLOPE, absolute=2e-4),
     "element.*.friction.static": Band(_MU, relative=0.10),
