@@ -1,6 +1,7 @@
 """Writes docs/tolerances.md from the tolerance table (rerun when the table changes; tests/test_ensembles.py checks it)."""
 import jaxclunk as jc
 from jaxclunk.scenario import NO_BAND, TOLERANCE_BANDS
+from jaxclunk.scenario.upshift import power_on_upshift
 sc = jc.hill_crest()
 lines = ["# Tolerance bands", "",
 "A sensitivity, a map or a ranking asks how the clunk moves when a parameter moves **across the band it really varies in**:",
@@ -15,11 +16,25 @@ lines = ["# Tolerance bands", "",
 "",
 "## The bands and their sources", "",
 "| parameter | band | source or reasoning |", "|---|---|---|"]
+up = power_on_upshift()
+
+
+def unit_of(pattern):  # the crest's unit, or the upshift's for its own parameters
+    try:
+        return jc.parameter_unit(sc, pattern)
+    except ValueError:
+        return jc.parameter_unit(up, pattern.replace("*", "direct_clutch"))
+
+
 for pattern, band in TOLERANCE_BANDS.items():
-    unit = "" if band.relative is not None else " " + jc.parameter_unit(sc, pattern)
+    unit = "" if band.relative is not None else " " + unit_of(pattern)
     lines.append(f"| `{pattern}` | {band.describe()}{unit} | {band.source} |")
 lines += ["", "Relative bands (± r %) are taken at the parameter's value; absolute ones (± h) are in the parameter's unit",
 "(s for the timings, % of pedal travel for the throttle, m/s for the speed).", "",
+"The rows from `direct_clutch_transfer_pressure` to `element.*_mesh.lash` are the 2→3 upshift's",
+"(`jaxclunk.scenario.upshift.power_on_upshift` on the four-speed gearbox; its composite parameters,",
+"`jaxclunk.scenario.parameters.SHIFT_PARAMETERS`). None of them is a parameter of the hill crest, whose bands",
+"are unchanged.", "",
 "## Parameters without a band", "", "| parameter | why |", "|---|---|"]
 for pattern, why in NO_BAND.items():
     lines.append(f"| `{pattern}` | {why} |")
