@@ -149,3 +149,23 @@ def test_smoothed_friction_law_matches_the_exact_stick_slip_law():
     (dt_wide, de_wide), (dt, de) = errors
     assert dt < 2e-3 and de < 0.02
     assert dt < dt_wide and de < de_wide  # converging as w → 0
+
+
+def test_bad_shift_input_is_refused_in_one_line_before_any_solve():
+    from jaxclunk.scenario.shift import ShiftControl
+
+    cases = [
+        (lambda: ShiftControl({"direct_clutch": ([0.0, 0.2, 0.1], [0.0, 1e5, 2e5])}), "sorted in time"),
+        (lambda: ShiftControl({"direct_clutch": ([0.0, 0.1], [0.0, -1e5])}), "pressure of 'direct_clutch'"),
+        (lambda: ShiftControl({"direct_clutch": ([0.0], [1e5])}, width=0.0), "width"),
+        (lambda: ShiftControl({"direct_clutch": ([0.0], [1e5])}, oscillation_amplitude=1.5), "oscillation_amplitude"),
+        (lambda: power_on_upshift(band_pressure=0.0), "no capacity"),
+    ]
+    for build, word in cases:
+        with pytest.raises(ValueError, match=word) as err:
+            build()
+        assert "\n" not in str(err.value)
+    s = power_on_upshift()
+    with pytest.raises(ValueError, match="pressure profiles must cover"):
+        jaxclunk.Scenario(**{**{f: getattr(s, f) for f in s.__dataclass_fields__},
+                             "shift": ShiftControl({"direct_clutch": ([0.0], [1e5])})})
