@@ -89,9 +89,17 @@ def metric_names(of, surrogates=None) -> tuple[str, ...]:
     out = tuple(f"{m}.{n}" for m in meshes for n in names) + VEHICLE_METRICS
     if hasattr(of, "model") and getattr(of, "shift", None) is not None:
         # the clutch accumulators of a shift (`jaxclunk.metrics.surrogates.SurrogateRates`)
-        from .surrogates import clutch_metric_names
-
         m = of.model
         clutches = tuple(m.elements[i].name for i in m.friction_elements)
         out = out + clutch_metric_names(clutches, tuple(n not in of.shift.locked_at_start for n in clutches))
     return out
+
+
+def clutch_metric_names(clutches, oncoming) -> tuple[str, ...]:
+    """The shift metrics `SurrogateRates.metrics` adds, in its order."""
+    if not clutches:
+        return ()
+    names = []
+    for name, on in zip(clutches, oncoming):
+        names += [f"{name}.slip_time", f"{name}.engagement_energy"] + ([f"{name}.lockup_time"] if on else [])
+    return tuple(names) + ("vehicle.final_speed",)

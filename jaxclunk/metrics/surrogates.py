@@ -89,7 +89,7 @@ from ..solve.smoothed import (
     smoothed_lash_force,
     wheel_jerk,
 )
-from .names import metric_names
+from .names import clutch_metric_names, metric_names
 
 #: The accumulated states per lash element, and of the vehicle.
 PER_MESH = ("time_in_clearance", "onsets", "impact_energy", "velocity_moment",
@@ -206,16 +206,6 @@ def _slipping(scenario: Scenario, v):
     w = scenario.shift.width
     v_star = STICK_FACTOR * w
     return jax.nn.sigmoid((v * v - v_star * v_star) / (2.0 * v_star * (SLIP_WIDTH * w)))
-
-
-def clutch_metric_names(clutches, oncoming) -> tuple[str, ...]:
-    """The shift metrics `SurrogateRates.metrics` adds, in its order."""
-    if not clutches:
-        return ()
-    names = []
-    for name, on in zip(clutches, oncoming):
-        names += [f"{name}.slip_time", f"{name}.engagement_energy"] + ([f"{name}.lockup_time"] if on else [])
-    return tuple(names) + ("vehicle.final_speed",)
 
 
 #: The absolute tolerance of an accumulator left out of the step-size control.

@@ -41,9 +41,10 @@ import math
 from .assembly import Model
 from .clutches import BandBrake, Clutch
 from .constraints import locked
-from .elements import GearMesh, Inertia, Shaft
+from .elements import Inertia, Shaft
 from .friction import FrictionCoefficient
 from .planetary import PlanetaryMesh
+from .presets import output_driveline
 
 #: Tooth counts of the Ravigneaux set.
 TEETH = {"forward_sun": 30, "reverse_sun": 36, "ring": 72, "short_pinion": 18, "long_pinion": 18}
@@ -110,6 +111,7 @@ def four_speed(*, lash=0.2e-3, lash_final_drive: float | None = 4e-3, friction: 
     friction element (lock them with `in_gear`). `lash` δ [m] of each planetary mesh,
     `lash_final_drive` δ [m] (the preset's), `friction` μ(v) of every clutch and band."""
     mu = FrictionCoefficient() if friction is None else friction
+    rear_inertias, rear_elements = output_driveline("ring", lash_final_drive=lash_final_drive)
     inertias = (
         Inertia("turbine", 0.235),
         Inertia("clutch_drum", 1.32e-2),
@@ -120,12 +122,7 @@ def four_speed(*, lash=0.2e-3, lash_final_drive: float | None = 4e-3, friction: 
         Inertia("long_pinion", 1.2e-4),
         Inertia("carrier", 4.0e-3),
         Inertia("ring", 6.60e-3),
-        Inertia("universal_joint", 8.53e-4),
-        Inertia("pinion", 3.86e-3),
-        Inertia("ring_gear", 5.33e-2),
-        Inertia("right_hub", 0.75),
-        Inertia("left_hub", 0.75),
-        Inertia("vehicle", 151.2),
+        *rear_inertias,
     )
     elements = (
         Shaft("input_shaft", "turbine", "clutch_drum", 20600.0, 2.055),
@@ -141,14 +138,7 @@ def four_speed(*, lash=0.2e-3, lash_final_drive: float | None = 4e-3, friction: 
                   friction=mu),
         Shaft("forward_sun_shaft", "forward_hub", "forward_sun", 40700.0, 0.4951),
         *ravigneaux_set(stiffness=mesh_stiffness, damping=mesh_damping, lash=lash),
-        Shaft("output_shaft", "ring", "universal_joint", 36600.0, 0.3363),
-        Shaft("propeller_shaft", "universal_joint", "pinion", 30600.0, 0.6578),
-        GearMesh("final_drive_mesh", "pinion", "ring_gear", base_radius=21.63e-3, ratio=3.45, stiffness=5e8,
-                 damping=145.7, lash=lash_final_drive),
-        Shaft("right_driveshaft", "ring_gear", "right_hub", 11100.0, 0.0),
-        Shaft("left_driveshaft", "ring_gear", "left_hub", 9390.0, 1.732),
-        Shaft("right_tyre", "right_hub", "vehicle", 22000.0, 16.35),
-        Shaft("left_tyre", "left_hub", "vehicle", 22000.0, 14.06),
+        *rear_elements,
     )
     return Model(inertias, elements, reference=REFERENCES)
 

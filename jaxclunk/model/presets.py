@@ -52,21 +52,12 @@ MODE_DESCRIPTIONS = (
 MESHES = {"transmission": "transmission_mesh", "final_drive": "final_drive_mesh"}
 
 
-def at_second_gear(
-    *,
-    lash_transmission: float | None = 2e-3,
-    lash_final_drive: float | None = 4e-3,
-) -> Model:
-    """The reduced AT powertrain of §1–2 in second gear.
-
-    Lashes δ [m] are total clearances along the line of action (None: no clearance,
-    a linear mesh). Linear analysis uses the mesh stiffness regardless of lash.
-    """
+def output_driveline(output_node: str, *, lash_final_drive: float | None = 4e-3):
+    """(inertias, elements) of the driveline after the transmission's output member
+    `output_node` (§1–2): output shaft, universal joint, propeller shaft, final drive
+    (lash δ = `lash_final_drive` [m] or None), half-shafts, hubs, tyres and the vehicle.
+    Shared by `at_second_gear` and the four-speed gearbox (`jaxclunk.model.gearbox`)."""
     inertias = (
-        Inertia("turbine", 0.235),
-        Inertia("clutch_drum", 1.62e-2),
-        Inertia("transmission_driving", 2.36e-3),
-        Inertia("transmission_driven", 6.60e-3),
         Inertia("universal_joint", 8.53e-4),
         Inertia("pinion", 3.86e-3),
         Inertia("ring_gear", 5.33e-2),
@@ -75,19 +66,7 @@ def at_second_gear(
         Inertia("vehicle", 151.2),
     )
     elements = (
-        Shaft("input_shaft", "turbine", "clutch_drum", 20600.0, 2.055),
-        Shaft("forward_sun_shaft", "clutch_drum", "transmission_driving", 40700.0, 0.4951),
-        GearMesh(
-            "transmission_mesh",
-            "transmission_driving",
-            "transmission_driven",
-            base_radius=25.08e-3,
-            ratio=1.47,
-            stiffness=5e8,
-            damping=1000.0,
-            lash=lash_transmission,
-        ),
-        Shaft("output_shaft", "transmission_driven", "universal_joint", 36600.0, 0.3363),
+        Shaft("output_shaft", output_node, "universal_joint", 36600.0, 0.3363),
         Shaft("propeller_shaft", "universal_joint", "pinion", 30600.0, 0.6578),
         GearMesh(
             "final_drive_mesh",
@@ -103,5 +82,41 @@ def at_second_gear(
         Shaft("left_driveshaft", "ring_gear", "left_hub", 9390.0, 1.732),
         Shaft("right_tyre", "right_hub", "vehicle", 22000.0, 16.35),
         Shaft("left_tyre", "left_hub", "vehicle", 22000.0, 14.06),
+    )
+    return inertias, elements
+
+
+def at_second_gear(
+    *,
+    lash_transmission: float | None = 2e-3,
+    lash_final_drive: float | None = 4e-3,
+) -> Model:
+    """The reduced AT powertrain of §1–2 in second gear.
+
+    Lashes δ [m] are total clearances along the line of action (None: no clearance,
+    a linear mesh). Linear analysis uses the mesh stiffness regardless of lash.
+    """
+    rear_inertias, rear_elements = output_driveline("transmission_driven", lash_final_drive=lash_final_drive)
+    inertias = (
+        Inertia("turbine", 0.235),
+        Inertia("clutch_drum", 1.62e-2),
+        Inertia("transmission_driving", 2.36e-3),
+        Inertia("transmission_driven", 6.60e-3),
+        *rear_inertias,
+    )
+    elements = (
+        Shaft("input_shaft", "turbine", "clutch_drum", 20600.0, 2.055),
+        Shaft("forward_sun_shaft", "clutch_drum", "transmission_driving", 40700.0, 0.4951),
+        GearMesh(
+            "transmission_mesh",
+            "transmission_driving",
+            "transmission_driven",
+            base_radius=25.08e-3,
+            ratio=1.47,
+            stiffness=5e8,
+            damping=1000.0,
+            lash=lash_transmission,
+        ),
+        *rear_elements,
     )
     return Model(inertias, elements, reference="vehicle")

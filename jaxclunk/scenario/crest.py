@@ -7,11 +7,11 @@ from __future__ import annotations
 
 from ..model.assembly import Model
 from ..model.presets import at_second_gear
-from .excitations import BrakeProfile, EngineMap, FiringHarmonics, Hill, ThrottleProfile, TurbineDrag
+from .excitations import BrakeProfile, Hill, ThrottleProfile, TurbineDrag
 from .parameters import (
     set_parameters,
 )
-from .scenario import Scenario, float_leaves_as_arrays
+from .scenario import Scenario, preset_scenario
 
 #: Default backlash smoothing width ε [m], from the ε study on the D = 2 crest against the
 #: exact law (studies/convergence.py; tested in tests/test_transient.py; the results are
@@ -36,25 +36,17 @@ def hill_crest(
     Every numeric leaf is a float64 array: `eqx.filter_jit` treats Python floats as
     static, so with floats each new value of a parameter would compile the solvers
     again; with arrays every scenario of this structure runs one compiled program."""
-    return float_leaves_as_arrays(Scenario(
-        model=at_second_gear() if model is None else model,
-        engine=EngineMap.from_csv(),
-        harmonics=FiringHarmonics(),
+    return preset_scenario(
+        at_second_gear() if model is None else model,
         throttle=ThrottleProfile(),
         brake=BrakeProfile(),
         hill=Hill(),
         turbine_drag=TurbineDrag(drag=turbine_drag),
-        rolling_radius=0.31,
-        road_load=30.0,
         initial_speed=12.9,
         initial_position=-50.0,
-        t0=0.0,
         t1=t1,
         epsilon=epsilon,
-        engine_node="turbine",
-        brake_nodes=("right_hub", "left_hub"),
-        wheel_node="vehicle",
-    ))
+    )
 
 
 def short_hill_crest(model: Model | None = None, *, turbine_drag: float = 2.0, epsilon: float = DEFAULT_EPSILON,

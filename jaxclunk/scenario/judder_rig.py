@@ -65,8 +65,8 @@ import numpy as np
 
 from ..model.friction import FrictionCoefficient, smoothed_friction_torque
 from ..model.gearbox import four_speed
-from .excitations import BrakeProfile, EngineMap, FiringHarmonics, Hill, PiecewiseLinear, ThrottleProfile, TurbineDrag
-from .scenario import Scenario, float_leaves_as_arrays
+from .excitations import EngineMap, FiringHarmonics, PiecewiseLinear, TurbineDrag
+from .scenario import Scenario, preset_scenario
 from .shift import ShiftControl
 from .upshift import DEFAULT_FRICTION_WIDTH, LINE_PRESSURE
 
@@ -196,26 +196,20 @@ def judder_rig(model=None, *, friction: FrictionCoefficient = RIG_FRICTION, slip
                                                                      width))(jnp.asarray(v_b)))
     throttle = _throttle_for(engine, T_e, turbine_speed)
     slope = float(jax.grad(lambda om: engine(jnp.asarray(throttle), om))(jnp.asarray(float(turbine_speed))))
-    scenario = float_leaves_as_arrays(Scenario(
-        model=model,
+    scenario = preset_scenario(
+        model,
         engine=engine,
         harmonics=FiringHarmonics(fraction=0.0, offset=0.0),
         throttle=PiecewiseLinear([0.0], [throttle], name="throttle"),
         brake=PiecewiseLinear([0.0], [0.0], name="brake"),
-        hill=Hill(height=0.0),
         turbine_drag=TurbineDrag(drag=turbine_drag),
         rolling_radius=rolling_radius,
         road_load=T_road,
         initial_speed=speeds[w] * rolling_radius,
-        initial_position=0.0,
-        t0=0.0,
         t1=t1,
         epsilon=epsilon,
-        engine_node="turbine",
-        brake_nodes=("right_hub", "left_hub"),
-        wheel_node="vehicle",
         shift=shift,
-    ))
+    )
     op = RigOperatingPoint(
         slip_speed=v0, pressure=float(pressure), clutch_torque=T_c, turbine_speed=float(turbine_speed),
         vehicle_speed=float(speeds[w] * rolling_radius), engine_torque=float(T_e), throttle=float(throttle),

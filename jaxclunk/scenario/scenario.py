@@ -79,6 +79,30 @@ class Scenario(eqx.Module):
         return revalidate(self)
 
 
+def preset_scenario(model: Model, **fields) -> Scenario:
+    """A scenario of a preset powertrain (the 10-DOF one or the gearbox: the same nodes and
+    road), every numeric leaf a float64 array: the engine map of the spec, its firing
+    harmonics, no brake, a level road, turbine drag D = 2 N m s/rad, r_w = 0.31 m, road load
+    30 N m, the car at x₀ = 0 from t0 = 0; the engine on the turbine, the brakes on the hubs,
+    the vehicle as the wheel node. `fields` set the rest (throttle, initial_speed, t1,
+    epsilon, …) and override any default."""
+    defaults = dict(
+        engine=EngineMap.from_csv(),
+        harmonics=FiringHarmonics(),
+        brake=BrakeProfile(tap_level=0.0, hold_level=0.0),
+        hill=Hill(height=0.0),
+        turbine_drag=TurbineDrag(),
+        rolling_radius=0.31,
+        road_load=30.0,
+        initial_position=0.0,
+        t0=0.0,
+        engine_node="turbine",
+        brake_nodes=("right_hub", "left_hub"),
+        wheel_node="vehicle",
+    )
+    return float_leaves_as_arrays(Scenario(model=model, **{**defaults, **fields}))
+
+
 def float_leaves_as_arrays(tree):
     def leaf(x):
         if isinstance(x, (int, float, np.floating, np.integer)) and not isinstance(x, bool):

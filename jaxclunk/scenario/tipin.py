@@ -31,8 +31,8 @@ from __future__ import annotations
 from ..model.assembly import Model
 from ..model.presets import at_second_gear
 from .crest import DEFAULT_EPSILON
-from .excitations import BrakeProfile, EngineMap, FiringHarmonics, Hill, ThrottleProfile, TurbineDrag
-from .scenario import Scenario, float_leaves_as_arrays
+from .excitations import ThrottleProfile, TurbineDrag
+from .scenario import Scenario, preset_scenario
 
 #: Defaults of the tip-in (module docstring).
 TIPIN_SPEED = 10.0  # m/s
@@ -87,26 +87,15 @@ def tip_in(
     t1 = _check_positive("t1", t1)
     if ramp_time >= t1:
         raise ValueError(f"tip_in: ramp_time = {ramp_time:g} s must be before the horizon t1 = {t1:g} s")
-    return float_leaves_as_arrays(Scenario(
-        model=at_second_gear() if model is None else model,
-        engine=EngineMap.from_csv(),
-        harmonics=FiringHarmonics(),
+    return preset_scenario(
+        at_second_gear() if model is None else model,
         throttle=ThrottleProfile(initial=0.0, final=throttle_final, tip_out_time=ramp_time,
                                  tip_out_duration=ramp_duration),
-        brake=BrakeProfile(tap_level=0.0, hold_level=0.0),
-        hill=Hill(height=0.0),
         turbine_drag=TurbineDrag(drag=turbine_drag),
-        rolling_radius=0.31,
-        road_load=30.0,
         initial_speed=initial_speed,
-        initial_position=0.0,
-        t0=0.0,
         t1=t1,
         epsilon=epsilon,
-        engine_node="turbine",
-        brake_nodes=("right_hub", "left_hub"),
-        wheel_node="vehicle",
-    ))
+    )
 
 
 def tip_in_bands(scenario: Scenario, exclude=()) -> dict[str, float]:

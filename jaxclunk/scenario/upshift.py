@@ -23,8 +23,8 @@ beyond the ring gear is the 10-DOF preset's.
 from __future__ import annotations
 
 from ..model.gearbox import GEARS, four_speed
-from .excitations import BrakeProfile, EngineMap, FiringHarmonics, Hill, PiecewiseLinear, ThrottleProfile, TurbineDrag
-from .scenario import Scenario, float_leaves_as_arrays
+from .excitations import BrakeProfile, PiecewiseLinear, ThrottleProfile, TurbineDrag
+from .scenario import Scenario, preset_scenario
 from .shift import ShiftControl
 
 #: Default smoothing width of the friction law [rad/s] (tests/test_shift.py: the lock-up time
@@ -65,23 +65,13 @@ def power_on_upshift(model=None, *, throttle: float = 20.0, initial_speed: float
     shift = ShiftControl(pressures, torque_reduction=reduction, width=width,
                          oscillation_amplitude=oscillation_amplitude, oscillation_frequency=oscillation_frequency,
                          locked_at_start=GEARS["2"])
-    return float_leaves_as_arrays(Scenario(
-        model=model,
-        engine=EngineMap.from_csv(),
-        harmonics=FiringHarmonics(),
+    return preset_scenario(
+        model,
         throttle=ThrottleProfile(initial=throttle, final=throttle, tip_out_time=0.0, tip_out_duration=1.0),
         brake=BrakeProfile(tap_level=0.0, hold_level=0.0, tap_time=t1 + 1.0, release_time=t1 + 1.2),
-        hill=Hill(height=0.0),
         turbine_drag=TurbineDrag(drag=turbine_drag),
-        rolling_radius=0.31,
-        road_load=30.0,
         initial_speed=initial_speed,
-        initial_position=0.0,
-        t0=0.0,
         t1=t1,
         epsilon=epsilon,
-        engine_node="turbine",
-        brake_nodes=("right_hub", "left_hub"),
-        wheel_node="vehicle",
         shift=shift,
-    ))
+    )
