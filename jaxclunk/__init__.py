@@ -59,6 +59,7 @@ from .scenario import (  # noqa: E402
     shaped_release as shaped_release,
     short_hill_crest as short_hill_crest,
     tip_in as tip_in,
+    power_on_upshift as power_on_upshift,
     tip_in_bands as tip_in_bands,
     tolerance_bands as tolerance_bands,
 )
