@@ -65,6 +65,17 @@ class Transition:
 
 
 @dataclasses.dataclass
+class FrictionHistory:
+    """The exact friction law along an event-driven solve: element `names`, their `modes`
+    at each dense sample (n_samples, n_friction) and every mode change (`transitions`, a
+    `Transition` with the element's name and its slip speed [rad/s])."""
+
+    names: tuple
+    modes: np.ndarray
+    transitions: list
+
+
+@dataclasses.dataclass
 class EventSolution:
     """Result of an event-driven solve: dense samples `ts`, `ys` (base state), the
     contact `modes` at each sample (n_samples, n_lash), every `transitions`, the diffrax
@@ -83,18 +94,7 @@ class EventSolution:
     root_find_failures: int = 0
     surrogates: dict | None = None  # online metrics accumulated in the same solve (`jaxclunk.solve.crossings`)
     info: dict = dataclasses.field(default_factory=dict)  # method-specific diagnostics
-    friction: "FrictionHistory | None" = None  # the exact friction law's modes and transitions
-
-
-@dataclasses.dataclass
-class FrictionHistory:
-    """The exact friction law along an event-driven solve: element `names`, their `modes`
-    at each dense sample (n_samples, n_friction) and every mode change (`transitions`, a
-    `Transition` with the element's name and its slip speed [rad/s])."""
-
-    names: tuple
-    modes: np.ndarray
-    transitions: list
+    friction: FrictionHistory | None = None  # the exact friction law's modes and transitions
 
     @property
     def ok(self) -> bool:
