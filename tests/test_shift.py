@@ -169,3 +169,27 @@ def test_bad_shift_input_is_refused_in_one_line_before_any_solve():
     with pytest.raises(ValueError, match="pressure profiles must cover"):
         jaxclunk.Scenario(**{**{f: getattr(s, f) for f in s.__dataclass_fields__},
                              "shift": ShiftControl({"direct_clutch": ([0.0], [1e5])})})
+
+
+@pytest.mark.slow
+def test_cli_simulate_upshift_json_carries_the_clutches(capsys):
+    """`jaxclunk simulate --scenario upshift --json`: the issue's interface, a "clutches"
+    object {name: the five metrics} beside "meshes" and "vehicle"; the direct clutch locks
+    within the inertia phase (0.18–0.58 s of the default timeline) and carries the kJ of the
+    engagement, the forward clutch stays stuck (never slips past its stick threshold). ~2 min."""
+    import json
+
+    from jaxclunk.cli import main
+
+    code = main(["simulate", "--scenario", "upshift", "--t1", "0.6", "--json", "--no-surrogates"])
+    out = capsys.readouterr().out
+    assert code == 0
+    data = json.loads(out)
+    assert {"clutches", "meshes", "vehicle"} <= set(data)
+    keys = {"lockup_time", "engagement_energy", "peak_slip_speed", "stick_slip_transitions", "judder_amplitude"}
+    assert all(set(v) == keys for v in data["clutches"].values())
+    direct = data["clutches"]["direct_clutch"]
+    assert 0.18 < direct["lockup_time"] < 0.58 and direct["engagement_energy"] > 1000.0
+    assert data["clutches"]["forward_clutch"]["lockup_time"] is None
+    assert data["clutches"]["forward_clutch"]["stick_slip_transitions"] == 0
+    assert "vibration_dose_value" in data["vehicle"] and "peak_jerk" in data["vehicle"]
