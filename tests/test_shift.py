@@ -193,3 +193,29 @@ def test_cli_simulate_upshift_json_carries_the_clutches(capsys):
     assert data["clutches"]["forward_clutch"]["lockup_time"] is None
     assert data["clutches"]["forward_clutch"]["stick_slip_transitions"] == 0
     assert "vibration_dose_value" in data["vehicle"] and "peak_jerk" in data["vehicle"]
+
+
+@pytest.mark.slow
+def test_shift_sensitivities_at_the_bands_match_the_band_end_difference():
+    """Smoothed sensitivities of the direct clutch's lock-up time at the tolerance bands
+    (joint uniform jitter, 16 samples, the zeroth-order estimator) against an independent
+    expectation: the change of the metric between two plain solves at the band ends of the
+    apply-pressure ramp rate, the others held. Lock-up time is a smooth metric, so the
+    expected change across the band (the effect 2 h ∂E[m]/∂p) and the band-end difference
+    agree within 3 standard errors plus 10 % (the curvature and the other parameters'
+    jitter over a band). Measured: −0.0381 ± 0.0024 s against the difference; the heat's
+    ramp effect −166 ± 24 J. ~2 min."""
+    from jaxclunk.metrics.simulation import simulate
+    from jaxclunk.sensitivity.smoothing import Smoothing
+
+    s = power_on_upshift(t1=0.6)
+    g = jaxclunk.gradient(s, "direct_clutch.lockup_time", ["friction_slope", "direct_clutch_ramp_rate"],
+                          smoothing=Smoothing(samples=16), chunk=17)
+    j = list(g.names).index("direct_clutch_ramp_rate")
+    effect, se, h = (float(np.ravel(a)[j]) for a in (g.effect, g.effect_error, g.half_width))
+    p0 = float(jaxclunk.get_parameter(s, "direct_clutch_ramp_rate"))
+    ends = [float(simulate(jaxclunk.set_parameter(s, "direct_clutch_ramp_rate", p0 + d)).surrogates[
+        "direct_clutch.lockup_time"]) for d in (-h, h)]
+    difference = ends[1] - ends[0]
+    assert difference < 0  # a faster ramp locks sooner
+    assert abs(effect - difference) < 3 * se + 0.1 * abs(difference)
