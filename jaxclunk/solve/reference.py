@@ -154,7 +154,7 @@ FRICTION_GUARD_SCALE = 1e-6
 
 
 @eqx.filter_jit  # traced once per program: every event function of a segment calls it
-def _guards(scenario: Scenario, law: str, y, modes, t=None):
+def _guards(scenario: Scenario, law: str, y, modes, t):
     m = scenario.model
     q, qd, _, _ = split_state(m, y)
     x, xd = deformations(m, q, qd)
@@ -173,11 +173,11 @@ def _guards(scenario: Scenario, law: str, y, modes, t=None):
         out.extend(g)
     fm = friction_modes(scenario, law, modes)
     if fm is not None:
-        out.extend(_friction_guards_full(scenario, law, t, y, modes))
+        out.extend(_friction_guards(scenario, law, t, y, modes))
     return out
 
 
-def _friction_guards_full(scenario, law, t, y, modes):
+def _friction_guards(scenario, law, t, y, modes):
     """Two guards per friction element, positive while its exact mode holds: slipping,
     (±v, 1) until the slip speed reaches 0; stuck, (μ_s C − λ, μ_s C + λ) until the torque λ
     it must carry (with every other element force in its mode) exceeds its static capacity
