@@ -112,8 +112,18 @@ def scenario_from_args(args):
 
 def scenario_title(args) -> str:
     """The name of `--scenario` for a printed title."""
-    return {"crest": "Hill crest", "tipin": "Tip-in"}.get(getattr(args, "scenario", "crest"),
+    return {"crest": "Hill crest", "tipin": "Tip-in", "upshift": "Power-on 2-3 upshift"}.get(getattr(args, "scenario", "crest"),
                                                            str(getattr(args, "scenario", "crest")))
+
+
+def print_table(header: str, rows, table: dict, width: int) -> None:
+    """One column per entry of `table` ({column: {key: value}}), one line per (label, key,
+    format) of `rows`; a value None prints as "-"."""
+    names = list(table)
+    print(f"{header:<28}" + "".join(f"{n:>{width}}" for n in names))
+    for label, key, fmt in rows:
+        cells = ["-" if table[n][key] is None else fmt.format(table[n][key]) for n in names]
+        print(f"{label:<28}" + "".join(f"{c:>{width}}" for c in cells))
 
 
 def print_metrics(metrics: dict, title: str) -> None:
@@ -131,13 +141,7 @@ def print_metrics(metrics: dict, title: str) -> None:
         ("peak contact force [N]", "peak_contact_force", "{:.1f}"),
     ]
     names = list(metrics["meshes"])
-    print(f"{'metric':<28}" + "".join(f"{n:>16}" for n in names))
-    for label, key, fmt in rows:
-        cells = []
-        for n in names:
-            v = metrics["meshes"][n][key]
-            cells.append("-" if v is None else fmt.format(v))
-        print(f"{label:<28}" + "".join(f"{c:>16}" for c in cells))
+    print_table("metric", rows, metrics["meshes"], 16)
     for n in names:
         ev = metrics["meshes"][n]["events"]
         listing = ", ".join(f"{e['t']:.4f} s ({e['velocity']:.3f} m/s)" for e in ev) or "none"
@@ -157,12 +161,7 @@ def print_clutch_metrics(metrics: dict) -> None:
         ("stick-slip transitions", "stick_slip_transitions", "{:d}"),
         ("judder amplitude [rad/s]", "judder_amplitude", "{:.3g}"),
     ]
-    names = list(metrics["clutches"])
-    print(f"{'clutch metric':<28}" + "".join(f"{n:>19}" for n in names))
-    for label, key, fmt in rows:
-        cells = ["-" if metrics["clutches"][n][key] is None else fmt.format(metrics["clutches"][n][key])
-                 for n in names]
-        print(f"{label:<28}" + "".join(f"{c:>19}" for c in cells))
+    print_table("clutch metric", rows, metrics["clutches"], 19)
     v = metrics["vehicle"]
     print(f"vehicle vibration dose value [m/s^1.75]: {v['vibration_dose_value']:.4f}; "
           f"mean acceleration [m/s^2]: {v['mean_acceleration']:.3f}")

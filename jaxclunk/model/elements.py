@@ -103,6 +103,20 @@ class Shaft(AbstractElement):
         return jnp.array([1.0, -1.0])
 
 
+def set_contact_properties(element, name: str, stiffness, damping, lash) -> None:
+    """Check and set the `name`, `stiffness` k [N/m] (> 0), `damping` c [N s/m] (≥ 0) and
+    `lash` δ [m] (> 0, or None) of a mesh along its line of action (`GearMesh`,
+    `jaxclunk.model.planetary.PlanetaryMesh`)."""
+    check_positive(f"element {name!r}: stiffness", stiffness)
+    check_nonnegative(f"element {name!r}: damping", damping)
+    if lash is not None:
+        check_positive(f"element {name!r}: lash", lash)
+    element.name = name
+    element.stiffness = jnp.asarray(stiffness, dtype=float)
+    element.damping = jnp.asarray(damping, dtype=float)
+    element.lash = None if lash is None else jnp.asarray(lash, dtype=float)
+
+
 class GearMesh(AbstractElement):
     """Gear mesh along the line of action between a driving gear a and a driven gear b.
 
@@ -138,17 +152,10 @@ class GearMesh(AbstractElement):
     ):
         check_positive(f"element {name!r}: base_radius", base_radius)
         check_positive(f"element {name!r}: ratio", ratio)
-        check_positive(f"element {name!r}: stiffness", stiffness)
-        check_nonnegative(f"element {name!r}: damping", damping)
-        if lash is not None:
-            check_positive(f"element {name!r}: lash", lash)
-        self.name = name
+        set_contact_properties(self, name, stiffness, damping, lash)
         self.nodes = (driving, driven)
         self.base_radius = jnp.asarray(base_radius, dtype=float)
         self.ratio = jnp.asarray(ratio, dtype=float)
-        self.stiffness = jnp.asarray(stiffness, dtype=float)
-        self.damping = jnp.asarray(damping, dtype=float)
-        self.lash = None if lash is None else jnp.asarray(lash, dtype=float)
 
     @property
     def deformation_unit(self) -> str:

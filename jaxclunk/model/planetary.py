@@ -29,8 +29,8 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import ArrayLike
 
-from .._jax.validation import check_nonnegative, check_positive
-from .elements import AbstractElement, Node
+from .._jax.validation import check_positive
+from .elements import AbstractElement, Node, set_contact_properties
 
 
 class PlanetaryMesh(AbstractElement):
@@ -54,10 +54,6 @@ class PlanetaryMesh(AbstractElement):
                  stiffness, damping=0.0, lash=None, internal: bool = False):
         check_positive(f"element {name!r}: gear_radius", gear_radius)
         check_positive(f"element {name!r}: planet_radius", planet_radius)
-        check_positive(f"element {name!r}: stiffness", stiffness)
-        check_nonnegative(f"element {name!r}: damping", damping)
-        if lash is not None:
-            check_positive(f"element {name!r}: lash", lash)
         if not isinstance(internal, bool):
             raise ValueError(f"element {name!r}: internal must be True or False, got {internal!r}")
         if internal:
@@ -69,14 +65,11 @@ class PlanetaryMesh(AbstractElement):
                     np.asarray(gear_radius, dtype=float) <= np.asarray(planet_radius, dtype=float)):
                 raise ValueError(f"element {name!r}: a ring (internal mesh) must be larger than its planet, got "
                                  f"gear_radius = {gear_radius} m, planet_radius = {planet_radius} m")
-        self.name = name
+        set_contact_properties(self, name, stiffness, damping, lash)
         self.nodes = (gear, planet, carrier)
         self.internal = internal
         self.gear_radius = jnp.asarray(gear_radius, dtype=float)
         self.planet_radius = jnp.asarray(planet_radius, dtype=float)
-        self.stiffness = jnp.asarray(stiffness, dtype=float)
-        self.damping = jnp.asarray(damping, dtype=float)
-        self.lash = None if lash is None else jnp.asarray(lash, dtype=float)
 
     @property
     def deformation_unit(self) -> str:
