@@ -51,12 +51,19 @@ class AbstractFrictionElement(AbstractElement):
         return self.friction.static * self.capacity(pressure)
 
 
-def _friction_fields(self, name, piston_area, friction_radius, n_faces, friction):
+def check_friction_fields(name, piston_area, friction_radius, n_faces, friction) -> None:
+    """The checks of a friction element's fields: a positive area, radius and face count (a
+    clutch with no capacity), and a valid μ(v)."""
     check_positive(f"element {name!r}: piston_area", piston_area)
     check_positive(f"element {name!r}: friction_radius", friction_radius)
     check_positive(f"element {name!r}: n_faces", n_faces)
     if not isinstance(friction, FrictionCoefficient):
         raise ValueError(f"element {name!r}: friction must be a FrictionCoefficient, got {friction!r}")
+    friction.__check_init__()
+
+
+def _friction_fields(self, name, piston_area, friction_radius, n_faces, friction):
+    check_friction_fields(name, piston_area, friction_radius, n_faces, friction)
     self.name = name
     self.piston_area = jnp.asarray(piston_area, dtype=float)
     self.friction_radius = jnp.asarray(friction_radius, dtype=float)

@@ -12,7 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike
 
-from .._jax.validation import check_finite, check_nonnegative, check_positive, check_sorted, is_concrete
+from .._jax.validation import check_nonnegative, check_positive, is_concrete
 from ..model.assembly import Model
 from .shift import ShiftControl
 from .excitations import BrakeProfile, EngineMap, FiringHarmonics, Hill, PiecewiseLinear, ThrottleProfile, TurbineDrag
@@ -114,7 +114,7 @@ def float_leaves_as_arrays(tree):
 
 def revalidate(scenario: Scenario) -> Scenario:
     """Run every constructor check of the scenario and its parts on their current values."""
-    from ..model.clutches import AbstractFrictionElement
+    from ..model.clutches import AbstractFrictionElement, check_friction_fields
     from ..model.elements import Damper, GearMesh, Inertia, Shaft, Spring
     from ..model.planetary import PlanetaryMesh
 
@@ -135,9 +135,7 @@ def revalidate(scenario: Scenario) -> Scenario:
             PlanetaryMesh(e.name, *e.nodes, gear_radius=e.gear_radius, planet_radius=e.planet_radius,
                           stiffness=e.stiffness, damping=e.damping, lash=e.lash, internal=e.internal)
         elif isinstance(e, AbstractFrictionElement):
-            e.friction.__check_init__()
-            for field in ("piston_area", "friction_radius", "n_faces"):
-                check_positive(f"element {e.name!r}: {field}", getattr(e, field))
+            check_friction_fields(e.name, e.piston_area, e.friction_radius, e.n_faces, e.friction)
     parts = {"harmonics": scenario.harmonics, "throttle": scenario.throttle, "brake": scenario.brake,
              "hill": scenario.hill, "turbine_drag": scenario.turbine_drag}
     if scenario.shift is not None:
@@ -147,13 +145,5 @@ def revalidate(scenario: Scenario) -> Scenario:
             part.__check_init__()
         elif isinstance(part, PiecewiseLinear):
             PiecewiseLinear(part.times, part.values, name=part_name)
-    if scenario.shift is not None:  # the profiles' knots: sorted times, finite non-negative pressures
-        # (checked field by field: a swept knot value carries a lane axis its times do not)
-        for name, profile in zip(scenario.shift.elements, scenario.shift.pressures):
-            check_sorted(f"shift: pressure of {name!r}: knot times", profile.times)
-            check_finite(f"shift: pressure of {name!r}: knot values", profile.values)
-            check_nonnegative(f"shift: pressure of {name!r} (knot values, Pa)", profile.values)
-        check_sorted("shift: torque reduction: knot times", scenario.shift.torque_reduction.times)
-        check_finite("shift: torque reduction: knot values", scenario.shift.torque_reduction.values)
     scenario.__check_init__()
     return scenario

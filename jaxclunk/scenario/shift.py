@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike
 
-from .._jax.validation import check_nonnegative, check_positive, is_concrete
+from .._jax.validation import check_finite, check_nonnegative, check_positive, check_sorted, is_concrete
 from .excitations import PiecewiseLinear
 
 
@@ -51,7 +51,6 @@ class ShiftControl(eqx.Module):
                     raise ValueError(f"shift: pressure of {name!r} must be a PiecewiseLinear or (times, values), "
                                      f"got {profile!r}") from None
                 profile = PiecewiseLinear(times, values, name=f"shift: pressure of {name!r}")
-            check_nonnegative(f"shift: pressure of {name!r} (knot values, Pa)", profile.values)
             profiles.append(profile)
         self.elements = tuple(pressures)
         self.pressures = tuple(profiles)
@@ -63,6 +62,14 @@ class ShiftControl(eqx.Module):
         self.locked_at_start = tuple(locked_at_start)
 
     def __check_init__(self):
+        # the profiles' knots, field by field (a swept knot value carries a lane axis its
+        # times do not): sorted times, finite non-negative pressures
+        for name, profile in zip(self.elements, self.pressures):
+            check_sorted(f"shift: pressure of {name!r}: knot times", profile.times)
+            check_finite(f"shift: pressure of {name!r}: knot values", profile.values)
+            check_nonnegative(f"shift: pressure of {name!r} (knot values, Pa)", profile.values)
+        check_sorted("shift: torque reduction: knot times", self.torque_reduction.times)
+        check_finite("shift: torque reduction: knot values", self.torque_reduction.values)
         check_positive("shift: width (friction smoothing, rad/s)", self.width)
         check_nonnegative("shift: oscillation_amplitude", self.oscillation_amplitude)
         check_nonnegative("shift: oscillation_frequency", self.oscillation_frequency)
