@@ -29,6 +29,7 @@ from .dynamics import (
     split_state,
     vector_field,
     vector_field_jacobian,
+    without_references,
 )
 from .lanewise import dot, matvec
 from .options import SolverOptions
@@ -77,7 +78,7 @@ def wheel_jerk(scenario: Scenario, t, y, dy, acc, lash_force):
     q, qd, pos, wbar = split_state(m, y)
     s_dot, wbar_dot = dy[2 * n], dy[2 * n + 1]
     B = m.deformation_matrix()
-    q0, qd0 = q.at[m.reference].set(0.0), qd.at[m.reference].set(0.0)
+    q0, qd0 = without_references(m, q), without_references(m, qd)
     k, c = m.stiffness_vector(), m.damping_vector()
     lash = {i: j for j, i in enumerate(m.lash_elements)}
     at_wheel = [e for e, nodes in enumerate(m.node_index) if w in nodes]
