@@ -13,7 +13,7 @@ vector field as `jaxclunk.solve.smoothed.integrate` integrates, term by term:
 - the online surrogates of `jaxclunk.metrics.surrogates.Surrogates.rates`, with the vehicle jerk
   of `jaxclunk.solve.smoothed.wheel_jerk` (directional derivatives by `casadi.jtimes`);
 - for a gearbox shift (`scenario.shift`, benchmarks/shift_batch.py): twist coordinates with
-  one column per reference (`twist_basis`), planetary meshes (three-node lash elements, read
+  one column per reference (`AssembledModel.twist_columns`), planetary meshes (three-node lash elements, read
   from B like every element), the friction elements' smoothed law T = C(p(t)) μ(v) tanh(v/w)
   on the slip from the absolute speeds, the pressure profiles with their oscillation and the
   torque reduction of the engine torque, and the clutch accumulators of `SurrogateRates`
@@ -50,7 +50,8 @@ import numpy as np
 
 import jaxclunk  # noqa: F401  (float64)
 from jaxclunk.metrics.clutches import STICK_FACTOR
-from jaxclunk.solve.dynamics import quasi_static_state, twist_basis, vector_field
+from jaxclunk.model.assembled import assemble
+from jaxclunk.solve import quasi_static_state, vector_field
 from jaxclunk.scenario.excitations import GRAVITY, RAD_S_TO_RPM, PiecewiseLinear
 from jaxclunk.model.presets import MESHES
 from jaxclunk.scenario.parameters import get_parameter, set_parameters
@@ -171,8 +172,8 @@ class CasadiModel:
         kv = np.asarray(m.stiffness_vector(), dtype=float)
         cv = np.asarray(m.damping_vector(), dtype=float)
         refs = list(m.references)
-        # twist coordinates (jaxclunk.solve.dynamics.twist_basis): one column per reference
-        cols = [np.asarray(c, dtype=float) for c in twist_basis(m)]
+        # twist coordinates (jaxclunk.model.assembled): one column per reference
+        cols = list(np.asarray(assemble(m).twist_columns, dtype=float))
         eps = par("epsilon")
         e = m.dof_index(s.engine_node)
         w = m.dof_index(s.wheel_node)

@@ -38,7 +38,8 @@ from scipy.integrate import solve_ivp
 import jaxclunk  # noqa: F401  (float64)
 from jaxclunk.model import contact
 from jaxclunk.model.contact import GAP
-from jaxclunk.solve.dynamics import deformations, quasi_static_state, split_state, vector_field
+from jaxclunk.model.assembled import assemble
+from jaxclunk.solve import deformations, quasi_static_state, unflatten, vector_field
 from jaxclunk.solve.reference import Transition, _guards, _initial_modes, mode_lash_force
 from jaxclunk.solve.smoothed import lash_properties, mesh_names
 from jaxclunk.solve.options import SolverOptions
@@ -73,15 +74,17 @@ class ScipyRadauExact:
         self.lash_idx = np.array(m.lash_elements)
         self.n_guards = 2 * len(m.lash_elements)
 
+        asm = assemble(m)
+
         def f(t, y, modes):
-            return vector_field(s, t, y, mode_lash_force(s, "exact", modes))[0]
+            return vector_field(s, t, y, mode_lash_force(s, asm, "exact", modes), assembled=asm)[0]
 
         def g(y, modes):
-            return jnp.stack(_guards(s, "exact", y, modes))
+            return jnp.stack(_guards(s, asm, "exact", y, modes, None))
 
         def xdot(y):
-            q, qd, _, _ = split_state(m, y)
-            return deformations(m, q, qd)[1][self.lash_idx]
+            st = unflatten(m.n_dofs, y)
+            return deformations(asm, st.q, st.qd)[1][self.lash_idx]
 
         self._f_raw = f
         self._f = jax.jit(f)

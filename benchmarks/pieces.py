@@ -35,7 +35,8 @@ import jax
 import jax.numpy as jnp
 
 import jaxclunk  # noqa: F401  (float64, runtime set-up)
-from jaxclunk.solve.dynamics import vector_field, vector_field_jacobian
+from jaxclunk.solve import vector_field, vector_field_jacobian
+from jaxclunk.solve.state import dynamics_part
 from jaxclunk.scenario.crest import hill_crest
 from jaxclunk.metrics.surrogates import SurrogateRates
 from jaxclunk.solve.smoothed import augmented_field, smoothed_lash_force, smoothed_problem
@@ -51,31 +52,32 @@ def state_in_the_rattle(scenario, t: float = 4.5):
 
 
 def pieces(scenario, extra, t: float = 4.5):
-    term, solver, _, _ = smoothed_problem(scenario, extra, SolverOptions())
-    n_base = 2 * scenario.model.n_dofs + 2
-    force = smoothed_lash_force(scenario)
+    term, solver, _, _, args = smoothed_problem(scenario, extra, SolverOptions())
+    asm = args[1]  # the assembled model, built once per solve as in the solve itself
+    n = scenario.model.n_dofs
+    force = smoothed_lash_force(scenario, asm)
     t = jnp.asarray(t)
 
     def field(y):
-        return vector_field(scenario, t, y[:n_base], force)[0]
+        return vector_field(scenario, t, dynamics_part(n, y), force, assembled=asm)[0]
 
     def augmented(y):
-        return augmented_field(scenario, extra, t, y)
+        return augmented_field(scenario, extra, t, y, assembled=asm)
 
     def jacobian(y):
-        jac, f_t = vector_field_jacobian(scenario, t, y[:n_base], force)
+        jac, f_t = vector_field_jacobian(scenario, t, dynamics_part(n, y), force, assembled=asm)
         return jac[:, 0] + f_t
 
     def jacobian_full(y):  # every entry used: "jacobian" (one column) lets XLA drop most of the work
-        jac, f_t = vector_field_jacobian(scenario, t, y[:n_base], force)
+        jac, f_t = vector_field_jacobian(scenario, t, dynamics_part(n, y), force, assembled=asm)
         return jnp.sum(jac, axis=1) + f_t
 
     def factor(y):
-        (inv, *_), f_t = solver.stage_matrix.factor(lambda t_, y_: term.vf(t_, y_, scenario), t, y, 1e5, scenario)
+        (inv, *_), f_t = solver.stage_matrix.factor(lambda t_, y_: term.vf(t_, y_, args), t, y, 1e5, args)
         return inv[:, 0]
 
     def step(y):
-        return solver.step(term, t, t + 1e-6, y, scenario, None, False)[0]
+        return solver.step(term, t, t + 1e-6, y, args, None, False)[0]
 
     return {"vector_field": field, "augmented_field": augmented, "jacobian": jacobian,
             "jacobian_full": jacobian_full, "factor": factor, "step": step}

@@ -261,11 +261,12 @@ def print_comparison(label_a, label_b, c, names):
 
 
 def final_deflections(s, y):
-    from jaxclunk.solve.dynamics import deformations, split_state
+    from jaxclunk.model.assembled import assemble
+    from jaxclunk.solve import deformations, unflatten
 
     m = s.model
-    q, qd, _, _ = split_state(m, jax.numpy.asarray(y))
-    x, _ = deformations(m, q, qd)
+    st = unflatten(m.n_dofs, jax.numpy.asarray(y))
+    x, _ = deformations(assemble(m), st.q, st.qd)
     return np.asarray(x)[np.array(m.lash_elements)].tolist()
 
 

@@ -12,7 +12,7 @@ release ends, 800 N m hold) is the spec's §6.
 Clunk: per mesh the §7 metrics (first separation, clunk events, peak impact velocity,
 impact energy, time in clearance) and the vehicle's peak fore-aft jerk.
 Response, from the vehicle deceleration a = −dv/dt with v = r_w θ̇_vehicle (the wheel /
-vehicle DOF speed of the solution, `jaxclunk.solve.dynamics.split_state` + `absolute`):
+vehicle DOF speed of the solution, `jaxclunk.solve.state.unflatten` + `absolute`):
 
 - release lag: time from the start of the release until the deceleration has dropped by
   half the tap's rigid-body deceleration (tap level × r_w / J_eq, J_eq the driveline's

@@ -9,7 +9,8 @@ from scipy.integrate import quad
 import jaxclunk  # noqa: F401  (float64)
 from jaxclunk.model import contact
 from jaxclunk.metrics import energy
-from jaxclunk.solve.dynamics import absolute, external_torques, quasi_static_state, split_state
+from jaxclunk.model.assembled import assemble
+from jaxclunk.solve import absolute, external_torques, quasi_static_state, unflatten
 from jaxclunk.model.elements import Inertia, Shaft
 from jaxclunk.scenario.excitations import EngineMap, FiringHarmonics, Hill, PiecewiseLinear, ThrottleProfile, TurbineDrag
 from jaxclunk.model.assembly import Model
@@ -89,12 +90,13 @@ def test_source_powers_add_up_to_the_external_torques():
     s = hill_crest()
     m = s.model
     y0, _ = quasi_static_state(s)
-    q, qd, pos, wbar = split_state(m, y0)
+    y = unflatten(m.n_dofs, y0)
+    q, qd, pos, wbar = y.q, y.qd, y.position, y.mean_speed
     rng = np.random.default_rng(1)
     for t in (0.0, 4.05, 4.1, 4.3, 4.49, 4.6, 4.9):
         qq = q.at[0].add(rng.uniform(0, 7))  # harmonic phase
         qqd = qd * (1 + 0.01 * rng.normal(size=qd.shape))
-        theta, omega = absolute(m, qq, qqd)
+        theta, omega = absolute(assemble(m), qq, qqd)
         p = pos + rng.uniform(-10, 60)
         wb = wbar * (1 + 0.01 * rng.normal())
         tau, _, _ = external_torques(s, jnp.asarray(t), theta, omega, p, wb)

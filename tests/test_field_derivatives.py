@@ -1,7 +1,7 @@
 """Derivatives of the field written out from the model's structure, against forward-mode
 differentiation of the field itself: the vehicle jerk of the surrogates
 (jaxclunk.solve.smoothed.wheel_jerk) and the Jacobian of the dynamics that the Rosenbrock
-solver factorises (jaxclunk.solve.dynamics.vector_field_jacobian)."""
+solver factorises (jaxclunk.solve.jacobian.vector_field_jacobian)."""
 
 import jax
 import jax.numpy as jnp
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import jaxclunk  # noqa: F401
-from jaxclunk.solve.dynamics import quasi_static_state, vector_field, vector_field_jacobian
+from jaxclunk.solve import quasi_static_state, vector_field, vector_field_jacobian
 from jaxclunk.scenario.crest import hill_crest
 from jaxclunk.solve.smoothed import smoothed_lash_force, wheel_jerk
 

@@ -24,7 +24,8 @@ import jaxclunk
 from jaxclunk.model import contact
 from jaxclunk.solve import reference
 from jaxclunk.model.contact import GAP, POS_CLIPPED, POS_CONTACT
-from jaxclunk.solve.dynamics import absolute, deformations, split_state
+from jaxclunk.model.assembled import assemble
+from jaxclunk.solve import absolute, deformations, unflatten
 from jaxclunk.scenario.excitations import EngineMap, FiringHarmonics, Hill, PiecewiseLinear, TurbineDrag
 from jaxclunk.solve.reference import event_driven_solve
 from jaxclunk.scenario.scenario import Scenario
@@ -75,13 +76,14 @@ def initial_state(scenario, x0, v0):
     WHEEL_SPEED: in twist coordinates x = r_a q_driving (q_driven is the reference)."""
     q = jnp.array([x0 / R_A, 0.0])
     qd = jnp.array([v0 / R_A, WHEEL_SPEED])
-    _, omega = absolute(scenario.model, q, qd)
+    _, omega = absolute(assemble(scenario.model), q, qd)
     return jnp.concatenate([q, qd, jnp.array([0.0, omega[0]])])
 
 
 def solve(scenario, x0, v0, law, options=TIGHT):
     y0 = initial_state(scenario, x0, v0)
-    x, xd = deformations(scenario.model, *split_state(scenario.model, y0)[:2])
+    s0 = unflatten(scenario.model.n_dofs, y0)
+    x, xd = deformations(assemble(scenario.model), s0.q, s0.qd)
     assert float(x[0]) == pytest.approx(x0, rel=1e-12) and float(xd[0]) == pytest.approx(v0, rel=1e-12)
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(reference, "quasi_static_state", lambda sc, *a, **kw: (y0, jnp.asarray(0.0)))

@@ -92,7 +92,8 @@ def test_rig_loads_are_the_gear_sets_torque_split(rig):
 
 
 def test_rig_starts_in_equilibrium_with_every_mesh_on_a_flank(rig):
-    from jaxclunk.solve.dynamics import at_lash, lash_parameters, split_state, vector_field
+    from jaxclunk.model.assembled import assemble
+    from jaxclunk.solve.dynamics import vector_field
     from jaxclunk.solve.smoothed import smoothed_lash_force
 
     scenario, op = rig
@@ -106,8 +107,8 @@ def test_rig_starts_in_equilibrium_with_every_mesh_on_a_flank(rig):
                      np.asarray(xd)[np.array(m.friction_elements)]))
     assert slips["direct_clutch"] == pytest.approx(op.slip_speed, rel=1e-12)
     assert slips["forward_clutch"] == pytest.approx(op.forward_creep, rel=1e-9) and op.forward_creep < 0.05
-    _, _, lash = lash_parameters(m)
-    assert np.all(np.abs(np.asarray(at_lash(m, x))) > 0.5 * np.asarray(lash) + 1e-7)  # all in contact
+    asm = assemble(m)
+    assert np.all(np.abs(np.asarray(asm.at_lash(x))) > 0.5 * np.asarray(asm.lash) + 1e-7)  # all in contact
 
 
 # --- (c) the acceptance -------------------------------------------------------------------

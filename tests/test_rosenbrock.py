@@ -297,7 +297,7 @@ def test_short_crest_rodas5p_at_default_tolerances_matches_converged_kvaerno5():
         steps.append(int(got.n_steps))
     for name in errors[0]:
         e = np.array([row[name] for row in errors])
-        if metric_class(name) == "chaotic":
+        if metric_class(name, s) == "chaotic":
             se = e.std(ddof=1) * np.sqrt(1 / e.size + 1)
             assert abs(e.mean()) <= 3 * se + 1e-6, (name, e)  # 1e-6: a total that does not move
         else:

@@ -15,8 +15,9 @@ import pytest
 import jaxclunk  # noqa: F401
 from jaxclunk.model.gearbox import gear_ratio, in_gear
 from jaxclunk.scenario.upshift import power_on_upshift
-from jaxclunk.solve.dynamics import (absolute, friction_slips, quasi_static_state, split_state, vector_field,
-                                     vector_field_jacobian)
+from jaxclunk.model.assembled import assemble
+from jaxclunk.solve import absolute, quasi_static_state, unflatten, vector_field, vector_field_jacobian
+from jaxclunk.solve.dynamics import friction_slips
 from jaxclunk.solve.smoothed import smoothed_lash_force
 
 
@@ -84,15 +85,16 @@ def test_the_upshift_ends_in_third_gear(upshift):
     assert int(sim.result) == 0
     m = s.model
     names = [m.elements[i].name for i in m.friction_elements]
-    q, qd, _, _ = split_state(m, jnp.asarray(sim.ys[-1]))
-    _, omega = absolute(m, q, qd)
-    slips = np.asarray(friction_slips(m, qd))
+    asm = assemble(m)
+    end = unflatten(m.n_dofs, jnp.asarray(sim.ys[-1]))
+    _, omega = absolute(asm, end.q, end.qd)
+    slips = np.asarray(friction_slips(asm, end.qd))
     assert abs(slips[names.index("direct_clutch")]) < 5 * float(s.shift.width)
     third = gear_ratio(in_gear(m, "3"))
     assert float(omega[m.dof_index("turbine")] / omega[m.dof_index("ring")]) == pytest.approx(third, abs=0.03)
     # second gear at the start: the ratio 1.467
-    q0, qd0, _, _ = split_state(m, jnp.asarray(sim.ys[0]))
-    _, omega0 = absolute(m, q0, qd0)
+    start = unflatten(m.n_dofs, jnp.asarray(sim.ys[0]))
+    _, omega0 = absolute(asm, start.q, start.qd)
     assert float(omega0[m.dof_index("turbine")] / omega0[m.dof_index("ring")]) == pytest.approx(
         gear_ratio(in_gear(m, "2")), rel=1e-9)
 

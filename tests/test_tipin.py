@@ -12,7 +12,9 @@ import pytest
 import jaxclunk as jc
 from jaxclunk.cli import main
 from jaxclunk.model.contact import NEG_CONTACT, POS_CONTACT
-from jaxclunk.solve.dynamics import deformations, lash_parameters, quasi_static_state, rigid_speeds, split_state
+from jaxclunk.model.assembled import assemble
+from jaxclunk.solve import deformations, quasi_static_state, unflatten
+from jaxclunk.solve.start import rigid_speeds
 from jaxclunk.solve.smoothed import smoothed_lash_force
 
 #: Horizon of the tests' solves [s]: both meshes re-engage by 0.41 s (transmission 0.379 s,
@@ -22,8 +24,8 @@ T1 = 0.45
 
 def _lash_x(scenario, y):
     m = scenario.model
-    q, qd, _, _ = split_state(m, y)
-    x, _ = deformations(m, q, qd)
+    s = unflatten(m.n_dofs, y)
+    x, _ = deformations(assemble(m), s.q, s.qd)
     return np.asarray(x)[np.array(m.lash_elements)]
 
 
@@ -58,7 +60,8 @@ def test_starts_on_the_coast_flanks_with_the_coast_load():
     loads, engine = _coast_loads(s)
     assert engine == pytest.approx(-15.37, abs=0.01)  # the map's 0 % row at 1562 rpm: engine braking
     assert np.all(loads < 0)  # the car drags the engine: both meshes coast
-    k, _, lash = (np.asarray(v) for v in lash_parameters(s.model))
+    asm = assemble(s.model)
+    k, lash = np.asarray(asm.lash_stiffness), np.asarray(asm.lash)
     for law, force in (("exact", None), ("smoothed", smoothed_lash_force(s))):
         y0, _ = quasi_static_state(s, force)
         x = _lash_x(s, y0)
@@ -72,7 +75,7 @@ def test_starts_on_the_coast_flanks_with_the_coast_load():
 def test_the_crest_still_starts_on_the_drive_flanks():
     s = jc.short_hill_crest()
     y0, _ = quasi_static_state(s)
-    _, _, lash = lash_parameters(s.model)
+    lash = assemble(s.model).lash
     assert np.all(_lash_x(s, y0) > 0.5 * np.asarray(lash))
 
 
@@ -84,7 +87,7 @@ def solves():
 
 def test_every_mesh_crosses_its_clearance(solves):
     s, (sol, metrics), _ = solves
-    _, _, lash = lash_parameters(s.model)
+    lash = assemble(s.model).lash
     for j, name in enumerate(sol.mesh_names):
         trans = [tr for tr in sol.transitions if tr.mesh == name]
         # leaves the coast flank into the clearance after the ramp opens at 0.3 s ...

@@ -310,7 +310,7 @@ def test_crossings_match_event_driven_metrics(short_smoothed, short_crossings, m
     """The docs/model.md §7 metrics of both before the rattle: first separation and first
     re-engagement time, velocity and energy (bounds as in the transitions' test; the energy
     goes with ẋ²). The totals over the rattle (counts, energy, peaks, time in clearance)
-    are chaotic (`jaxclunk.metrics.names.METRIC_CLASSES`) and are not compared one solve
+    are chaotic (their class on the crest, `jaxclunk.scenario.preset_names.CREST_METRIC_CLASSES`) and are not compared one solve
     against one solve: both only have to see it (measured 17 and 12 impacts)."""
     a, b = short_crossings[1], short_smoothed[DEFAULT_EPS][1]
     ma, mb = a["meshes"][mesh], b["meshes"][mesh]
@@ -354,10 +354,11 @@ def test_surrogates_converged_in_tolerance(surrogates_by_tolerance):
     onsets 16.27 -> 15.97 here, 15.81 under SSE4.2), so they are only required to be seen
     (finite, > 0); their statistics are checked in test_smoothing and test_same_answer."""
     from jaxclunk.metrics.names import metric_class
+    from jaxclunk.scenario.crest import hill_crest
 
     base, half = surrogates_by_tolerance[1.0], surrogates_by_tolerance[0.5]
     assert set(base) == set(half) and len(base) == 2 * 7 + 1  # seven per mesh, and the vehicle's
-    pre_rattle = [name for name in base if metric_class(name) != "chaotic"]
+    pre_rattle = [name for name in base if metric_class(name, hill_crest()) != "chaotic"]
     assert len(pre_rattle) == 2 * 3 + 1
     for name in base:
         assert np.isfinite(base[name]) and base[name] > 0, name

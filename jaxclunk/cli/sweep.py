@@ -125,10 +125,10 @@ def run(args) -> int:
     from ..scenario import get_parameter
 
     released = float(scenario.t1) > float(get_parameter(scenario, "brake_release_time"))
-    chaotic = metric_class(args.metric) == "chaotic" and released
+    chaotic = metric_class(args.metric, scenario) == "chaotic" and released
     if chaotic and result.ensemble is None:
         print(f"note: {args.metric} is a chaotic total of the rattle after the brake release "
-              "(jaxclunk.metrics.names.METRIC_CLASSES): each variant is one solve, one sample of its spread; "
+              "(its class on this preset): each variant is one solve, one sample of its spread; "
               "neighbouring cells differ by chance as much as by trend")
     if args.out:
         print(f"results written to {args.out}")

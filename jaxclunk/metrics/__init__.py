@@ -9,7 +9,6 @@ from .names import (
     metric_unit as metric_unit,
     metric_class as metric_class,
     METRIC_UNITS as METRIC_UNITS,
-    METRIC_CLASSES as METRIC_CLASSES,
     SMOOTH_ROUGHNESS as SMOOTH_ROUGHNESS,
     CHAOTIC_ROUGHNESS as CHAOTIC_ROUGHNESS,
     roughness_class as roughness_class,

@@ -47,21 +47,24 @@ def friction_histories(scenario: Scenario, ts, ys, modes=None):
     import jax
     import jax.numpy as jnp
 
+    from ..model.assembled import assemble
     from ..solve.dynamics import vector_field
     from ..solve.reference import friction_modes, mode_lash_force
     from ..solve.smoothed import smoothed_lash_force
+    from ..solve.state import dynamics_part
 
     m = scenario.model
+    asm = assemble(m)
     names = tuple(m.elements[i].name for i in m.friction_elements)
-    n_base = 2 * m.n_dofs + 2
     fi = jnp.array(m.friction_elements)
 
     def at(t, y, md):
+        y = dynamics_part(m.n_dofs, y)
         if md is None:
-            _, (_, xd, F, _) = vector_field(scenario, t, y[:n_base], smoothed_lash_force(scenario))
+            _, (_, xd, F, _) = vector_field(scenario, t, y, smoothed_lash_force(scenario, asm), assembled=asm)
         else:
-            _, (_, xd, F, _) = vector_field(scenario, t, y[:n_base], mode_lash_force(scenario, "exact", md),
-                                            friction_modes(scenario, "exact", md))
+            _, (_, xd, F, _) = vector_field(scenario, t, y, mode_lash_force(scenario, asm, "exact", md),
+                                            friction_modes(scenario, "exact", md), assembled=asm)
         return xd[fi], F[fi]
 
     if modes is None:

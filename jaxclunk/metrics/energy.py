@@ -57,10 +57,13 @@ from ..model import contact
 from ..scenario.excitations import GRAVITY
 from ..scenario.scenario import Scenario
 from ..solve.accumulators import AbstractAccumulator
-from ..solve.dynamics import absolute, deformations, engine_torques, split_state
+from ..model.assembled import assemble
+from ..solve.dynamics import absolute, deformations
+from ..solve.external import engine_torques
 from ..solve.options import SolverOptions, result_name
 from ..solve.reference import event_driven_solve, padded
 from ..solve.smoothed import integrate
+from ..solve.state import unflatten
 
 #: External work sources, in the order of the accumulator states.
 SOURCES = ("engine", "harmonics", "turbine_drag", "brake", "gradient", "road_load")
@@ -122,8 +125,8 @@ def lash_potential(law: str, element, x, eps):
 def element_potentials(scenario: Scenario, law: str, y):
     """Potential energy V_e [J] of every element at state y."""
     m = scenario.model
-    q, qd, _, _ = split_state(m, y)
-    x, _ = deformations(m, q, qd)
+    s = unflatten(m.n_dofs, y)
+    x, _ = deformations(assemble(m), s.q, s.qd)
     V = 0.5 * m.stiffness_vector() * x**2
     for i in m.lash_elements:
         V = V.at[i].set(lash_potential(law, m.elements[i], x[i], scenario.epsilon))
@@ -133,15 +136,15 @@ def element_potentials(scenario: Scenario, law: str, y):
 def kinetic_energy(scenario: Scenario, y):
     """½ Σ J θ̇² [J] from absolute speeds."""
     m = scenario.model
-    q, qd, _, _ = split_state(m, y)
-    _, omega = absolute(m, q, qd)
+    s = unflatten(m.n_dofs, y)
+    _, omega = absolute(assemble(m), s.q, s.qd)
     return 0.5 * jnp.sum(m.inertia_vector() * omega**2)
 
 
 # --- powers --------------------------------------------------------------------------
 def source_powers(scenario: Scenario, t, theta, omega, position, mean_speed):
     """Power [W] of each external source (`SOURCES`); they sum to τ_ext · θ̇ of
-    `jaxclunk.solve.dynamics.external_torques`."""
+    `jaxclunk.solve.external.external_torques`."""
     m = scenario.model
     e = m.dof_index(scenario.engine_node)
     w = m.dof_index(scenario.wheel_node)
@@ -175,13 +178,13 @@ class EnergyRates(AbstractAccumulator):
     atol: Array
     law: str = eqx.field(static=True)
 
-    def rates(self, scenario, t, y, dy, aux):
-        m = scenario.model
+    def rates(self, scenario, asm, t, y, dy, aux):
         x, xd, F, _ = aux
-        q, qd, pos, wbar = split_state(m, y)
-        theta, omega = absolute(m, q, qd)
+        s = unflatten(asm.n_dofs, y)
+        theta, omega = absolute(asm, s.q, s.qd)
         return jnp.concatenate(
-            [source_powers(scenario, t, theta, omega, pos, wbar), dissipation_rates(scenario, self.law, x, xd, F)]
+            [source_powers(scenario, t, theta, omega, s.position, s.mean_speed),
+             dissipation_rates(scenario, self.law, x, xd, F)]
         )
 
 
@@ -242,7 +245,6 @@ def energy_balance(
     if law == "exact" and not events:
         raise ValueError("energy_balance: the exact law needs the event-driven loop (events=True)")
     m = scenario.model
-    n_base = 2 * m.n_dofs + 2
     extra = _energy_rates(scenario, law, atol_energy)
     grid, dt = _sample_grid(scenario, sample_dt)
     info = {"law": law}
@@ -258,7 +260,7 @@ def energy_balance(
         ys = ys[: grid.shape[0]]  # the padding and the last row repeat t1
         ys, ts = np.asarray(ys), grid
         info.update(result=result_name(code), n_steps=int(steps), n_segments=1, n_transitions=None)
-    series = _series(scenario, law, ys, n_base)
+    series = _series(scenario, law, ys)
     names = m.element_names
     out = dict(info)
     first, last = {k: v[0] for k, v in series.items()}, {k: v[-1] for k, v in series.items()}
@@ -286,15 +288,15 @@ def energy_balance(
     return out
 
 
-def _series(scenario: Scenario, law: str, ys, n_base: int) -> dict:
+def _series(scenario: Scenario, law: str, ys) -> dict:
     """Balance terms at every saved state (rows of `ys`: base state + accumulators)."""
     m = scenario.model
     n_src = len(SOURCES)
-    ys = jnp.asarray(ys)
-    base, acc = ys[:, :n_base], ys[:, n_base:]
+    states = unflatten(m.n_dofs, ys)
+    base, acc = states.dynamics.flat(), states.accumulators
     kinetic = jax.vmap(lambda y: kinetic_energy(scenario, y))(base)
     potential = jax.vmap(lambda y: element_potentials(scenario, law, y))(base)
-    pos = base[:, 2 * m.n_dofs]
+    pos = states.position
     gravity = scenario.vehicle_mass * GRAVITY * scenario.hill.elevation(pos)
     W, D = acc[:, :n_src], acc[:, n_src:]
     residual = W.sum(1) - (kinetic - kinetic[0] + potential.sum(1) - potential[0].sum() + D.sum(1))

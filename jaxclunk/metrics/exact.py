@@ -30,6 +30,7 @@ import numpy as np
 
 from ..model.contact import GAP
 from ..scenario.scenario import Scenario
+from ..model.assembled import assemble
 from ..solve.dynamics import vector_field
 from ..solve.reference import EventSolution, friction_modes, mode_lash_force
 from ..solve.smoothed import lash_properties, wheel_jerk
@@ -70,11 +71,14 @@ def _dense_forces_and_jerk(scenario: Scenario, sol: EventSolution):
     modes = sol.modes if sol.friction is None else np.concatenate([sol.modes, sol.friction.modes], axis=1)
     modes = jnp.asarray(modes[ok])
 
+    asm = assemble(m)
+
     @jax.jit
     def one(t, y, md):
-        force = mode_lash_force(scenario, sol.law, md)
-        dy, (x, xd, F, acc) = vector_field(scenario, t, y, force, friction_modes(scenario, sol.law, md))
-        return F[lash_idx], wheel_jerk(scenario, t, y, dy, acc, force)
+        force = mode_lash_force(scenario, asm, sol.law, md)
+        dy, (x, xd, F, acc) = vector_field(scenario, t, y, force, friction_modes(scenario, sol.law, md),
+                                           assembled=asm)
+        return F[lash_idx], wheel_jerk(scenario, t, y, dy, acc, force, assembled=asm)
 
     F, jerk = jax.vmap(one)(ts, ys, modes)
     return np.asarray(F), np.asarray(jerk)

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import dataclasses
 
-import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -41,9 +40,13 @@ from ..scenario.judder_rig import (
     LOCKED, RIG_FRICTION, SLIPPING, RigOperatingPoint, friction_with_slope, judder_rig, rig_extra_damping,
     with_direct_friction,
 )
-from ..solve.accumulators import NoAccumulators
+from ..scenario.scenario import Scenario
 from ..solve.options import SolverOptions
-from ..solve.smoothed import _augmented_field_traced_once, stage_matrix
+from .simulation import simulate
+from .surrogates import Surrogates
+
+#: The rig's solves accumulate only the cheapest surrogates: the measurement is the slip.
+RIG_SURROGATES = Surrogates(first_reengagement=False)
 
 
 # --- the growth rate of a band ---------------------------------------------------------------
@@ -82,49 +85,31 @@ def growth_rate(ts, signal, band, *, order: int = 4, trim: float | None = None) 
 
 # --- solves of the rig ---------------------------------------------------------------------
 
-@eqx.filter_jit
-def solve_from(scenario, y0, ts, options: SolverOptions):
-    """One smoothed solve of `scenario` from the state `y0` (layout of
-    `jaxclunk.solve.dynamics`; the rig's, not the quasi-static start of `simulate`), saved at
-    `ts`. Returns (ys, diffrax result code). Batches under `jax.vmap`."""
-    extra = NoAccumulators()
-    m = scenario.model
-
-    def field(t, y, sc):
-        return _augmented_field_traced_once(sc, extra, t, y)
-
-    solver = options.make_solver(stage_matrix(scenario, extra))
-    controller = options.controller(options.atol_vector(m.n_dofs, extra.atol))
-    sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(field), solver, t0=scenario.t0, t1=scenario.t1, dt0=None, y0=y0, args=scenario,
-        saveat=diffrax.SaveAt(ts=ts), stepsize_controller=controller, max_steps=options.max_steps,
-        adjoint=diffrax.RecursiveCheckpointAdjoint(), throw=False)
-    return sol.ys, sol.result._value
-
-
 def contact_margins(scenario, ys):
     """min over the saved states `ys` of |x| − δ/2 [m] for every lash element
     (`model.lash_elements` order): > 0 where the mesh stayed on a flank throughout, the
     linearisation's assumption (a mesh in its lash carries no force and stiffens nothing)."""
-    from ..solve.dynamics import at_lash, deformations, lash_parameters, split_state
+    from ..model.assembled import assemble
+    from ..solve.dynamics import kinematics
 
-    m = scenario.model
-    _, _, lash = lash_parameters(m)
+    asm = assemble(scenario.model)
 
     def margin(y):
-        q, qd, _, _ = split_state(m, y)
-        return jnp.abs(at_lash(m, deformations(m, q, qd)[0])) - 0.5 * lash
+        return jnp.abs(asm.at_lash(kinematics(asm, y)[2])) - 0.5 * asm.lash
 
     return jnp.min(jax.vmap(margin)(ys), axis=0)
 
 
 def slip_history(scenario, ys, element: str = SLIPPING):
     """The slip speed bᵀθ̇ [rad/s] of friction element `element` at every saved state `ys`."""
-    from ..solve.dynamics import friction_slips, split_state
+    from ..model.assembled import assemble
+    from ..solve.dynamics import friction_slips
+    from ..solve.state import unflatten
 
     m = scenario.model
+    asm = assemble(m)
     j = [m.elements[i].name for i in m.friction_elements].index(element)
-    return jax.vmap(lambda y: friction_slips(m, split_state(m, y)[1])[j])(ys)
+    return jax.vmap(lambda y: friction_slips(asm, unflatten(m.n_dofs, y).qd)[j])(ys)
 
 
 TYRES = ("right_tyre", "left_tyre")
@@ -205,14 +190,15 @@ def simulate_slopes(scenario, op: RigOperatingPoint, slopes, *, tyre_damping_sca
     if scales.shape != slopes.shape:
         raise ValueError(f"simulate_slopes: {scales.size} tyre damping scales for {slopes.size} slopes")
     start = time.perf_counter()
-    y0, residual = rig_initial_state(scenario, op, hub_kick=hub_kick)
+    scenario = with_hub_kick(scenario, hub_kick)
+    _, residual = rig_initial_state(scenario, op)
     t0, t1 = float(scenario.t0), float(scenario.t1)
     ts = jnp.asarray(np.arange(int(round((t1 - t0) * sample_rate)) + 1) / sample_rate + t0)
 
     def lane(s, c):
         sc = with_direct_friction(with_tyre_damping(scenario, c), friction_with_slope(friction, s, op.slip_speed))
-        ys, result = solve_from(sc, y0, ts, options)
-        return slip_history(sc, ys), contact_margins(sc, ys), result
+        sim = simulate(sc, ts, options=options, surrogates=RIG_SURROGATES)
+        return slip_history(sc, sim.ys), contact_margins(sc, sim.ys), sim.result
 
     slip, margins, results = jax.vmap(lane)(jnp.asarray(slopes), jnp.asarray(scales))
     slip, results = np.asarray(slip), np.asarray(results)
@@ -340,65 +326,40 @@ def judder_map(scenario=None, op: RigOperatingPoint | None = None, *, tyre_dampi
                      simulated=simulated, frequency_hz=freq, sweep=sweep)
 
 
-def rig_initial_state(scenario: Scenario, op: RigOperatingPoint, *, hub_kick: float = 0.0, newton_steps: int = 20):
-    """The rig's initial state (module docstring) in the solver's layout [q, q̇, s, ω̄]:
-    `op.speeds`, plus `hub_kick` [rad/s] on both wheel hubs, and the quasi-static twist
-    under the balanced loads, by Newton steps of the smoothed lash law (least squares:
-    the unloaded reverse-sun mesh is left where the linear solve puts it, mid-lash).
-    Returns (y0, the residual accelerations along the three free motions [rad/s²], ≈ 0 for
-    a balanced rig)."""
-    return _rig_initial_state(scenario, jnp.asarray(op.speeds), jnp.asarray(hub_kick, dtype=float), newton_steps)
+def rig_initial_state(scenario: Scenario, op: RigOperatingPoint | None = None, *, hub_kick: float | None = None):
+    """The rig's initial state (module docstring) in the solver's layout
+    (`jaxclunk.solve.state`): the quasi-static start of its `Start` rule
+    (`jaxclunk.solve.start.quasi_static_state`: `op.speeds`, the quasi-static twist under
+    the balanced loads by Newton steps of the smoothed lash law, least squares where the
+    unloaded reverse-sun mesh stays mid-lash), with `hub_kick` [rad/s] on both wheel hubs
+    if given. `op` is not needed (the scenario carries its speeds); kept for the call
+    form. Returns (y0, the residual accelerations along the three free motions [rad/s²],
+    ≈ 0 for a balanced rig)."""
+    if hub_kick is not None:
+        scenario = with_hub_kick(scenario, hub_kick)
+    return _smoothed_start(scenario)
 
 
 @eqx.filter_jit
-def _rig_initial_state(scenario, speeds, hub_kick, newton_steps: int):
-    from ..solve.dynamics import (
-        element_forces, external_torques, friction_slips, friction_torques, lash_parameters, to_twist, at_lash,
-    )
+def _smoothed_start(scenario):
     from ..solve.smoothed import smoothed_lash_force
+    from ..solve.start import quasi_static_state
+
+    return quasi_static_state(scenario, smoothed_lash_force(scenario))
+
+
+HUBS = ("right_hub", "left_hub")
+
+
+def with_hub_kick(scenario: Scenario, hub_kick) -> Scenario:
+    """The rig `scenario` with its start's kick: `hub_kick` [rad/s] on both wheel hubs
+    (`HUBS`), the perturbation that starts the driveline's modes."""
+    from ..scenario.start import Start
 
     m = scenario.model
-    n = m.n_dofs
-    refs = list(m.references)
-    free = [i for i in range(n) if i not in refs]
-    P = m.rigid_body_modes()
-    J = m.inertia_vector()
-    B = m.deformation_matrix()
-    omega = speeds
-    qd = to_twist(m, omega)
-    t0 = jnp.asarray(scenario.t0, dtype=float)
-    e = m.dof_index(scenario.engine_node)
-    tau, _, _ = external_torques(scenario, t0, jnp.zeros(n), omega, scenario.initial_position, omega[e],
-                                 harmonics=False)
-    fi = jnp.array(m.friction_elements)
-    T_f = friction_torques(scenario, t0, friction_slips(m, qd))
-    tau = tau - T_f @ B[fi]
-    xd = jnp.zeros(B.shape[0])
-    k_lash, _, lash = lash_parameters(m)
-
-    def unknowns(z):
-        return jnp.zeros(n).at[jnp.array(free)].set(z[: n - len(refs)]), z[n - len(refs):]
-
-    def residual(z, force_fn):
-        theta, a = unknowns(z)
-        F = element_forces(m, B @ theta, xd, force_fn).at[fi].set(0.0)
-        return J * (P @ a) + F @ B - tau
-
-    def step(z, force_fn):
-        jac = jax.jacfwd(residual)(z, force_fn)
-        return z - jnp.linalg.lstsq(jac, residual(z, force_fn))[0]
-
-    z = step(jnp.zeros(n), lambda x, _: k_lash * x)
-    theta, _ = unknowns(z)
-    flank = jnp.sign(at_lash(m, B @ theta))
-    flank = jnp.where(jnp.abs(at_lash(m, B @ theta)) < 1e-12, 0.0, flank)
-    z = step(jnp.zeros(n), lambda x, _: k_lash * (x - 0.5 * flank * lash))
-    force = smoothed_lash_force(scenario)
-    z = jax.lax.fori_loop(0, newton_steps, lambda _, z_: step(z_, force), z)
-    theta, a = unknowns(z)
-    omega0 = omega
-    for node in ("right_hub", "left_hub"):
-        omega0 = omega0.at[m.dof_index(node)].add(hub_kick)
-    y0 = jnp.concatenate([to_twist(m, theta), to_twist(m, omega0),
-                          jnp.stack([jnp.asarray(scenario.initial_position, float), omega[e]])])
-    return y0, a
+    kick = jnp.zeros(m.n_dofs)
+    for node in HUBS:
+        kick = kick.at[m.dof_index(node)].set(jnp.asarray(hub_kick, dtype=float))
+    start = scenario.start if scenario.start is not None else Start(flank="load")
+    return eqx.tree_at(lambda sc: sc.start, scenario, Start(start.speeds, kick, start.flank),
+                       is_leaf=lambda x: x is None)

@@ -35,7 +35,7 @@ def measure(scenario: Scenario, law: str = "exact", *, options=None, sample_dt: 
     `metrics["solver"]` with the method. `surrogates` (a `jaxclunk.metrics.surrogates.Surrogates`,
     crossings only): accumulate the online surrogates in the same solve, reported as
     `metrics["surrogates"]`, with how each varies on the default crest (smooth, rough,
-    chaotic: `jaxclunk.metrics.names.METRIC_CLASSES`) in `metrics["surrogate_classes"]`.
+    chaotic, as measured on the scenario's preset: its vocabulary; left out where it declares none) in `metrics["surrogate_classes"]`.
     """
     if law not in ("exact", "smoothed"):
         raise ValueError(f"measure: law must be 'exact' or 'smoothed', got {law!r}")
@@ -72,5 +72,7 @@ def measure(scenario: Scenario, law: str = "exact", *, options=None, sample_dt: 
         metrics["vehicle"].update(vehicle_shift_metrics(scenario, sol.ts, sol.ys))
     if surrogates is not None:  # None where undefined (no re-engagement: no first_reengagement_time)
         metrics["surrogates"] = {k: float(v) if np.isfinite(v) else None for k, v in sol.surrogates.items()}
-        metrics["surrogate_classes"] = {k: metric_class(k) for k in sol.surrogates}
+        classes = {k: metric_class(k, scenario) for k in sol.surrogates}
+        if any(classes.values()):  # a driveline whose metrics were never measured has none
+            metrics["surrogate_classes"] = classes
     return sol, metrics

@@ -27,21 +27,9 @@ def metric_unit(name: str) -> str:
     return METRIC_UNITS.get(name.rsplit(".", 1)[-1], "")
 
 
-#: How each metric depends on the parameters on the default hill crest (0–5 s), as the
-#: roughness study measures it (`studies/roughness.py`; results on
-#: docs/studies.md#roughnesspy-smooth-and-chaotic-clunk-metrics): the roughness
-#: R = √(SS_res/SS_tot) of a 41-point scan over ±1 % of drag, both lashes, brake release
-#: duration and tap level about its line; "smooth" R ≤ 0.3, "rough" 0.3 < R < 0.7,
-#: "chaotic" R ≥ 0.7. The totals over the rattle after the brake release (an impact
-#: oscillator) are chaotic: from one solve they are one sample of a spread that the
-#: machine's floating-point path alone can move by tens of per cent, and they compare only
-#: through statistics (scan means with standard errors, smoothed sensitivities). The
-#: first re-engagement comes before any bounce: smooth on the transmission, rough on the
-#: final drive, which re-engages some milliseconds later, into the transmission's burst.
-#: The vehicle jerk's Lᵖ mean is smooth (flat against the lashes). Against the brake
-#: release time itself every post-release metric oscillates with the firing phase the
-#: release meets (chaotic by R): structure, not noise. On a horizon that ends before the
-#: first re-engagement every metric is smooth.
+#: The roughness R of a metric: R = √(SS_res/SS_tot) of a scan about a line
+#: (`studies/roughness.py`); a preset declares its metrics' classes in its vocabulary
+#: (`jaxclunk.scenario.preset_names.CREST_METRIC_CLASSES`).
 #: The roughness R (above) at or below which a metric is smooth, and at or above which it is chaotic.
 SMOOTH_ROUGHNESS = 0.3
 CHAOTIC_ROUGHNESS = 0.7
@@ -52,24 +40,12 @@ def roughness_class(R: float) -> str:
     return "smooth" if R <= SMOOTH_ROUGHNESS else ("chaotic" if R >= CHAOTIC_ROUGHNESS else "rough")
 
 
-METRIC_CLASSES = {
-    "time_in_clearance": "chaotic", "onsets": "chaotic", "impact_energy": "chaotic",
-    "peak_impact_velocity": "chaotic",
-    "transmission.first_reengagement_time": "smooth", "transmission.first_reengagement_velocity": "smooth",
-    "transmission.first_reengagement_energy": "smooth",
-    "final_drive.first_reengagement_time": "rough", "final_drive.first_reengagement_velocity": "rough",
-    "final_drive.first_reengagement_energy": "rough",
-    "first_reengagement_time": "rough", "first_reengagement_velocity": "rough", "first_reengagement_energy": "rough",
-    "vehicle.jerk_lp": "smooth",
-}
-
-
-def metric_class(name: str) -> str:
-    """"smooth", "rough" or "chaotic": how metric `name` varies with the parameters on the
-    default crest (`METRIC_CLASSES`: by full name, else by its last part; a lash element
-    the study did not measure takes the rougher class of the two preset meshes).
-    "" if unknown."""
-    return METRIC_CLASSES.get(name, METRIC_CLASSES.get(name.rsplit(".", 1)[-1], ""))
+def metric_class(name: str, scenario) -> str:
+    """"smooth", "rough" or "chaotic": how metric `name` varies with the parameters, as
+    measured on the preset `scenario` comes from (its vocabulary's classes: by full name,
+    else by its last part); "" where the preset declares none (a driveline of the user's,
+    whose metrics nobody measured)."""
+    return scenario.vocabulary.metric_class(name)
 
 
 #: The metrics of the first re-engagement (`Surrogates.first_reengagement`): the last three names.

@@ -55,7 +55,8 @@ import jax
 import numpy as np
 
 from ..scenario.scenario import Scenario
-from ..solve.dynamics import absolute, deformations, rigid_twist_basis, split_state
+from ..model.assembled import assemble
+from ..solve.dynamics import kinematics
 
 #: Default fraction of the change for `time_to_fraction` [-].
 FRACTION = 0.9
@@ -101,13 +102,13 @@ def vehicle_speed(scenario: Scenario, ts, ys) -> tuple[np.ndarray, np.ndarray]:
     tyre slip) at the dense samples (rows with a non-finite state dropped)."""
     t, y = _dense(scenario, ts, ys)
     m = scenario.model
+    asm = assemble(m)
     w = m.dof_index(scenario.wheel_node)
 
     def speed(state):
-        q, qd, _, _ = split_state(m, state)
-        return absolute(m, q, qd)[1][w]
+        return kinematics(asm, state)[1][w]
 
-    return t, float(scenario.rolling_radius) * np.asarray(jax.vmap(speed)(y[:, : 2 * m.n_dofs + 2]))
+    return t, float(scenario.rolling_radius) * np.asarray(jax.vmap(speed)(y))
 
 
 def vehicle_acceleration(scenario: Scenario, ts, ys) -> tuple[np.ndarray, np.ndarray]:
@@ -142,12 +143,12 @@ def axle_torque(scenario: Scenario, ts, ys) -> tuple[np.ndarray, np.ndarray]:
     k = np.asarray(m.stiffness_vector())[idx]
     c = np.asarray(m.damping_vector())[idx]
 
-    def twist(state):
-        q, qd, _, _ = split_state(m, state)
-        x, xd = deformations(m, q, qd)
-        return x, xd
+    asm = assemble(m)
 
-    x, xd = (np.asarray(a)[:, idx] for a in jax.vmap(twist)(y[:, : 2 * m.n_dofs + 2]))
+    def twist(state):
+        return kinematics(asm, state)[2:]
+
+    x, xd = (np.asarray(a)[:, idx] for a in jax.vmap(twist)(y))
     # the deformation is node a minus node b: driving torque is positive when the braked
     # node is the second one, so a driveshaft drawn the other way round is turned over
     sign = np.array([1.0 if m.elements[i].nodes[1] in scenario.brake_nodes else -1.0 for i in idx])
@@ -161,7 +162,7 @@ def equivalent_inertia(scenario: Scenario) -> float:
     if not isinstance(scenario, Scenario):
         raise ValueError(f"equivalent_inertia: scenario must be a Scenario, got {type(scenario).__name__}")
     m = scenario.model
-    rho = np.asarray(rigid_twist_basis(m)[0])
+    rho = np.asarray(assemble(m).rigid_mode)
     w = m.dof_index(scenario.wheel_node)
     return float(rho @ (np.asarray(m.inertia_vector()) * rho)) / float(rho[w]) ** 2
 

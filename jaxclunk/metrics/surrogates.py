@@ -80,15 +80,14 @@ from .._jax.validation import as_float_array, check_nonnegative, check_positive
 from ..model.contact import contact_indicator, contact_indicator_rate
 from ..scenario.scenario import Scenario
 from ..solve.accumulators import AbstractAccumulator
-from ..solve.dynamics import (
-    at_lash,
-)
+from ..model.assembled import assemble
 from ..solve.smoothed import (
     lash_properties,
     mesh_names,
     smoothed_lash_force,
     wheel_jerk,
 )
+from ..solve.state import accumulator_part, unflatten
 from .names import clutch_metric_names, metric_names
 
 #: The accumulated states per lash element, and of the vehicle.
@@ -152,38 +151,39 @@ class SurrogateRates(AbstractAccumulator):
 
     def metrics(self, scenario: Scenario, y1) -> dict:
         """The surrogate metrics {name: value} from a final state y1 (base + accumulators)."""
-        n_base = 2 * scenario.model.n_dofs + 2
+        m = scenario.model
+        state = unflatten(m.n_dofs, y1)
         _, meff = lash_properties(scenario)
-        out = self.surrogates.finalise(y1[n_base:n_base + self.n_surrogates], mesh_names(scenario),
+        out = self.surrogates.finalise(state.accumulators[:self.n_surrogates], mesh_names(scenario),
                                        scenario.t1 - scenario.t0, meff)
         if not self.clutches:
             return out
-        from ..solve.dynamics import absolute, friction_slips, split_state, vehicle_speed
+        from ..solve.dynamics import absolute, friction_slips
+        from ..solve.external import position_rate
 
-        m = scenario.model
-        q, qd, pos, _ = split_state(m, y1[:n_base])
-        still = _slipping(scenario, friction_slips(m, qd)) > 0.5
-        acc = y1[n_base + self.n_surrogates:].reshape(len(self.clutches), 2)
+        asm = assemble(m)
+        q, qd, pos = state.q, state.qd, state.position
+        still = _slipping(scenario, friction_slips(asm, qd)) > 0.5
+        acc = state.accumulators[self.n_surrogates:].reshape(len(self.clutches), 2)
         for j, name in enumerate(self.clutches):
             out[f"{name}.slip_time"] = acc[j, 0]
             out[f"{name}.engagement_energy"] = acc[j, 1]
             if self.oncoming[j]:
                 out[f"{name}.lockup_time"] = jnp.where(still[j], jnp.nan, scenario.t0 + acc[j, 0])
-        _, omega = absolute(m, q, qd)
-        out["vehicle.final_speed"] = vehicle_speed(scenario, omega[m.dof_index(scenario.wheel_node)], pos)
+        _, omega = absolute(asm, q, qd)
+        out["vehicle.final_speed"] = position_rate(scenario, omega[m.dof_index(scenario.wheel_node)], pos)
         return out
 
     def metric_names(self, mesh_names) -> tuple[str, ...]:
         return self.surrogates.metric_names(mesh_names) + clutch_metric_names(self.clutches, self.oncoming)
 
-    def rates(self, scenario, t, y, dy, aux):
+    def rates(self, scenario, asm, t, y, dy, aux):
         x, xd, F, acc = aux
-        jerk = wheel_jerk(scenario, t, y, dy, acc, smoothed_lash_force(scenario))
-        lash, meff = lash_properties(scenario)
+        jerk = wheel_jerk(scenario, t, y, dy, acc, smoothed_lash_force(scenario, asm), assembled=asm)
+        lash, meff = lash_properties(scenario, asm)
         m = scenario.model
-        n_base = 2 * m.n_dofs + 2
-        out = self.surrogates.rates(t, lash, meff, at_lash(m, x), at_lash(m, xd), jerk,
-                                    y[n_base:n_base + self.n_surrogates])
+        out = self.surrogates.rates(t, lash, meff, asm.at_lash(x), asm.at_lash(xd), jerk,
+                                    accumulator_part(m.n_dofs, y)[:self.n_surrogates])
         if not self.clutches:
             return out
         fi = jnp.array(m.friction_elements)

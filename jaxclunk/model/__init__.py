@@ -36,6 +36,7 @@ from .linear import (
     damping_ratios as damping_ratios,
     undamped_modes as undamped_modes,
     normalised_shapes as normalised_shapes,
+    energy_shares as energy_shares,
 )
 from .judder import (
     SlipLinearisation as SlipLinearisation,
@@ -44,7 +45,6 @@ from .judder import (
     slip_linearisation as slip_linearisation,
     stability_modes as stability_modes,
     judder_threshold as judder_threshold,
-    energy_shares as energy_shares,
 )
 from .calibration import calibrate_damping as calibrate_damping
 from .gearbox import (

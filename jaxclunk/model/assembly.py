@@ -166,25 +166,27 @@ class Model(eqx.Module):
         band or a damper does not)."""
         return any(len(idx) == 1 and e.carries_stiffness for e, idx in zip(self.elements, self.node_index))
 
-    def rigid_body_modes(self):
+    def rigid_body_modes(self, locked=(), references=None):
         """The rigid-body modes, shape (n_dofs, R), one per reference DOF, or None if grounded.
 
         Column k is the motion ρ_k with bᵀρ_k = 0 for every element that carries stiffness
-        (so K ρ_k = 0) and ρ_k = 1 at reference k, 0 at the other references. A model of
-        chained two-node elements has one (`rigid_body_mode`); a planetary set whose
-        clutches slip is a mechanism with more, one per free member named as a reference.
-        With every stiff element two-node, the walk of `rigid_body_mode` is the closed form;
-        otherwise the equations B_s ρ = 0 are solved for the non-reference entries (least
-        squares on the row-normalised B_s, which the rank check makes exact).
+        (so K ρ_k = 0) and for the friction elements `locked` (element indices: stuck
+        clutches, a gear held), ρ_k = 1 at reference k and 0 at the other references
+        (`references`, default the model's; a gear held leaves one, the primary). A model
+        of chained two-node elements has one, found by the walk of `rigid_body_mode`;
+        otherwise the equations are solved for the non-reference entries (least squares on
+        the row-normalised rows, exact where the rank check or the locks leave the motions
+        named). This is the one computation of the rigid-body modes: the assembled model
+        (`jaxclunk.model.assembled`) takes them from here once per solve.
         """
         if self.is_grounded:
             return None
-        if len(self.references) == 1 and self._stiff_elements_are_two_node():
-            return self.rigid_body_mode()[:, None]
-        stiff = [i for i, e in enumerate(self.elements) if e.carries_stiffness]
-        B = self.deformation_matrix()[jnp.array(stiff)]
+        refs = list(self.references if references is None else references)
+        if not locked and len(refs) == 1 and self._stiff_elements_are_two_node():
+            return self._walked_mode(refs[0])[:, None]
+        rows = [i for i, e in enumerate(self.elements) if e.carries_stiffness] + list(locked)
+        B = self.deformation_matrix()[jnp.array(rows)]
         B = B / jnp.linalg.norm(B, axis=1, keepdims=True)
-        refs = list(self.references)
         free = [i for i in range(self.n_dofs) if i not in refs]
         Bf, Br = B[:, jnp.array(free)], B[:, jnp.array(refs)]
         rho_f = jnp.linalg.solve(Bf.T @ Bf, -(Bf.T @ Br))
@@ -196,19 +198,18 @@ class Model(eqx.Module):
         return all(len(idx) <= 2 for e, idx in zip(self.elements, self.node_index) if e.carries_stiffness)
 
     def rigid_body_mode(self):
-        """The rigid-body mode ρ (K ρ = 0) with ρ[reference] = 1, or None if grounded.
+        """The (primary) rigid-body mode ρ (K ρ = 0) with ρ[reference] = 1, or None if
+        grounded: the first column of `rigid_body_modes`."""
+        P = self.rigid_body_modes()
+        return None if P is None else P[:, 0]
 
-        Shafts carry the angle unchanged; a gear mesh imposes r_a ρ_a = r_b ρ_b, i.e.
-        ρ_b = ρ_a / n. Found by a walk over the element graph from the reference DOF. A model
-        with planetary meshes or several references: the first column of `rigid_body_modes`.
-        """
-        if self.is_grounded:
-            return None
-        if len(self.references) > 1 or not self._stiff_elements_are_two_node():
-            return self.rigid_body_modes()[:, 0]
+    def _walked_mode(self, reference: int):
+        """ρ of a chain of two-node stiff elements, by a walk over the element graph from
+        `reference` (ρ = 1 there): a shaft carries the angle unchanged, a gear mesh imposes
+        r_a ρ_a = r_b ρ_b, i.e. ρ_b = ρ_a / n."""
         rho = [None] * self.n_dofs
-        rho[self.reference] = jnp.asarray(1.0)
-        queue = deque([self.reference])
+        rho[reference] = jnp.asarray(1.0)
+        queue = deque([reference])
         adjacency = {i: [] for i in range(self.n_dofs)}
         for e, idx in zip(self.elements, self.node_index):
             if len(idx) == 2 and e.carries_stiffness:
@@ -227,7 +228,7 @@ class Model(eqx.Module):
                     queue.append(a)
         if any(r is None for r in rho):
             missing = [self.dof_names[i] for i, r in enumerate(rho) if r is None]
-            raise ValueError(f"model: DOF(s) {missing} are not connected to {self.dof_names[self.reference]!r}")
+            raise ValueError(f"model: DOF(s) {missing} are not connected to {self.dof_names[reference]!r}")
         return jnp.stack(rho)
 
 

@@ -217,7 +217,7 @@ def gear_modes(model: Model, *, turbine_drag: float = 2.0, drag_node: str = "tur
          "hub_kinetic_share"},
 
     from `modal_analysis(model, turbine_drag, drag_node=<the DOF that holds drag_node>)`
-    and `jaxclunk.model.judder.energy_shares` of the mass-normalised undamped shapes.
+    and `jaxclunk.model.linear.energy_shares` of the mass-normalised undamped shapes.
 
     Classification: the lowest elastic mode is the shuffle (the whole vehicle against the
     turbine, its strain in the half-shafts and tyres); an axle mode is any other mode whose
@@ -230,7 +230,7 @@ def gear_modes(model: Model, *, turbine_drag: float = 2.0, drag_node: str = "tur
     lightly damped (ζ < 0.2), well separated modes: `damped_hz` ≈ hz √(1 − ζ²) checks it."""
     import numpy as np
 
-    from .judder import energy_shares
+    from .linear import energy_shares
     from .linear import modal_analysis
 
     modes = modal_analysis(model, turbine_drag=turbine_drag, drag_node=_group_of(model, drag_node))

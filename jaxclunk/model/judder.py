@@ -66,6 +66,7 @@ from .._jax.validation import check_finite, check_positive
 from .assembly import Model, count_rigid_body_modes
 from .clutches import AbstractFrictionElement
 from .constraints import Coupling, locked as lock
+from .linear import energy_shares
 
 
 # --- the linear model ----------------------------------------------------------------------
@@ -219,23 +220,21 @@ class _Analysis:
         self.omega = np.sqrt(np.clip(w2, 0.0, None))
 
     def modes(self, C) -> StabilityModes:
-        n, R = self.S.shape[0], self.R
-        ne = n - R
+        R = self.R
+        ne = self.S.shape[0] - R
         Ct = self.S.T @ C @ self.S
         # state (Ω z_e, ż_e, ż_r); ż = (ż_r, ż_e) in the order of S's columns
-        A = np.zeros((2 * n - R, 2 * n - R))
-        A[:ne, ne:2 * ne] = np.diag(self.omega)
-        A[ne:2 * ne, :ne] = -np.diag(self.omega)
-        A[ne:2 * ne, ne:2 * ne] = -Ct[R:, R:]
-        A[ne:2 * ne, 2 * ne:] = -Ct[R:, :R]
-        A[2 * ne:, ne:2 * ne] = -Ct[:R, R:]
-        A[2 * ne:, 2 * ne:] = -Ct[:R, :R]
+        W = np.diag(self.omega)
+        A = np.block([[np.zeros((ne, ne)), W, np.zeros((ne, R))],
+                      [-W, -Ct[R:, R:], -Ct[R:, :R]],
+                      [np.zeros((R, ne)), -Ct[:R, R:], -Ct[:R, :R]]])
         lam, vec = np.linalg.eig(A)
         osc = lam.imag > 0.0
         order = np.argsort(lam.imag[osc])
         lam_o = lam[osc][order]
         v = vec[:, osc][:, order]
-        velocity = self.S[:, R:] @ v[ne:2 * ne] + self.S[:, :R] @ v[2 * ne:]
+        _, v_e, v_r = np.split(v, np.cumsum([ne, ne]))
+        velocity = self.S[:, R:] @ v_e + self.S[:, :R] @ v_r
         shapes = velocity / lam_o[None, :]
         if shapes.shape[1]:
             peak = shapes[np.argmax(np.abs(shapes), axis=0), np.arange(shapes.shape[1])]
@@ -361,22 +360,6 @@ def judder_threshold(model: Model, slipping: str, *, locked=(), pressure, slip_s
         runaway_rate=float(at.real[0]) if at.real.size else -np.inf,
         first="slip runaway" if runaway is not None and runaway > slope else "judder", bracket=(lo, hi),
         linearisation=lin)
-
-
-def energy_shares(model: Model, shape):
-    """The shares of a (complex) mode shape θ's kinetic energy by DOF, Σ J_i |θ_i|², and of its
-    strain energy by element, Σ k_e |b_eᵀθ|², each largest first as (name, share) pairs."""
-    shape = np.asarray(shape)
-    J = np.asarray(model.inertia_vector(), dtype=float)
-    kin = J * np.abs(shape) ** 2
-    x = np.asarray(model.deformation_matrix(), dtype=float) @ shape
-    strain = np.asarray(model.stiffness_vector(), dtype=float) * np.abs(x) ** 2
-
-    def shares(names, e):
-        total = float(np.sum(e))
-        return tuple(sorted(((n, float(v) / total) for n, v in zip(names, e)), key=lambda t: -t[1]))
-
-    return shares(model.dof_names, kin), shares(model.element_names, strain)
 
 
 def _grid(lo, hi, centre, points):

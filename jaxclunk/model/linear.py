@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import equinox as eqx
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array
 
 from .assembly import Model
@@ -140,3 +141,19 @@ def _is_zero(value) -> bool:
         return float(value) == 0.0
     except Exception:  # a tracer: keep the damper
         return False
+
+
+def energy_shares(model: Model, shape):
+    """The shares of a (complex) mode shape θ's kinetic energy by DOF, Σ J_i |θ_i|², and of its
+    strain energy by element, Σ k_e |b_eᵀθ|², each largest first as (name, share) pairs."""
+    shape = np.asarray(shape)
+    J = np.asarray(model.inertia_vector(), dtype=float)
+    kin = J * np.abs(shape) ** 2
+    x = np.asarray(model.deformation_matrix(), dtype=float) @ shape
+    strain = np.asarray(model.stiffness_vector(), dtype=float) * np.abs(x) ** 2
+
+    def shares(names, e):
+        total = float(np.sum(e))
+        return tuple(sorted(((n, float(v) / total) for n, v in zip(names, e)), key=lambda t: -t[1]))
+
+    return shares(model.dof_names, kin), shares(model.element_names, strain)

@@ -10,7 +10,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..solve.dynamics import absolute, deformations, engine_torques, gradient_torque, split_state
+from ..model.assembled import assemble
+from ..solve.dynamics import kinematics
+from ..solve.external import engine_torques, gradient_torque
+from ..solve.state import unflatten
 
 
 # --- derived time histories ------------------------------------------------------------
@@ -51,10 +54,12 @@ def histories(scenario, sol) -> Histories:
     ok = np.all(np.isfinite(sol.ys), axis=1)
     e = m.dof_index(scenario.engine_node)
 
+    asm = assemble(m)
+
     def at(t, y):
-        q, qd, position, mean_speed = split_state(m, y)
-        theta, omega = absolute(m, q, qd)
-        x, xd = deformations(m, q, qd)
+        s = unflatten(m.n_dofs, y)
+        position, mean_speed = s.position, s.mean_speed
+        theta, omega, x, xd = kinematics(asm, y)
         mean, harmonic, drag = engine_torques(scenario, t, theta[e], omega[e], mean_speed)
         return dict(theta=theta, omega=omega, x=x, xd=xd, position=position, mean_speed=mean_speed,
                     throttle=scenario.throttle(t), engine_mean=mean, engine_harmonic=harmonic, turbine_drag=drag,

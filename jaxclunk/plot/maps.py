@@ -24,16 +24,15 @@ def plot_sweep_heatmap(result, metric: str, path, *, chaotic: bool | None = None
     reference cell's (paired over the common random numbers, `SweepResult.statistics`;
     the reference is ringed), and draws error bars of ± 1 s.e. on a line plot. A plain
     sweep with `chaotic` (default: when the metric's class is "chaotic",
-    `jaxclunk.metrics.names.metric_class`) notes that each cell is one solve."""
-    from ..metrics.names import metric_class, metric_unit
-    from ..scenario.parameters import PARAMETERS
+    `SweepResult.metric_classes`) notes that each cell is one solve."""
+    from ..metrics.names import metric_unit
 
     ens = result.ensemble
     unit = metric_unit(metric)
     label = f"{metric} [{unit}]" + (" (mean of the replicates)" if ens is not None else "")
     cells = result.variants if ens is None else ens.cells
     names = cells.names
-    axis_label = lambda n: f"{n} [{PARAMETERS[n][1]}]" if n in PARAMETERS else n  # noqa: E731
+    axis_label = lambda n: f"{n} [{result.units[n]}]" if n in result.units else n  # noqa: E731
     if ens is not None:
         st = result.statistics(metric)[metric]
         values, se, differs, ref = st.mean, st.standard_error, st.differs, st.reference
@@ -92,7 +91,7 @@ def plot_sweep_heatmap(result, metric: str, path, *, chaotic: bool | None = None
     if held:
         title += f"\nheld at {held}"
     ax.set_title(title, fontsize=9)
-    if ens is None and (metric_class(metric) == "chaotic" if chaotic is None else chaotic):
+    if ens is None and (result.metric_classes.get(metric) == "chaotic" if chaotic is None else chaotic):
         fig.text(0.01, 0.01, "chaotic total, one solve per cell: each value is one sample of its spread "
                  "(an ensemble, --replicates, gives means)", fontsize=8, color="0.3", ha="left", va="bottom")
     fig.tight_layout(rect=(0, 0.03, 1, 1))

@@ -58,18 +58,21 @@ def shift_histories(scenario, sol) -> ShiftHistories:
 
     from ..metrics.clutches import friction_histories
     from ..metrics.response import vehicle_acceleration
-    from ..solve.dynamics import absolute, deformations, split_state
+    from ..model.assembled import assemble
+    from ..solve.dynamics import kinematics
 
     m = scenario.model
     ys = np.asarray(sol.ys)
     ok = np.all(np.isfinite(ys), axis=1)
     t, y = np.asarray(sol.ts)[ok], ys[ok]
 
-    def at(y_):
-        q, qd, _, _ = split_state(m, y_)
-        return absolute(m, q, qd)[1], deformations(m, q, qd)[0]
+    asm = assemble(m)
 
-    omega, x = jax.vmap(at)(jnp.asarray(y[:, : 2 * m.n_dofs + 2]))
+    def at(y_):
+        _, omega_, x_, _ = kinematics(asm, y_)
+        return omega_, x_
+
+    omega, x = jax.vmap(at)(jnp.asarray(y))
     names, slip, torque = friction_histories(scenario, t, y)
     pressure = np.asarray(jax.vmap(scenario.shift.pressure)(jnp.asarray(t)))
     _, a = vehicle_acceleration(scenario, t, y)

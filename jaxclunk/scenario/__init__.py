@@ -51,5 +51,6 @@ from .tolerances import (
     tolerance_bands as tolerance_bands,
 )
 from .shift import ShiftControl as ShiftControl
+from .start import Start as Start
 from .upshift import power_on_upshift as power_on_upshift
 from .judder_rig import judder_rig as judder_rig

@@ -11,6 +11,7 @@ from .excitations import BrakeProfile, Hill, ThrottleProfile, TurbineDrag
 from .parameters import (
     set_parameters,
 )
+from .preset_names import CREST
 from .scenario import Scenario, preset_scenario
 
 #: Default backlash smoothing width ε [m], from the ε study on the D = 2 crest against the
@@ -38,6 +39,7 @@ def hill_crest(
     again; with arrays every scenario of this structure runs one compiled program."""
     return preset_scenario(
         at_second_gear() if model is None else model,
+        vocabulary=CREST,
         throttle=ThrottleProfile(),
         brake=BrakeProfile(),
         hill=Hill(),

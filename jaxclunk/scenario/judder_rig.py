@@ -30,7 +30,7 @@ slip steady by balancing the loads instead of letting the shift run on:
   slip v_f = w artanh(T_fwd/(C_f μ(v_f))), which the initial speeds include;
 * no firing harmonics (they would force the mode), a level road, no brake.
 
-The initial state (`jaxclunk.metrics.judder.rig_initial_state`) is that equilibrium: the speeds of the three free
+The initial state (the scenario's `Start` rule: `jaxclunk.solve.start.quasi_static_state`) is that equilibrium: the speeds of the three free
 motions giving slips (v₀ at the direct clutch, v_f at the forward clutch) and the turbine
 at `turbine_speed`; the quasi-static twist of every shaft and mesh under the balanced
 loads, with the turbine's low-pass mean speed equal to its speed (no drag torque); plus an
@@ -68,6 +68,8 @@ from ..model.gearbox import four_speed
 from .excitations import EngineMap, FiringHarmonics, PiecewiseLinear, TurbineDrag
 from .scenario import Scenario, preset_scenario
 from .shift import ShiftControl
+from .preset_names import GEARBOX
+from .start import Start
 from .upshift import DEFAULT_FRICTION_WIDTH, LINE_PRESSURE
 
 #: Friction of the rig's clutches (tests/test_judder.py's gearbox example): μ_s 0.13,
@@ -147,7 +149,9 @@ def judder_rig(model=None, *, friction: FrictionCoefficient = RIG_FRICTION, slip
     the direct clutch slipping steadily at `slip_speed` v₀ [rad/s] under `pressure` [Pa],
     the turbine at `turbine_speed` [rad/s], turbine drag `turbine_drag` D [N m s/rad],
     friction smoothing `width` w [rad/s], horizon [0, `t1`] s. Returns (scenario,
-    `RigOperatingPoint`); start it from `jaxclunk.metrics.judder.rig_initial_state`."""
+    `RigOperatingPoint`); its `Start` rule holds the operating point's speeds, so
+    `simulate` starts it at its equilibrium (`jaxclunk.metrics.judder.with_hub_kick` adds the
+    perturbation)."""
 
     model = four_speed(friction=friction) if model is None else model
     names = [model.elements[i].name for i in model.friction_elements]
@@ -209,6 +213,8 @@ def judder_rig(model=None, *, friction: FrictionCoefficient = RIG_FRICTION, slip
         t1=t1,
         epsilon=epsilon,
         shift=shift,
+        start=Start(speeds=speeds, flank="load"),
+        vocabulary=GEARBOX,
     )
     op = RigOperatingPoint(
         slip_speed=v0, pressure=float(pressure), clutch_torque=T_c, turbine_speed=float(turbine_speed),

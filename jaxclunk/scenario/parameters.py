@@ -6,9 +6,15 @@ vocabulary: `get_parameter(s, "lash_transmission")`, `set_parameter(s, "turbine_
 `inertia.turbine`. Setting a parameter validates the scenario again, so a bad value is
 named before anything is traced or solved.
 
-Shift parameters (`SHIFT_PARAMETERS`, for `jaxclunk.scenario.upshift.power_on_upshift` on
-the `four_speed` gearbox) are composite: one number that sets several leaves, or one knot
-of a pressure profile (`Composite`):
+A preset declares its own named parameters in its scenarios' vocabulary
+(`jaxclunk.scenario.vocabulary`): the 10-DOF preset's lashes `lash_transmission` and
+`lash_final_drive` (`jaxclunk.scenario.preset_names`), the upshift's composite shift
+parameters (`jaxclunk.scenario.upshift_parameters`). This module knows no preset: it
+resolves the generic names (`PARAMETERS`, parts every `Scenario` has), the scenario's
+vocabulary, and the dotted names of any driveline's elements and inertias.
+
+Composite parameters (`COMPOSITES`: one number that sets several leaves, `Composite`) of
+the parts a driveline may have:
 
 - `friction_slope` dμ/dv [s/rad]: the slope of the friction coefficient of every clutch
   and band at once. `four_speed` gives every friction element one `FrictionCoefficient`
@@ -17,20 +23,9 @@ of a pressure profile (`Composite`):
   Reading it where the elements' slopes differ is refused (name them one by one).
 - `lash_planetary` δ [m], `mesh_damping_planetary` c [N s/m], `mesh_stiffness_planetary`
   k [N/m]: all four meshes of the Ravigneaux set at once (per mesh: `element.ring_mesh.lash` ...).
-- `direct_clutch_transfer_pressure` [Pa]: the direct clutch's pressure at the end of the
-  torque phase (knot 3 of its profile), `direct_clutch_lockup_pressure` [Pa] at the end of
-  the inertia phase (knot 4), `direct_clutch_ramp_rate` [Pa/s] the inertia phase's apply
-  ramp, (lockup − transfer)/inertia phase: setting it moves the lock-up knot, from the
-  transfer pressure (applied after the knot values when both are set at once);
-- `torque_reduction` r [-]: the engine torque reduction held through the inertia phase
-  (both interior knots of its profile);
 - `friction_width` w [rad/s]: the smoothed friction law's width (numerical, no band);
-- `shift_time` t_a [s], `torque_phase` and `inertia_phase` [s]: the upshift's timeline, each
-  moving the knots of the band's and the direct clutch's pressures and of the torque
-  reduction that follow it (a longer torque phase delays the inertia phase as a whole).
 
-On a scenario without a shift (the crest), or whose profiles are not the upshift's knot
-layout, each of them raises a one-line ValueError saying it does not apply.
+Each refuses, in one line, a scenario it does not apply to.
 """
 
 from __future__ import annotations
@@ -43,20 +38,13 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._jax.validation import check_bounds, is_concrete
-from ..model.presets import MESHES
 from .scenario import Scenario, revalidate
 
 
 # --- named parameters ------------------------------------------------------------------
-def _mesh(short: str) -> Callable:
-    name = MESHES[short]
-    return lambda s: s.model.elements[s.model.element_index(name)]
-
-
-#: Named scalar parameters: name → (accessor, unit, description, positive?).
+#: Named scalar parameters of the parts every scenario has: name → (accessor, unit,
+#: description). A preset's own are in its scenarios' vocabulary.
 PARAMETERS: dict[str, tuple[Callable, str, str]] = {
-    "lash_transmission": (lambda s: _mesh("transmission")(s).lash, "m", "transmission mesh clearance δ"),
-    "lash_final_drive": (lambda s: _mesh("final_drive")(s).lash, "m", "final-drive clearance δ"),
     "turbine_drag": (lambda s: s.turbine_drag.drag, "N m s/rad", "turbine dynamic drag D"),
     "turbine_time_constant": (lambda s: s.turbine_drag.time_constant, "s", "mean-speed low-pass τ"),
     "epsilon": (lambda s: s.epsilon, "m", "backlash smoothing width ε"),
@@ -135,35 +123,9 @@ class Composite:
         return eqx.tree_at(self.nodes, s, tuple(value for _ in leaves))
 
 
-#: The knot layout of `power_on_upshift`'s direct clutch: 0, shift, end of the torque phase,
-#: end of the inertia phase, line pressure.
-_DIRECT_KNOTS = 5
-_TRANSFER, _LOCKUP = 2, 3
-
-
-def _shift_required(what):
-    def check(s):
-        if getattr(s, "shift", None) is None:
-            raise ValueError("does not apply to this scenario: it has no shift control (an upshift parameter)")
-    return check
-
-
-def _direct_profile(s):
-    return s.shift.pressures[s.shift.elements.index("direct_clutch")]
-
-
-def _check_direct(s):
-    _shift_required("a direct-clutch pressure parameter")(s)
-    if "direct_clutch" not in s.shift.elements or np.shape(_direct_profile(s).times)[-1] != _DIRECT_KNOTS:
-        raise ValueError("does not apply to this scenario: it needs the "
-                         f"direct clutch's {_DIRECT_KNOTS}-knot profile of power_on_upshift")
-
-
-def _check_reduction(s):
-    _shift_required("torque_reduction")(s)
-    if np.shape(s.shift.torque_reduction.times)[-1] != 5:
-        raise ValueError("does not apply to this scenario: it needs power_on_upshift's 5-knot "
-                         "torque reduction profile")
+def _shift_required(s):
+    if getattr(s, "shift", None) is None:
+        raise ValueError("does not apply to this scenario: it has no shift control (a shift parameter)")
 
 
 def _friction_elements(s):
@@ -188,75 +150,9 @@ def _check_planetary(name):
     return check
 
 
-def _ramp_get(s):
-    p = _direct_profile(s)
-    t, v = p.times, p.values
-    return (v[..., _LOCKUP] - v[..., _TRANSFER]) / (t[..., _LOCKUP] - t[..., _TRANSFER])
-
-
-def _ramp_put(s, rate):
-    p = _direct_profile(s)
-    t, v = p.times, p.values
-    lockup = v[..., _TRANSFER] + rate * (t[..., _LOCKUP] - t[..., _TRANSFER])
-    return SHIFT_PARAMETERS["direct_clutch_lockup_pressure"].put(s, lockup)
-
-
-#: The knots each timing of `power_on_upshift` moves, by profile (indices into its knots):
-#: the start of the shift t_a moves every knot after t = 0, the torque phase's length the
-#: knots from its end t_b on, the inertia phase's length those from its end t_c on.
-_TIMING_KNOTS = {
-    "shift_time": {"intermediate_band": (1, 2), "direct_clutch": (1, 2, 3, 4), "reduction": (1, 2, 3, 4)},
-    "torque_phase": {"intermediate_band": (2,), "direct_clutch": (2, 3, 4), "reduction": (1, 2, 3, 4)},
-    "inertia_phase": {"direct_clutch": (3, 4), "reduction": (3, 4)},
-}
-#: The knot layout `power_on_upshift` builds: knots per profile.
-_LAYOUT = {"intermediate_band": 3, "direct_clutch": 5, "reduction": 5}
-
-
-def _check_timing(s):
-    _shift_required("a shift timing")(s)
-    knots = {n: np.shape(p.times)[-1] for n, p in zip(s.shift.elements, s.shift.pressures)}
-    knots["reduction"] = np.shape(s.shift.torque_reduction.times)[-1]
-    if any(knots.get(n) != k for n, k in _LAYOUT.items()):
-        raise ValueError("does not apply to this scenario: it needs power_on_upshift's knot layout (band 3, direct "
-                         f"clutch 5, torque reduction 5 knots), got {knots}")
-
-
-def _timing_get(name):
-    def get(s):
-        t = _direct_profile(s).times
-        if name == "shift_time":
-            return t[..., 1]
-        if name == "torque_phase":
-            return t[..., 2] - t[..., 1]
-        return t[..., 3] - t[..., 2]
-    return get
-
-
-def _timing_put(name):
-    def put(s, value):
-        delta = value - _timing_get(name)(s)
-        profiles = {n: p for n, p in zip(s.shift.elements, s.shift.pressures)}
-        for profile_name, idx in _TIMING_KNOTS[name].items():
-            if profile_name == "reduction":
-                where = lambda s_: s_.shift.torque_reduction.times  # noqa: E731
-                times = s.shift.torque_reduction.times
-            else:
-                j = s.shift.elements.index(profile_name)
-                where = lambda s_, j=j: s_.shift.pressures[j].times  # noqa: E731
-                times = profiles[profile_name].times
-            times = jnp.asarray(times, dtype=float)
-            shape = jnp.broadcast_shapes(times.shape, jnp.shape(delta) + times.shape[-1:])
-            new = jnp.broadcast_to(times, shape)
-            for k in idx:
-                new = new.at[..., k].add(delta)
-            s = eqx.tree_at(where, s, new)
-        return s
-    return put
-
-
-#: The composite parameters of a shift (module docstring): name → `Composite`.
-SHIFT_PARAMETERS: dict[str, Composite] = {
+#: Composite parameters of the parts a driveline may have (friction elements, planetary meshes,
+#: a shift control): name → `Composite`; each refuses a scenario it does not apply to.
+COMPOSITES: dict[str, Composite] = {
     "friction_slope": Composite(lambda s: tuple(e.friction.slope for e in _friction_elements(s)), "s/rad",
                                 "friction slope dμ/dv of every clutch and band", check=_check_friction),
     "lash_planetary": Composite(lambda s: tuple(e.lash for e in _planetary(s)), "m",
@@ -267,28 +163,10 @@ SHIFT_PARAMETERS: dict[str, Composite] = {
     "mesh_stiffness_planetary": Composite(lambda s: tuple(e.stiffness for e in _planetary(s)), "N/m",
                                           "stiffness of every planetary mesh",
                                           check=_check_planetary("mesh_stiffness_planetary")),
-    "direct_clutch_transfer_pressure": Composite(lambda s: (_direct_profile(s).values,), "Pa",
-                                                 "direct clutch pressure at the end of the torque phase",
-                                                 knots=(_TRANSFER,), check=_check_direct),
-    "direct_clutch_lockup_pressure": Composite(lambda s: (_direct_profile(s).values,), "Pa",
-                                               "direct clutch pressure at the end of the inertia phase",
-                                               knots=(_LOCKUP,), check=_check_direct),
-    "direct_clutch_ramp_rate": Composite(lambda s: (_direct_profile(s).values,), "Pa/s",
-                                         "direct clutch apply ramp of the inertia phase", check=_check_direct,
-                                         get=_ramp_get, put=_ramp_put, late=True),
-    "torque_reduction": Composite(lambda s: (s.shift.torque_reduction.values,), "-",
-                                  "engine torque reduction of the inertia phase", knots=(2, 3),
-                                  check=_check_reduction),
     "friction_width": Composite(lambda s: (s.shift.width,), "rad/s", "smoothing width of the friction law",
-                                check=_shift_required("friction_width")),
-    "shift_time": Composite(lambda s: (_direct_profile(s).times,), "s", "start of the torque phase t_a",
-                            check=_check_timing, get=_timing_get("shift_time"), put=_timing_put("shift_time")),
-    "torque_phase": Composite(lambda s: (_direct_profile(s).times,), "s", "length of the torque phase",
-                              check=_check_timing, get=_timing_get("torque_phase"), put=_timing_put("torque_phase")),
-    "inertia_phase": Composite(lambda s: (_direct_profile(s).times,), "s", "length of the inertia phase",
-                               check=_check_timing, get=_timing_get("inertia_phase"),
-                               put=_timing_put("inertia_phase")),
+                                check=_shift_required),
 }
+
 
 #: Fields of a friction element's `FrictionCoefficient` addressable as `element.<name>.friction.<field>`.
 FRICTION_FIELDS = ("static", "kinetic", "stribeck_speed", "slope")
@@ -330,9 +208,19 @@ def _dotted(scenario: Scenario, name: str) -> Callable | None:
     return None
 
 
+def named_parameters(scenario: Scenario) -> list[str]:
+    """The named parameters of `scenario`, in one order: its preset's scalar ones (the
+    vocabulary's), the generic `PARAMETERS`, then the composite ones, generic and the
+    preset's (every name; reading one may still refuse where it does not apply)."""
+    vocabulary = scenario.vocabulary.parameters
+    return ([n for n, p in vocabulary if not isinstance(p, Composite)] + list(PARAMETERS) + list(COMPOSITES)
+            + [n for n, p in vocabulary if isinstance(p, Composite)])
+
+
 def parameter_names(scenario: Scenario) -> list[str]:
     """Every name `set_parameter` accepts for `scenario` (named + dotted)."""
-    names = list(PARAMETERS) + [n for n, c in SHIFT_PARAMETERS.items() if _applies(c, scenario)]
+    names = [n for n in named_parameters(scenario)
+             if not isinstance(named_parameter(scenario, n), Composite) or _applies(named_parameter(scenario, n), scenario)]
     for i in scenario.model.friction_elements:
         names += [f"element.{scenario.model.elements[i].name}.friction.{f}" for f in FRICTION_FIELDS]
     for e in scenario.model.elements:
@@ -349,10 +237,9 @@ def parameter_unit(scenario: Scenario, name: str) -> str:
     stiffness and damping per its deformation (N m/rad, N m s/rad for a shaft; N/m, N s/m
     along a mesh's line of action), its base radius and lash in m, a ratio and a release level
     (a fraction of the tap level) "-", an inertia kg m^2."""
-    if name in PARAMETERS:
-        return PARAMETERS[name][1]
-    if name in SHIFT_PARAMETERS:
-        return SHIFT_PARAMETERS[name].unit
+    named = named_parameter(scenario, name)
+    if named is not None:
+        return named.unit if isinstance(named, Composite) else named[1]
     accessor(scenario, name)  # an unknown name raises with the valid list
     if name.startswith(RELEASE_LEVEL):
         return "-"
@@ -379,11 +266,21 @@ def _applies(composite: Composite, scenario: Scenario) -> bool:
     return True
 
 
-def accessor(scenario: Scenario, name: str) -> Callable:
+def named_parameter(scenario: Scenario, name: str):
+    """The (accessor, unit, description) triple or `Composite` of a named parameter: a
+    generic one (`PARAMETERS`, `COMPOSITES`) or one of the scenario's vocabulary; None for
+    another name."""
     if name in PARAMETERS:
-        return PARAMETERS[name][0]
-    if name in SHIFT_PARAMETERS:
-        return SHIFT_PARAMETERS[name]
+        return PARAMETERS[name]
+    if name in COMPOSITES:
+        return COMPOSITES[name]
+    return scenario.vocabulary.parameter(name)
+
+
+def accessor(scenario: Scenario, name: str) -> Callable:
+    named = named_parameter(scenario, name)
+    if named is not None:
+        return named if isinstance(named, Composite) else named[0]
     acc = _dotted(scenario, name)
     if acc is None:
         valid = ", ".join(parameter_names(scenario))

@@ -15,6 +15,8 @@ from jaxtyping import ArrayLike
 from .._jax.validation import check_nonnegative, check_positive, is_concrete
 from ..model.assembly import Model
 from .shift import ShiftControl
+from .start import Start
+from .vocabulary import Vocabulary
 from .excitations import BrakeProfile, EngineMap, FiringHarmonics, Hill, PiecewiseLinear, ThrottleProfile, TurbineDrag
 
 
@@ -29,7 +31,11 @@ class Scenario(eqx.Module):
     (constant, opposing motion); `initial_speed` v₀ [m/s]; `initial_position` x₀ [m];
     `t0`, `t1` [s]; `epsilon` ε [m], the smoothing width of the backlash law; `shift`
     (`jaxclunk.scenario.shift.ShiftControl`, for a model with clutches and bands): their
-    apply pressures and the engine torque reduction.
+    apply pressures and the engine torque reduction; `start`
+    (`jaxclunk.scenario.start.Start`, default None: the held gear's rigid-body speeds at v₀
+    and the flank rule of the manoeuvre): how the initial state is found; `vocabulary`
+    (static, `jaxclunk.scenario.vocabulary.Vocabulary`): the names its preset declares
+    (mesh labels, named parameters, metric classes), empty for a driveline of one's own.
     """
 
     model: Model
@@ -50,6 +56,8 @@ class Scenario(eqx.Module):
     brake_nodes: tuple[str, ...] = eqx.field(static=True)
     wheel_node: str = eqx.field(static=True)
     shift: ShiftControl | None = None
+    start: Start | None = None
+    vocabulary: Vocabulary = eqx.field(static=True, default=Vocabulary())
 
     def __check_init__(self):
         check_positive("scenario: rolling_radius", self.rolling_radius)
@@ -63,6 +71,8 @@ class Scenario(eqx.Module):
                 raise ValueError(f"scenario: horizon t1 = {self.t1} must be finite and after t0 = {self.t0}")
         for node in (self.engine_node, *self.brake_nodes, self.wheel_node):
             self.model.dof_index(node)
+        if self.start is not None:
+            self.start.check_model(self.model.n_dofs)
         if self.shift is not None:
             self.shift.check_model(self.model)
         elif self.model.friction_elements:
@@ -140,6 +150,8 @@ def revalidate(scenario: Scenario) -> Scenario:
              "hill": scenario.hill, "turbine_drag": scenario.turbine_drag}
     if scenario.shift is not None:
         parts["shift"] = scenario.shift
+    if scenario.start is not None:
+        parts["start"] = scenario.start
     for part_name, part in parts.items():
         if hasattr(part, "__check_init__"):
             part.__check_init__()

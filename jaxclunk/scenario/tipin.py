@@ -32,6 +32,7 @@ from ..model.assembly import Model
 from ..model.presets import at_second_gear
 from .crest import DEFAULT_EPSILON
 from .excitations import ThrottleProfile, TurbineDrag
+from .preset_names import SECOND_GEAR
 from .scenario import Scenario, preset_scenario
 
 #: Defaults of the tip-in (module docstring).
@@ -89,6 +90,7 @@ def tip_in(
         raise ValueError(f"tip_in: ramp_time = {ramp_time:g} s must be before the horizon t1 = {t1:g} s")
     return preset_scenario(
         at_second_gear() if model is None else model,
+        vocabulary=SECOND_GEAR,
         throttle=ThrottleProfile(initial=0.0, final=throttle_final, tip_out_time=ramp_time,
                                  tip_out_duration=ramp_duration),
         turbine_drag=TurbineDrag(drag=turbine_drag),

@@ -113,7 +113,7 @@ TOLERANCE_BANDS: dict[str, Band] = {
                             relative=0.20),
     "rolling_radius": Band("tread wear and inflation pressure move the rolling radius by ± 6 mm: ± 2 %",
                            relative=0.02),
-    # the 2->3 upshift of the four-speed gearbox (`power_on_upshift`, SHIFT_PARAMETERS)
+    # the 2->3 upshift of the four-speed gearbox (`power_on_upshift`: `jaxclunk.scenario.upshift_parameters`)
     "direct_clutch_transfer_pressure": Band(_PRESSURE + ": ± 0.2 bar", absolute=0.2e5),
     "direct_clutch_lockup_pressure": Band(_PRESSURE + ": ± 0.2 bar", absolute=0.2e5),
     "direct_clutch_ramp_rate": Band(_PRESSURE + ": ± 0.2 bar at the lock-up knot over the 0.3 s inertia phase, "

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from ..model.gearbox import GEARS, four_speed
 from .excitations import BrakeProfile, PiecewiseLinear, ThrottleProfile, TurbineDrag
+from .preset_names import UPSHIFT
 from .scenario import Scenario, preset_scenario
 from .shift import ShiftControl
 
@@ -67,6 +68,7 @@ def power_on_upshift(model=None, *, throttle: float = 20.0, initial_speed: float
                          locked_at_start=GEARS["2"])
     return preset_scenario(
         model,
+        vocabulary=UPSHIFT,
         throttle=ThrottleProfile(initial=throttle, final=throttle, tip_out_time=0.0, tip_out_duration=1.0),
         brake=BrakeProfile(tap_level=0.0, hold_level=0.0, tap_time=t1 + 1.0, release_time=t1 + 1.2),
         turbine_drag=TurbineDrag(drag=turbine_drag),

@@ -17,15 +17,16 @@ from .stage_matrix import (
     SecondOrderStageMatrix as SecondOrderStageMatrix,
 )
 from .rosenbrock import AbstractRosenbrock as AbstractRosenbrock, Rodas4 as Rodas4, Rodas5P as Rodas5P
+from .state import State as State, unflatten as unflatten
 from .dynamics import (
-    split_state as split_state,
     absolute as absolute,
     deformations as deformations,
-    rigid_twist_basis as rigid_twist_basis,
-    external_torques as external_torques,
+    kinematics as kinematics,
     vector_field as vector_field,
-    quasi_static_state as quasi_static_state,
 )
+from .external import external_torques as external_torques
+from .jacobian import vector_field_jacobian as vector_field_jacobian
+from .start import quasi_static_state as quasi_static_state
 from .smoothed import (
     integrate as integrate,
     smoothed_problem as smoothed_problem,

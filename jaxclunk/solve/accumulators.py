@@ -1,9 +1,9 @@
 """Accumulators: states integrated alongside the mechanics, under the same error control.
 
-The solved state is y = [y_base, a]: the twist-coordinate state of
-`jaxclunk.solve.dynamics` followed by the accumulators a, whose rates
-ȧ = rates(scenario, t, y, ẏ_base, aux) depend on the whole state and on the vector
-field's output (aux = lash deformations x, ẋ, lash forces F and the accelerations). The
+The solved state is y = [y_base, a] (`jaxclunk.solve.state`): the twist-coordinate
+state of `jaxclunk.solve.dynamics` followed by the accumulators a, whose rates
+ȧ = rates(scenario, asm, t, y, ẏ_base, aux) depend on the assembled model, the whole
+state and the vector field's output (aux = lash deformations x, ẋ, lash forces F and the accelerations). The
 online clunk surrogates (`jaxclunk.metrics.surrogates.SurrogateRates`) and the energy
 balance's works and dissipations (`jaxclunk.metrics.energy`) are accumulators; the solves
 of this layer take any `AbstractAccumulator`.
@@ -28,9 +28,10 @@ class AbstractAccumulator(eqx.Module):
     atol: eqx.AbstractVar[Array]
 
     @abc.abstractmethod
-    def rates(self, scenario: Scenario, t, y, dy, aux) -> Array:
-        """ȧ at time t [s], from the whole state y, the base state's rate dy and the vector
-        field's `aux` (x, ẋ, F, accelerations)."""
+    def rates(self, scenario: Scenario, asm, t, y, dy, aux) -> Array:
+        """ȧ at time t [s], from the assembled model `asm`
+        (`jaxclunk.model.assembled`), the whole state y, the base state's rate dy and the
+        vector field's `aux` (x, ẋ, F, accelerations)."""
 
     def metrics(self, scenario: Scenario, y1) -> dict:
         """{name: value} from the final state y1 (base state, then the accumulators)."""
@@ -46,5 +47,5 @@ class NoAccumulators(AbstractAccumulator):
 
     atol: Array = eqx.field(default_factory=lambda: jnp.zeros(0))
 
-    def rates(self, scenario, t, y, dy, aux):
+    def rates(self, scenario, asm, t, y, dy, aux):
         return jnp.zeros(0, dtype=dy.dtype)

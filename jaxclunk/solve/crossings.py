@@ -53,10 +53,12 @@ from .._jax.exported import cached_program
 from ..model.contact import GAP, NEG_CONTACT, POS_CONTACT
 from ..scenario.scenario import Scenario
 from .accumulators import NoAccumulators
-from .dynamics import deformations, split_state
+from ..model.assembled import assemble
+from .dynamics import deformations
 from .options import SolverOptions, result_name
 from .reference import REFERENCE_OPTIONS, EventSolution, Transition, bucket_size, padded, sample_grid
 from .smoothed import lash_properties, mesh_names, smoothed_diffeqsolve, smoothed_problem
+from .state import base_size, dynamics_part, unflatten
 
 #: Parts of a step in which dx/dt is checked for a sign change (an extremum of x).
 PIECES = 4
@@ -120,13 +122,12 @@ def flank_crossings(x_of, t_start, t_end, half, contact_start=None, contact_end=
     return jnp.where(changed, roots, jnp.nan), contact[1:]
 
 
-def _lash_state(scenario: Scenario, y):
-    """[x, ẋ] of the lash elements (2 n_lash) from a state y (base state first)."""
-    m = scenario.model
-    q, qd, _, _ = split_state(m, y)
-    x, xd = deformations(m, q, qd)
-    idx = jnp.array(m.lash_elements)
-    return jnp.concatenate([x[idx], xd[idx]])
+def _lash_state(asm, y):
+    """[x, ẋ] of the lash elements (2 n_lash) from a state y (base state first), with
+    the assembled model `asm`."""
+    s = unflatten(asm.n_dofs, y)
+    x, xd = deformations(asm, s.q, s.qd)
+    return jnp.concatenate([asm.at_lash(x), asm.at_lash(xd)])
 
 
 def _as_in_diffeqsolve(solver, controller):
@@ -140,8 +141,9 @@ def _as_in_diffeqsolve(solver, controller):
                        tuple(getattr(controller, n) for n in names))
 
 
-def _base_state(t, y, scenario):
-    return y[: 2 * scenario.model.n_dofs + 2]
+def _base_state(t, y, args):
+    scenario, _ = args
+    return dynamics_part(scenario.model.n_dofs, y)
 
 
 def _geometric_modes(x, half):
@@ -158,7 +160,7 @@ def _solve_steps(scenario: Scenario, extra, options: SolverOptions):
     accepted steps)."""
     saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(t0=True, steps=True, fn=_base_state), diffrax.SubSaveAt(t1=True)])
     sol = smoothed_diffeqsolve(scenario, extra, options, saveat)
-    x0 = _lash_state(scenario, sol.ys[0][0])[: len(scenario.model.lash_elements)]
+    x0 = _lash_state(assemble(scenario.model), sol.ys[0][0])[: len(scenario.model.lash_elements)]
     modes0 = _geometric_modes(x0, 0.5 * lash_properties(scenario)[0])
     return (sol.ts[0], sol.ys[0], modes0, extra.metrics(scenario, sol.ys[1][0]), sol.result._value,
             sol.stats["num_steps"], sol.stats["num_accepted_steps"])
@@ -176,21 +178,22 @@ def _retake_steps(scenario: Scenario, options: SolverOptions, t_start, t_end, y_
     step's base components do not depend on them (its stage matrix is block-triangular,
     `jaxclunk.solve.stage_matrix`); an implicit Runge–Kutta step's Newton iterations stop on a
     test that includes them, so its re-taken step agrees to within that test."""
-    term, solver, controller, _ = smoothed_problem(scenario, NoAccumulators(), options)
+    term, solver, controller, _, args = smoothed_problem(scenario, NoAccumulators(), options)
+    asm = args[1]
     solver = _as_in_diffeqsolve(solver, controller)
     n_lash = len(scenario.model.lash_elements)
-    half = 0.5 * lash_properties(scenario)[0]
+    half = 0.5 * lash_properties(scenario, asm)[0]
 
     def retake(t0, t1, y0):
-        state = solver.init(term, t0, t1, y0, scenario)
-        y1, _, info, _, _ = solver.step(term, t0, t1, y0, scenario, state, False)
+        state = solver.init(term, t0, t1, y0, args)
+        y1, _, info, _, _ = solver.step(term, t0, t1, y0, args, state, False)
         return y1, info
 
     y1, info = jax.vmap(retake)(t_start, t_end, y_start)
     scale = controller.atol + controller.rtol * jnp.abs(y_end)
     mismatch = jnp.max(jnp.abs(y1 - y_end) / scale, axis=1)
     # the dense output is linear in its data: project it onto [x, ẋ]
-    P = jax.jacfwd(lambda y: _lash_state(scenario, y))(y_start[0])
+    P = jax.jacfwd(lambda y: _lash_state(asm, y))(y_start[0])
     lash_info = jax.tree.map(lambda a: a @ P.T, info)
 
     def interpolant(data, t0, t1):
@@ -261,7 +264,7 @@ def crossing_solve(
     extra = NoAccumulators() if extra is None else extra
     m = scenario.model
     names = mesh_names(scenario)
-    n_base = 2 * m.n_dofs + 2
+    n_base = base_size(m.n_dofs)
     t0, t1 = float(scenario.t0), float(scenario.t1)
     grid = sample_grid(t0, t1, sample_dt)
 

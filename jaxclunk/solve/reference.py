@@ -20,7 +20,6 @@ one definition (`jaxclunk.metrics`).
 
 from __future__ import annotations
 
-import dataclasses
 
 import diffrax
 import equinox as eqx
@@ -31,10 +30,13 @@ import optimistix as optx
 from ..model import contact
 from ..model.contact import GAP, NEG_CLIPPED, NEG_CONTACT, POS_CLIPPED, POS_CONTACT
 from ..scenario.scenario import Scenario
-from .dynamics import (deformations, friction_slips, lash_parameters, quasi_static_state, split_state,
-                       vector_field)
+from ..model.assembled import AssembledModel, assemble
+from .dynamics import deformations, friction_slips, vector_field
 from .options import SolverOptions, result_code, result_name
 from .smoothed import mesh_names, smoothed_lash_force
+from .start import quasi_static_state
+from .events import EventSolution, FrictionHistory, Transition, bucket_size, padded, sample_grid
+from .state import dynamics_part, unflatten, with_accumulators
 
 #: Default options of the event-driven solves: Kvaerno5, at tolerances 100x tighter than
 #: `SolverOptions()`.
@@ -45,99 +47,17 @@ from .smoothed import mesh_names, smoothed_lash_force
 REFERENCE_OPTIONS = SolverOptions(solver="kvaerno5").scaled(1e-2)
 
 
-@dataclasses.dataclass
-class Transition:
-    """One contact change: `t` [s], `mesh`, `before`/`after` modes, `velocity` ẋ [m/s]."""
-
-    t: float
-    mesh: str
-    before: int
-    after: int
-    velocity: float
-
-    @property
-    def is_onset(self) -> bool:
-        return self.before == GAP and self.after != GAP
-
-    @property
-    def is_separation(self) -> bool:
-        return self.after == GAP
-
-
-@dataclasses.dataclass
-class FrictionHistory:
-    """The exact friction law along an event-driven solve: element `names`, their `modes`
-    at each dense sample (n_samples, n_friction) and every mode change (`transitions`, a
-    `Transition` with the element's name and its slip speed [rad/s])."""
-
-    names: tuple
-    modes: np.ndarray
-    transitions: list
-
-
-@dataclasses.dataclass
-class EventSolution:
-    """Result of an event-driven solve: dense samples `ts`, `ys` (base state), the
-    contact `modes` at each sample (n_samples, n_lash), every `transitions`, the diffrax
-    `result` name of the last segment, `n_segments`, `n_steps`, and `law`."""
-
-    ts: np.ndarray
-    ys: np.ndarray
-    modes: np.ndarray
-    transitions: list
-    mode_time: dict  # mesh -> {mode: total time [s]}
-    result: str
-    n_segments: int
-    n_steps: int
-    law: str
-    mesh_names: tuple
-    root_find_failures: int = 0
-    surrogates: dict | None = None  # online metrics accumulated in the same solve (`jaxclunk.solve.crossings`)
-    info: dict = dataclasses.field(default_factory=dict)  # method-specific diagnostics
-    friction: FrictionHistory | None = None  # the exact friction law's modes and transitions
-
-    @property
-    def ok(self) -> bool:
-        return self.result == "successful"
-
-
-def sample_grid(t0: float, t1: float, sample_dt: float) -> np.ndarray:
-    """The dense sample times [s]: t0, t0 + sample_dt, ... up to and including t1."""
-    return np.arange(t0, t1 + 0.5 * sample_dt, sample_dt).clip(t0, t1)
-
-
-def bucket_size(n: int) -> int:
-    """The smallest size ≥ n of the form {4, 5, 6, 7}·2ᵏ (≥ 64). Array lengths are shapes
-    of a compiled program: padded to these, lengths of one bucket run one program (few
-    compiled shapes, at most 25 % padding)."""
-    size = 64
-    while size < n:
-        size *= 2
-    for quarter in (4, 5, 6, 7):
-        if quarter * size // 8 >= n:
-            return max(64, quarter * size // 8)
-    return size
-
-
-def padded(a: np.ndarray, size: int | None = None) -> np.ndarray:
-    """`a` with its last row repeated up to `size` rows (default `bucket_size(len(a))`):
-    padded sample times (4601 and 5001 samples: both 5120) run one compiled segment; the
-    padding is sampled at the last time, and only by a segment that reaches it."""
-    size = bucket_size(len(a)) if size is None else size
-    return np.concatenate([a, np.repeat(a[-1:], size - a.shape[0], axis=0)])
-
-
-def mode_lash_force(scenario: Scenario, law: str, modes):
+def mode_lash_force(scenario: Scenario, asm: AssembledModel, law: str, modes):
     """The lash law in `modes` (the lash elements' entries lead; a friction element's follow)."""
     if law == "exact":
-        k, c, lash = lash_parameters(scenario.model)
-        modes = modes[..., : len(scenario.model.lash_elements)]
+        k, c, lash = asm.lash_stiffness, asm.lash_damping, asm.lash
+        modes = modes[..., : len(asm.lash_elements)]
 
         def force(x, xd):
             return contact.exact_lash_force(x, xd, k, c, lash, modes)
 
         return force
-    return smoothed_lash_force(scenario)
+    return smoothed_lash_force(scenario, asm)
 
 
 def friction_modes(scenario: Scenario, law: str, modes):
@@ -154,10 +74,10 @@ FRICTION_GUARD_SCALE = 1e-6
 
 
 @eqx.filter_jit  # traced once per program: every event function of a segment calls it
-def _guards(scenario: Scenario, law: str, y, modes, t):
+def _guards(scenario: Scenario, asm: AssembledModel, law: str, y, modes, t):
     m = scenario.model
-    q, qd, _, _ = split_state(m, y)
-    x, xd = deformations(m, q, qd)
+    s = unflatten(asm.n_dofs, y)
+    x, xd = deformations(asm, s.q, s.qd)
     out = []
     for j, i in enumerate(m.lash_elements):
         e = m.elements[i]
@@ -173,11 +93,11 @@ def _guards(scenario: Scenario, law: str, y, modes, t):
         out.extend(g)
     fm = friction_modes(scenario, law, modes)
     if fm is not None:
-        out.extend(_friction_guards(scenario, law, t, y, modes))
+        out.extend(_friction_guards(scenario, asm, law, t, y, modes))
     return out
 
 
-def _friction_guards(scenario, law, t, y, modes):
+def _friction_guards(scenario, asm, law, t, y, modes):
     """Two guards per friction element, positive while its exact mode holds: slipping,
     (±v, 1) until the slip speed reaches 0; stuck, (μ_s C − λ, μ_s C + λ) until the torque λ
     it must carry (with every other element force in its mode) exceeds its static capacity
@@ -186,7 +106,8 @@ def _friction_guards(scenario, law, t, y, modes):
 
     m = scenario.model
     fm = friction_modes(scenario, law, modes)
-    _, aux = vector_field(scenario, t, y[: 2 * m.n_dofs + 2], mode_lash_force(scenario, law, modes), fm)
+    _, aux = vector_field(scenario, t, dynamics_part(asm.n_dofs, y), mode_lash_force(scenario, asm, law, modes), fm,
+                          assembled=asm)
     _, xd, F, _ = aux
     p = scenario.shift.pressure(t)
     out = []
@@ -213,28 +134,28 @@ def _next_mode(law: str, mode: int, guard: int) -> int:
 
 
 @eqx.filter_jit  # traced once per program, not at every stage of every step (as in solve/smoothed.py)
-def _exact_field(scenario: Scenario, law: str, modes, extra, t, y):
+def _exact_field(scenario: Scenario, asm: AssembledModel, law: str, modes, extra, t, y):
     """d/dt of [base state, accumulators of `extra`] under the contact law `law` in the
-    flank modes `modes`."""
-    n_base = 2 * scenario.model.n_dofs + 2
-    dy, aux = vector_field(scenario, t, y[:n_base], mode_lash_force(scenario, law, modes),
-                           friction_modes(scenario, law, modes))
-    return dy if extra is None else jnp.concatenate([dy, extra.rates(scenario, t, y, dy, aux)])
+    flank modes `modes`, with the assembled model `asm`."""
+    dy, aux = vector_field(scenario, t, dynamics_part(asm.n_dofs, y), mode_lash_force(scenario, asm, law, modes),
+                           friction_modes(scenario, law, modes), assembled=asm)
+    return dy if extra is None else with_accumulators(dy, extra.rates(scenario, asm, t, y, dy, aux))
 
 
 @eqx.filter_jit
 def _segment(scenario: Scenario, law: str, options: SolverOptions, modes, t_start, y_start, grid, order, extra=None):
     m = scenario.model
+    asm = assemble(m)
     n_guards = 2 * len(m.lash_elements) + (2 * len(m.friction_elements) if law == "exact" else 0)
 
     def field(t, y, args):
-        sc, md = args
-        return _exact_field(sc, law, md, extra, t, y)
+        sc, md, a = args
+        return _exact_field(sc, a, law, md, extra, t, y)
 
     def make_cond(k):
         def cond(t, y, args, **kwargs):
-            sc, md = args
-            return jnp.stack(_guards(sc, law, y, md, t))[order[k]]
+            sc, md, a = args
+            return jnp.stack(_guards(sc, a, law, y, md, t))[order[k]]
 
         return cond
 
@@ -252,7 +173,7 @@ def _segment(scenario: Scenario, law: str, options: SolverOptions, modes, t_star
         t1=scenario.t1,
         dt0=None,  # the controller's first step: options.dt0
         y0=y_start,
-        args=(scenario, modes),
+        args=(scenario, modes, asm),
         saveat=diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts), diffrax.SubSaveAt(t1=True)]),
         stepsize_controller=options.controller(options.atol_vector(m.n_dofs, None if extra is None else extra.atol)),
         max_steps=options.max_steps,
@@ -261,14 +182,15 @@ def _segment(scenario: Scenario, law: str, options: SolverOptions, modes, t_star
     )
     y_end = sol.ys[1][0]
     fired = order[jnp.argmax(jnp.stack([jnp.asarray(v) for v in sol.event_mask]))]
-    guards = jnp.stack(_guards(scenario, law, y_end, modes, sol.ts[1][0]))
+    guards = jnp.stack(_guards(scenario, asm, law, y_end, modes, sol.ts[1][0]))
     return sol.ts[1][0], sol.ys[0], y_end, fired, guards, sol.result._value, sol.stats["num_steps"]
 
 
 def _initial_modes(scenario: Scenario, law: str, y0):
     m = scenario.model
-    q, qd, _, _ = split_state(m, y0)
-    x, xd = deformations(m, q, qd)
+    asm = assemble(m)
+    s = unflatten(asm.n_dofs, y0)
+    x, xd = deformations(asm, s.q, s.qd)
     modes = []
     for i in m.lash_elements:
         e = m.elements[i]
@@ -279,7 +201,7 @@ def _initial_modes(scenario: Scenario, law: str, y0):
     if law == "exact" and m.friction_elements:
         from ..model.friction import SLIP_NEG, SLIP_POS, STICK
 
-        slips = np.asarray(friction_slips(m, qd))
+        slips = np.asarray(friction_slips(asm, s.qd))
         for j, i in enumerate(m.friction_elements):
             if m.elements[i].name in scenario.shift.locked_at_start:
                 modes.append(STICK)
@@ -302,8 +224,10 @@ def _friction_transition(scenario: Scenario, t, y, modes, j: int, guard: int) ->
     trial = list(modes)
     trial[n_lash + j] = STICK
     trial = jnp.asarray(trial)
-    _, aux = vector_field(scenario, jnp.asarray(t), y[: 2 * m.n_dofs + 2], mode_lash_force(scenario, "exact", trial),
-                          friction_modes(scenario, "exact", trial))
+    asm = assemble(m)
+    _, aux = vector_field(scenario, jnp.asarray(t), dynamics_part(asm.n_dofs, y),
+                          mode_lash_force(scenario, asm, "exact", trial), friction_modes(scenario, "exact", trial),
+                          assembled=asm)
     lam = float(aux[2][m.friction_elements[j]])
     cap = float(m.elements[m.friction_elements[j]].torque_capacity(scenario.shift.pressure(jnp.asarray(t))[j]))
     if abs(lam) <= cap:
@@ -346,7 +270,7 @@ def event_driven_solve(
         y, _ = quasi_static_state(scenario, smoothed_lash_force(scenario))
     modes = _initial_modes(scenario, law, y)
     if extra is not None:
-        y = jnp.concatenate([y, jnp.zeros_like(extra.atol)])
+        y = with_accumulators(y, jnp.zeros_like(extra.atol))
     t = t0
     n_grid = grid_np.shape[0]
     ys = np.full((n_grid, y.shape[0]), np.nan)
@@ -401,8 +325,10 @@ def event_driven_solve(
             result = result_name(code)
             break
         j, guard = divmod(int(fired), 2)
-        q, qd, _, _ = split_state(m, y)
-        _, xd = deformations(m, q, qd)
+        s = unflatten(m.n_dofs, y)
+        asm = assemble(m)
+        qd = s.qd
+        _, xd = deformations(asm, s.q, s.qd)
         modes = list(modes)
         if j < n_lash:
             vel = float(xd[m.lash_elements[j]])
@@ -411,7 +337,7 @@ def event_driven_solve(
         else:
             jf = j - n_lash
             new = _friction_transition(scenario, t_end, y, modes, jf, guard)
-            vel = float(np.asarray(friction_slips(m, qd))[jf])
+            vel = float(np.asarray(friction_slips(asm, qd))[jf])
             friction_transitions.append(Transition(t_end, friction_names[jf], int(modes[j]), int(new), vel))
         modes[j] = new
         t = t_end

@@ -15,31 +15,23 @@ import jax
 import jax.numpy as jnp
 
 from ..model import contact
-from ..model.presets import MESHES
+from ..model.assembled import AssembledModel, assemble
 from ..scenario.scenario import Scenario
-from .dynamics import (
-    N_EXTRA,
-    absolute,
-    at_lash,
-    brake_torque,
-    engine_torque,
-    lash_parameters,
-    quasi_static_state,
-    road_torque,
-    split_state,
-    vector_field,
-    vector_field_jacobian,
-    without_references,
-)
+from .dynamics import absolute, vector_field
+from .external import brake_torque, engine_torque, road_torque
+from .jacobian import vector_field_jacobian
 from .lanewise import dot, matvec
 from .options import SolverOptions
 from .stage_matrix import SecondOrderStageMatrix
+from .start import quasi_static_state
+from .state import N_EXTRA, dynamics_part, unflatten, with_accumulators
 
 
-def smoothed_lash_force(scenario: Scenario):
+def smoothed_lash_force(scenario: Scenario, assembled: AssembledModel | None = None):
     """`lash_force(x, ẋ)` of the smoothed law at the scenario's ε, over all lash elements
     at once (see `jaxclunk.solve.dynamics`)."""
-    k, c, lash = lash_parameters(scenario.model)
+    asm = assemble(scenario.model) if assembled is None else assembled
+    k, c, lash = asm.lash_stiffness, asm.lash_damping, asm.lash
 
     def force(x, xd):
         return contact.smoothed_lash_force(x, xd, k, c, lash, scenario.epsilon)
@@ -48,21 +40,22 @@ def smoothed_lash_force(scenario: Scenario):
 
 
 def mesh_names(scenario: Scenario) -> tuple[str, ...]:
-    """Short names of the lash elements (`transmission`, `final_drive` for the preset)."""
-    reverse = {v: k for k, v in MESHES.items()}
+    """Names of the lash elements in the metrics: the short names the scenario's preset
+    declares (`transmission`, `final_drive` for the 10-DOF preset), else the element names."""
     m = scenario.model
-    return tuple(reverse.get(m.elements[i].name, m.elements[i].name) for i in m.lash_elements)
+    return tuple(scenario.vocabulary.mesh_label(m.elements[i].name) for i in m.lash_elements)
 
 
-def lash_properties(scenario: Scenario):
-    """(lash δ, effective mass m_eff) arrays over the lash elements."""
+def lash_properties(scenario: Scenario, assembled: AssembledModel | None = None):
+    """(lash δ [m], effective mass m_eff [kg]) arrays over the lash elements."""
     m = scenario.model
-    J = m.inertia_vector()
+    asm = assemble(m) if assembled is None else assembled
+    J = asm.inertia
     meff = [m.elements[i].effective_mass(J[m.node_index[i][0]], J[m.node_index[i][1]]) for i in m.lash_elements]
-    return lash_parameters(m)[2], jnp.stack(meff)
+    return asm.lash, jnp.stack(meff)
 
 
-def wheel_jerk(scenario: Scenario, t, y, dy, acc, lash_force):
+def wheel_jerk(scenario: Scenario, t, y, dy, acc, lash_force, *, assembled: AssembledModel | None = None):
     """Vehicle fore-aft jerk [m/s³], the time derivative of the wheel's torque balance
     along the motion, written out (no nested differentiation of the whole field):
 
@@ -71,20 +64,22 @@ def wheel_jerk(scenario: Scenario, t, y, dy, acc, lash_force):
     summed over the elements e at the wheel node, with Ḟ_e = k_e ẋ_e + c_e ẍ_e
     (ẍ = B θ̈) for a linear element and the directional derivative of the contact law
     for a lash element; τ̇_w from the torques on the wheel node: the road torque along
-    ṡ, and engine or brake torque should the wheel node carry them."""
+    ṡ, and engine or brake torque should the wheel node carry them. `y`, `dy`: the flat
+    dynamics state and its rate; `assembled`: the assembled model (built here if not given)."""
     m = scenario.model
+    asm = assemble(m) if assembled is None else assembled
     w = m.dof_index(scenario.wheel_node)
-    n = m.n_dofs
-    q, qd, pos, wbar = split_state(m, y)
-    s_dot, wbar_dot = dy[2 * n], dy[2 * n + 1]
-    B = m.deformation_matrix()
-    q0, qd0 = without_references(m, q), without_references(m, qd)
-    k, c = m.stiffness_vector(), m.damping_vector()
-    lash = {i: j for j, i in enumerate(m.lash_elements)}
+    s, rate = unflatten(asm.n_dofs, y), unflatten(asm.n_dofs, dy)
+    q, qd, pos, wbar = s.q, s.qd, s.position, s.mean_speed
+    s_dot, wbar_dot = rate.position, rate.mean_speed
+    B = asm.deformation
+    q0, qd0 = asm.without_references(q), asm.without_references(qd)
+    k, c = asm.stiffness, asm.damping
+    lash = {i: j for j, i in enumerate(asm.lash_elements)}
     at_wheel = [e for e, nodes in enumerate(m.node_index) if w in nodes]
     lash_rates = None
     if any(e in lash for e in at_wheel):  # Ḟ of every lash element, one jvp of the law
-        B_l = at_lash(m, B)
+        B_l = asm.at_lash(B)
         x_l, xd_l, xdd_l = matvec(B_l, q0), matvec(B_l, qd0), matvec(B_l, acc)
         _, lash_rates = jax.jvp(lash_force, (x_l, xd_l), (xd_l, xdd_l))
     force_rate = 0.0
@@ -96,7 +91,7 @@ def wheel_jerk(scenario: Scenario, t, y, dy, acc, lash_force):
         force_rate = force_rate + B[e, w] * f_dot
     _, tau_rate = jax.jvp(lambda p: road_torque(scenario, p), (pos,), (s_dot,))
     if w == m.dof_index(scenario.engine_node):
-        theta, omega = absolute(m, q, qd)
+        theta, omega = absolute(asm, q, qd)
         _, engine_rate = jax.jvp(
             lambda t_, a, v, wb: engine_torque(scenario, t_, a, v, wb),
             (t, theta[w], omega[w], wbar), (jnp.ones_like(t), omega[w], acc[w], wbar_dot),
@@ -105,17 +100,19 @@ def wheel_jerk(scenario: Scenario, t, y, dy, acc, lash_force):
     if scenario.wheel_node in scenario.brake_nodes:
         _, brake_rate = jax.jvp(lambda t_: brake_torque(scenario, t_), (t,), (jnp.ones_like(t),))
         tau_rate = tau_rate + brake_rate
-    return scenario.rolling_radius * (tau_rate - force_rate) / m.inertia_vector()[w]
+    return scenario.rolling_radius * (tau_rate - force_rate) / asm.inertia[w]
 
 
-def augmented_field(scenario: Scenario, extra, t, y):
-    """d/dt of [base state, accumulators] for the smoothed law: `vector_field` on the base
-    state and `extra.rates` (e.g. `SurrogateRates`, given the whole state) on what
-    follows it. The field `integrate` integrates, and the one the benchmarks' baselines
-    integrate."""
-    n_base = 2 * scenario.model.n_dofs + 2
-    dy, aux = vector_field(scenario, t, y[:n_base], smoothed_lash_force(scenario))
-    return jnp.concatenate([dy, extra.rates(scenario, t, y, dy, aux)])
+def augmented_field(scenario: Scenario, extra, t, y, *, assembled: AssembledModel | None = None):
+    """d/dt of [dynamics state, accumulators] (flat, `jaxclunk.solve.state`) for the
+    smoothed law: `vector_field` on the dynamics' part and `extra.rates` (e.g.
+    `SurrogateRates`, given the whole state) on what follows it, with the assembled model
+    `assembled` (built here if not given). The field `integrate` integrates, and the one
+    the benchmarks' baselines integrate."""
+    asm = assemble(scenario.model) if assembled is None else assembled
+    dy, aux = vector_field(scenario, t, dynamics_part(asm.n_dofs, y), smoothed_lash_force(scenario, asm),
+                           assembled=asm)
+    return with_accumulators(dy, extra.rates(scenario, asm, t, y, dy, aux))
 
 
 #: `augmented_field` as its own jitted function: a solver evaluates the field at every stage,
@@ -130,35 +127,41 @@ def stage_matrix(scenario: Scenario, extra) -> SecondOrderStageMatrix:
     of the DOFs, (s, ω̄), then the accumulators of `extra`, which never feed the
     dynamics (their rows are taken with J = 0; where one accumulator's rate reads another,
     as the first re-engagement's weights do, the error control sees that coupling
-    integrated explicitly); the dynamics rows from `vector_field_jacobian`."""
+    integrated explicitly); the dynamics rows from `vector_field_jacobian`. The term's
+    args are (scenario, assembled model)."""
     return SecondOrderStageMatrix(scenario.model.n_dofs, N_EXTRA, int(extra.atol.shape[0]),
                                   jacobian=_dynamics_jacobian)
 
 
-def _dynamics_jacobian(t, y_d, scenario):
-    return vector_field_jacobian(scenario, t, y_d, smoothed_lash_force(scenario))
+def _dynamics_jacobian(t, y_d, args):
+    scenario, asm = args
+    return vector_field_jacobian(scenario, t, y_d, smoothed_lash_force(scenario, asm), assembled=asm)
 
 
 def smoothed_problem(scenario: Scenario, extra, options: SolverOptions):
-    """(term, solver, step-size controller, y0) of the smoothed solve of the base state
-    plus the accumulators `extra` (an object with `atol` and `rates(scenario, t, y, dy,
-    aux)`, started at zero and under error control); the term's args are the scenario.
-    What `integrate` integrates, and what `jaxclunk.solve.crossings` re-takes steps of."""
+    """(term, solver, step-size controller, y0, args) of the smoothed solve of the
+    dynamics plus the accumulators `extra` (an object with `atol` and `rates(scenario, asm,
+    t, y, dy, aux)`, started at zero and under error control); the term's args are
+    (scenario, assembled model): the model is assembled here, once per solve, outside the
+    steps. What `integrate` integrates, and what `jaxclunk.solve.crossings` re-takes steps
+    of."""
     m = scenario.model
-    y0, _ = quasi_static_state(scenario, smoothed_lash_force(scenario))
-    y0 = jnp.concatenate([y0, jnp.zeros_like(extra.atol)])
+    asm = assemble(m)
+    y0, _ = quasi_static_state(scenario, smoothed_lash_force(scenario, asm), assembled=asm)
+    y0 = with_accumulators(y0, jnp.zeros_like(extra.atol))
 
-    def field(t, y, sc):
-        return _augmented_field_traced_once(sc, extra, t, y)
+    def field(t, y, args):
+        sc, a = args
+        return _augmented_field_traced_once(sc, extra, t, y, assembled=a)
 
     solver = options.make_solver(stage_matrix(scenario, extra))
     controller = options.controller(options.atol_vector(m.n_dofs, extra.atol))
-    return diffrax.ODETerm(field), solver, controller, y0
+    return diffrax.ODETerm(field), solver, controller, y0, (scenario, asm)
 
 
 def smoothed_diffeqsolve(scenario: Scenario, extra, options: SolverOptions, saveat: diffrax.SaveAt):
     """`diffrax.diffeqsolve` of `smoothed_problem` over [t0, t1] with `saveat` (inside a jit)."""
-    term, solver, controller, y0 = smoothed_problem(scenario, extra, options)
+    term, solver, controller, y0, args = smoothed_problem(scenario, extra, options)
     return diffrax.diffeqsolve(
         term,
         solver,
@@ -166,7 +169,7 @@ def smoothed_diffeqsolve(scenario: Scenario, extra, options: SolverOptions, save
         t1=scenario.t1,
         dt0=None,  # the controller's first step: options.dt0
         y0=y0,
-        args=scenario,
+        args=args,
         saveat=saveat,
         stepsize_controller=controller,
         max_steps=options.max_steps,

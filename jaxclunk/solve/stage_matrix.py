@@ -38,6 +38,7 @@ import jax.numpy as jnp
 import jax.scipy.linalg as jsl
 
 from .lanewise import matvec
+from .state import blocks, jacobian_blocks
 
 
 def gauss_jordan_inverse(m):
@@ -122,8 +123,9 @@ class SecondOrderStageMatrix(AbstractStageMatrix):
         """(inverse of the reduced matrix with its blocks, ∂f/∂t) at (t, y)."""
         self._check(y)
         n, m = self.n_dofs, self.n_first_order
-        nd = 2 * n + m
-        y_d, y_a = y[:nd], y[nd:]
+        q, v, e, y_a = blocks(y, n, m)
+        y_d = jnp.concatenate([q, v, e])
+        nd = y_d.shape[0]
 
         def dynamics(yd, t_):  # rows v, e
             return f(t_, jnp.concatenate([yd, y_a]))[n:nd]
@@ -137,8 +139,8 @@ class SecondOrderStageMatrix(AbstractStageMatrix):
                     f"stage matrix: jacobian must return shapes ({n + m}, {nd}) and ({n + m},) "
                     f"(rows v, e over [q, v, e]), got {jac.shape} and {ft_d.shape}"
                 )
-        F_q, F_v, F_e = jac[:n, :n], jac[:n, n : 2 * n], jac[:n, 2 * n :]
-        G_q, G_v, G_e = jac[n:, :n], jac[n:, n : 2 * n], jac[n:, 2 * n :]
+        F_q, F_v, F_e = jacobian_blocks(jac[:n], n)
+        G_q, G_v, G_e = jacobian_blocks(jac[n:], n)
         eye_n = jnp.eye(n, dtype=y.dtype)
         eye_m = jnp.eye(m, dtype=y.dtype)
         inv_alpha = 1.0 / alpha  # multiplied, not divided by: jaxclunk.solve.lanewise
@@ -151,8 +153,7 @@ class SecondOrderStageMatrix(AbstractStageMatrix):
     def solve(self, factor, rhs):
         inv, F_v, G_v, alpha, inv_alpha = factor
         n, m = self.n_dofs, self.n_first_order
-        nd = 2 * n + m
-        r_q, r_v, r_e, r_a = rhs[:n], rhs[n : 2 * n], rhs[2 * n : nd], rhs[nd:]
+        r_q, r_v, r_e, r_a = blocks(rhs, n, m)
         reduced = jnp.concatenate([r_q + (r_v - matvec(F_v, r_q)) * inv_alpha, r_e - matvec(G_v, r_q)])
         z = matvec(inv, reduced)
         k_q, k_e = z[:n], z[n:]

@@ -36,7 +36,7 @@ import math
 
 import numpy as np
 
-from ..metrics.names import metric_names as all_metric_names
+from ..metrics.names import metric_class, metric_names as all_metric_names
 from ..metrics.surrogates import Surrogates
 from ..scenario.scenario import Scenario
 from ..solve.options import SolverOptions, result_code
@@ -48,7 +48,7 @@ from .lanes import (
     solve_lanes,
     sweep_devices,
 )
-from .result import CHUNK_FAILED, SweepResult, scenario_defaults
+from .result import CHUNK_FAILED, SweepResult, parameter_units, scenario_defaults
 from .variants import Variants
 
 
@@ -168,6 +168,7 @@ def sweep(
     result = np.where(run.failed[back], CHUNK_FAILED, result).astype(int)
     ok = result == result_code("successful")
     metrics = {k: np.where(ok, table[:, i], np.nan) for i, k in enumerate(metric_names)}
+    defaults = scenario_defaults(base)
     res = SweepResult(
         variants=variants,
         metrics=metrics,
@@ -178,11 +179,13 @@ def sweep(
         compile_time=float(sum(t.compile for t in run.timings)),
         n_devices=n_dev,
         timings=run.timings,
-        defaults=scenario_defaults(base),
+        defaults=defaults,
         attrs={} if store is None else store.attrs,
         n_resumed=run.n_resumed,
         errors=run.errors,
         ensemble=ensemble,
+        units=parameter_units(base, (*defaults, *variants.names, *(() if ensemble is None else ensemble.jittered))),
+        metric_classes={k: metric_class(k, base) for k in metric_names},
     )
     if store is not None:
         store.finish(res)

@@ -4,8 +4,8 @@
 grid keeps its axes as dimensions (the varied parameters, with their values as index
 coordinates), samples and lists have one `variant` dimension with the parameter values
 as coordinates along it. Every metric is a float variable (NaN where the solve failed)
-with its unit and its class on the default crest (`metric_class`: "smooth", "rough" or
-"chaotic", `jaxclunk.metrics.names.METRIC_CLASSES`), `result` (diffrax result code, `jaxclunk.sweeps.result.CHUNK_FAILED` = -1 for a
+with its unit and its class as the scenario's preset declares it (`metric_class`: "smooth",
+"rough", "chaotic", or "" where it declares none), `result` (diffrax result code, `jaxclunk.sweeps.result.CHUNK_FAILED` = -1 for a
 chunk that could not be solved; `ok` flags success), `n_steps` and `n_rejected` are
 integer variables. An ensemble (`jaxclunk.sweeps.ensemble`) adds a last `replicate`
 dimension (its cells laid out as above, a single cell with no dimension of its own), the
@@ -25,8 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..metrics.names import metric_class, metric_unit
-from ..scenario.parameters import PARAMETERS, SHIFT_PARAMETERS
+from ..metrics.names import metric_unit
 from .ensemble import Ensemble
 from .result import ChunkTiming, SweepResult
 from .variants import Variants
@@ -42,14 +41,14 @@ def to_xarray(result: SweepResult):
     v = result.variants if ens is None else ens.cells
     if v.grid_shape is not None:
         dims = tuple(v.names)
-        coords = {name: (name, np.asarray(axis, dtype=float), _unit(name)) for name, axis in v.axes.items()}
+        coords = {name: (name, np.asarray(axis, dtype=float), _unit(result, name)) for name, axis in v.axes.items()}
     elif ens is not None and not v.names:
         dims, coords = (), {}
     else:
         dim = "variant" if ens is None else "cell"
         dims = (dim,)
         coords = {dim: np.arange(len(v))}
-        coords.update({name: (dim, v.values[:, i], _unit(name)) for i, name in enumerate(v.names)})
+        coords.update({name: (dim, v.values[:, i], _unit(result, name)) for i, name in enumerate(v.names)})
     shape = result.shape
     data = {}
     if ens is not None:
@@ -57,13 +56,13 @@ def to_xarray(result: SweepResult):
         coords["replicate"] = np.arange(ens.replicates)
         for j, name in enumerate(ens.jittered):
             data[f"jittered.{name}"] = (dims, result.parameter_grid(name),
-                                        {**_unit(name), "long_name": f"{name} of each replicate (jittered)"})
+                                        {**_unit(result, name), "long_name": f"{name} of each replicate (jittered)"})
             data[f"jitter_draw.{name}"] = (("replicate",), ens.noise[:, j],
                                            {"long_name": f"unit draw of {name}'s jitter, in half-widths"})
     for name, values in result.metrics.items():
         data[name] = (dims, np.asarray(values, dtype=float).reshape(shape),
                       {"units": metric_unit(name), "long_name": name, "metric": name,
-                       "metric_class": metric_class(name)})
+                       "metric_class": result.metric_classes.get(name, "")})
     labels = {"result": "diffrax result code (0: successful, -1: chunk failed)",
               "n_steps": "solver steps, rejected included", "n_rejected": "rejected steps"}
     for name in _INTEGER_VARIABLES:
@@ -85,15 +84,13 @@ def to_xarray(result: SweepResult):
         attrs["parameters"] = ",".join(v.names)
     for name, value in result.defaults.items():
         attrs[f"default.{name}"] = float(value)
-        attrs[f"unit.{name}"] = PARAMETERS[name][1] if name in PARAMETERS else SHIFT_PARAMETERS[name].unit
+        attrs[f"unit.{name}"] = result.units[name]
     attrs.update(result.attrs)
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
-def _unit(name: str) -> dict:
-    if name in SHIFT_PARAMETERS:
-        return {"units": SHIFT_PARAMETERS[name].unit}
-    return {"units": PARAMETERS[name][1]} if name in PARAMETERS else {}
+def _unit(result: SweepResult, name: str) -> dict:
+    return {"units": result.units[name]} if name in result.units else {}
 
 
 def from_xarray(ds) -> SweepResult:
@@ -129,6 +126,10 @@ def from_xarray(ds) -> SweepResult:
         n_resumed=int(attrs.get("n_resumed", 0)),
         errors={int(c): m for c, m in json.loads(attrs.get("chunk_errors", "{}")).items()},
         ensemble=ensemble,
+        units={**{k.split(".", 1)[1]: str(v) for k, v in attrs.items() if k.startswith("unit.")},
+               **{n: str(ds[n].attrs["units"]) for n in names if n in ds.variables and "units" in ds[n].attrs}},
+        metric_classes={str(var.attrs["metric"]): str(var.attrs.get("metric_class", ""))
+                        for var in ds.data_vars.values() if "metric" in var.attrs},
     )
 
 

@@ -8,7 +8,7 @@ import dataclasses
 
 import numpy as np
 
-from ..scenario.parameters import PARAMETERS, SHIFT_PARAMETERS, get_parameter
+from ..scenario.parameters import get_parameter, named_parameter, named_parameters, parameter_unit
 from ..scenario.scenario import Scenario
 from ..solve.options import result_code, result_name
 from .ensemble import Ensemble
@@ -32,7 +32,9 @@ class SweepResult:
     `defaults` are the scenario's scalar parameters (the values of those not varied),
     `attrs` provenance written with the results (`jaxclunk.sweeps.store`). `ensemble`
     (`jaxclunk.sweeps.ensemble.Ensemble`, None for a plain sweep): the variants are its
-    cells' replicates, cell major."""
+    cells' replicates, cell major. `units` {parameter: unit} of the named parameters
+    among the defaults and the varied ones, `metric_classes` {metric: class} as the
+    scenario's preset declares them ("" where it declares none)."""
 
     variants: Variants
     metrics: dict
@@ -48,6 +50,8 @@ class SweepResult:
     n_resumed: int = 0
     errors: dict = dataclasses.field(default_factory=dict)
     ensemble: Ensemble | None = None
+    units: dict = dataclasses.field(default_factory=dict)
+    metric_classes: dict = dataclasses.field(default_factory=dict)
 
     @property
     def ok(self) -> np.ndarray:
@@ -106,9 +110,9 @@ def result_label(code) -> str:
 
 def scenario_defaults(scenario: Scenario) -> dict:
     """{name: value} of every named scalar parameter `scenario` has (SI units,
-    `jaxclunk.scenario.parameters.PARAMETERS`)."""
+    `jaxclunk.scenario.parameters.named_parameters`)."""
     out = {}
-    for name in (*PARAMETERS, *SHIFT_PARAMETERS):  # (a shift's composite ones raise where they do not apply)
+    for name in named_parameters(scenario):  # (composite ones raise where they do not apply)
         try:
             value = get_parameter(scenario, name)
         except ValueError:
@@ -116,6 +120,11 @@ def scenario_defaults(scenario: Scenario) -> dict:
         if np.ndim(value) == 0:
             out[name] = float(value)
     return out
+
+
+def parameter_units(scenario: Scenario, names) -> dict:
+    """{name: unit} of the named parameters among `names` (a dotted name has none here)."""
+    return {n: parameter_unit(scenario, n) for n in names if named_parameter(scenario, n) is not None}
 
 
 @dataclasses.dataclass(frozen=True)

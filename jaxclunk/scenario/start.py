@@ -1,0 +1,57 @@
+"""How a scenario's initial state is found (`jaxclunk.solve.start.quasi_static_state`).
+
+The quasi-static start balances the loads at t0 with every speed given: the twist θ of
+every shaft and mesh, a common acceleration along each free motion, and the torques of
+the friction elements held stuck. What differs between manoeuvres is said here:
+
+* `speeds` θ̇ [rad/s] of every DOF, or None: the rigid-body speeds of the gear held at
+  the scenario's initial speed v₀ (θ̇ = ρ v₀/r_w); given speeds (a steady slip, the judder
+  rig) leave every free motion of the mechanism its own acceleration;
+* `kick` [rad/s]: speed offsets of every DOF added after the balance (a perturbation that
+  starts the driveline's modes), or None;
+* `flank`: the rule that puts each lash element on a flank before the contact law's Newton
+  steps: "drive" (every mesh on its drive flank, then those whose load comes out negative
+  on their coast flank: a vehicle driveline under throttle or on the overrun) or "load"
+  (each mesh on the flank its load presses in a solve without clearance, a mesh that
+  carries none left mid-lash: a planetary set, where some meshes are loaded at x < 0).
+  None: "load" for a scenario that shifts, "drive" otherwise.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array
+
+from .._jax.validation import check_finite, is_concrete
+
+FLANK_RULES = ("drive", "load")
+
+
+class Start(eqx.Module):
+    """The initial-state rule of a scenario (module docstring)."""
+
+    speeds: Array | None = None
+    kick: Array | None = None
+    flank: str | None = eqx.field(static=True, default=None)
+
+    def __init__(self, speeds=None, kick=None, flank: str | None = None):
+        if flank is not None and flank not in FLANK_RULES:
+            raise ValueError(f"start: flank must be one of {FLANK_RULES} or None, got {flank!r}")
+        self.speeds = None if speeds is None else jnp.asarray(speeds, dtype=float)
+        self.kick = None if kick is None else jnp.asarray(kick, dtype=float)
+        self.flank = flank
+
+    def __check_init__(self):
+        for name in ("speeds", "kick"):
+            value = getattr(self, name)
+            if value is not None:
+                check_finite(f"start: {name}", value)
+
+    def check_model(self, n_dofs: int) -> None:
+        """Speeds and kick must give one value per DOF (a trailing axis of that length)."""
+        for name in ("speeds", "kick"):
+            value = getattr(self, name)
+            if value is not None and is_concrete(value) and np.shape(value)[-1:] != (n_dofs,):
+                raise ValueError(f"start: {name} must have one entry per DOF ({n_dofs}), got shape {np.shape(value)}")
