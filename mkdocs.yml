@@ -9,6 +9,9 @@ strict: true
 
 theme:
   name: material
+  # the system's fonts: the theme's default fetches Roboto from Google Fonts, and the site
+  # is meant to read the same offline
+  font: false
   features:
     - navigation.sections
     - navigation.top
@@ -44,9 +47,14 @@ markdown_extensions:
   - pymdownx.highlight
   - pymdownx.superfences
 
+# MathJax is shipped with the site (docs/_static/mathjax/, see VENDORED.txt there), so the
+# equations render offline: the configuration first, then the bundle.
 extra_javascript:
   - _static/mathjax.js
-  - https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
+  - _static/mathjax/tex-chtml.js
+
+extra_css:
+  - _static/extra.css
 
 plugins:
   - search
