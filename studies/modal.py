@@ -9,8 +9,8 @@ raises the shuffle damping and leaves the other modes almost untouched.
 
 Writes into `--out` (default out/modal): `modal.md` and `modal.csv` (frequencies vs
 published, damping ratios for D = 0 / 0.5 / 2 N m s/rad vs the targets),
-`mode_shapes.png` (first five undamped shapes) and `damping.png` (damping ratio per
-mode and drag).
+`mode_shapes.png` (first five undamped shapes, each angle referred to the hubs' speed) and
+`damping.png` (damping ratio per mode and drag, the targets on the D = 0 bars).
 
     python studies/modal.py [--out DIR] [--modes N]
 """
@@ -118,7 +118,8 @@ def plot_damping(rows: list[dict], drags, out: Path) -> list[str]:
     for k, d in enumerate(drags):
         ax.bar(pos + (k - (len(drags) - 1) / 2) * width, [r[f"zeta_D{d:g}_percent"] for r in rows], width,
                label=f"D = {d:g} N m s/rad")
-    ax.plot(pos, [r["zeta_target_percent"] for r in rows], "k_", ms=22, mew=2, label="target (element damping)")
+    element_only = (list(drags).index(0.0) - (len(drags) - 1) / 2) * width  # the D = 0 bars: element damping alone
+    ax.plot(pos + element_only, [r["zeta_target_percent"] for r in rows], "k_", ms=16, mew=2.5, label="target of the element damping (on the D = 0 bars)")
     ax.set_xticks(pos)
     ax.set_xticklabels([f"{r['mode']}: {r['f_model_hz']:.0f} Hz\n{r['description']}" for r in rows],
                        rotation=35, ha="right", fontsize=8)

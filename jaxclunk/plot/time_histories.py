@@ -114,9 +114,9 @@ def plot_speeds(scenario, sol, out_dir, *, other=None, other_scenario=None, labe
 def plot_element_twist(scenario, sol, out_dir, elements: Sequence[str], *, other=None, other_scenario=None,
                        labels=None, zoom=DEFAULT_ZOOM, detail=None, detail_title: str | None = None,
                        name: str | None = None, title: str | None = None) -> list[str]:
-    """Twist θ_i − θ_j [mrad] of shaft `elements` (one row each), shaft torque k × twist
-    on the right-hand axis. `detail` (t_a, t_b) adds a third column, e.g. a few firing
-    periods."""
+    """Twist θ_i − θ_j [mrad] of shaft `elements` (one row each), the elastic shaft torque
+    k × twist [N m] on the right-hand axis of every panel. `detail` (t_a, t_b) adds a third
+    column, e.g. a few firing periods."""
     runs = paired(scenario, sol, other, other_scenario, labels)
     m = scenario.model
     window = zoom_window(scenario, zoom)
@@ -137,8 +137,7 @@ def plot_element_twist(scenario, sol, out_dir, elements: Sequence[str], *, other
             sec = axes[row, col].secondary_yaxis(
                 "right", functions=(lambda v, k_el=k_el: v * 1e-3 * k_el, lambda T, k_el=k_el: T / k_el * 1e3)
             )
-            if col == axes.shape[1] - 1:
-                sec.set_ylabel("torque k·twist [N m]")
+            sec.set_ylabel("shaft torque k·twist [N m]", fontsize=8)
     t0, t1 = float(scenario.t0), float(scenario.t1)
     for row in range(axes.shape[0]):
         axes[row, 0].set_xlim(t0, t1)
