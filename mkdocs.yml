@@ -62,6 +62,11 @@ plugins:
       include: ["notebooks/*.ipynb"]
       execute: false
       include_source: true
+      # the cells that only build and display a notebook's prose (say(f"""…""")) carry this
+      # tag: the site shows their Markdown output, not the f-string source a second time
+      remove_tag_config:
+        remove_input_tags:
+          - remove-input
   - mkdocstrings:
       handlers:
         python:
@@ -85,6 +90,7 @@ nav:
   - Command line: cli.md
   - The model: model.md
   - Tolerance bands: tolerances.md
+  - Reference values: reference-values.md
   - Methods:
       - Solver and accuracy: methods/solver.md
       - Smoothing and sensitivities: methods/sensitivities.md
