@@ -236,7 +236,8 @@ def _figure(path, results, args) -> str:
         xb = np.sum(x / se**2) / np.sum(1 / se**2)
         mb = np.sum(mean / se**2) / np.sum(1 / se**2)
         ax.plot(x, mb + res["slope"] * (x - xb), "C0--", lw=1,
-                label=f"WLS slope {res['slope']:.3g} ± {res['slope_se']:.2g} (m/s)/({res['unit']})")
+                label=f"WLS slope {res['slope']:.3g} ± {res['slope_se']:.2g} "
+                      f"(m/s)/{'(' + res['unit'] + ')' if '/' in res['unit'] else res['unit']}")
         for end, vals in ((0, res["exact_lo"]), (-1, res["exact_hi"])):
             ax.plot(np.full(len(vals), x[end]), vals, "C1x", ms=8,
                     label="exact law, draws at the band ends" if end == 0 else None)
