@@ -9,6 +9,9 @@ strict: true
 
 theme:
   name: material
+  # the system's fonts: the theme's default fetches Roboto from Google Fonts, and the site
+  # is meant to read the same offline
+  font: false
   features:
     - navigation.sections
     - navigation.top
@@ -44,9 +47,14 @@ markdown_extensions:
   - pymdownx.highlight
   - pymdownx.superfences
 
+# MathJax is shipped with the site (docs/_static/mathjax/, see VENDORED.txt there), so the
+# equations render offline: the configuration first, then the bundle.
 extra_javascript:
   - _static/mathjax.js
-  - https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
+  - _static/mathjax/tex-chtml.js
+
+extra_css:
+  - _static/extra.css
 
 plugins:
   - search
@@ -54,6 +62,11 @@ plugins:
       include: ["notebooks/*.ipynb"]
       execute: false
       include_source: true
+      # the cells that only build and display a notebook's prose (say(f"""…""")) carry this
+      # tag: the site shows their Markdown output, not the f-string source a second time
+      remove_tag_config:
+        remove_input_tags:
+          - remove-input
   - mkdocstrings:
       handlers:
         python:
@@ -77,6 +90,7 @@ nav:
   - Command line: cli.md
   - The model: model.md
   - Tolerance bands: tolerances.md
+  - Reference values: reference-values.md
   - Methods:
       - Solver and accuracy: methods/solver.md
       - Smoothing and sensitivities: methods/sensitivities.md
