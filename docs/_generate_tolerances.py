@@ -33,7 +33,7 @@ lines += ["", "Relative bands (± r %) are taken at the parameter's value; absol
 "(s for the timings, % of pedal travel for the throttle, m/s for the speed).", "",
 "The rows from `direct_clutch_transfer_pressure` to `element.*_mesh.lash` are the 2→3 upshift's",
 "(`jaxclunk.scenario.upshift.power_on_upshift` on the four-speed gearbox; its composite parameters,",
-"`jaxclunk.scenario.parameters.SHIFT_PARAMETERS`). None of them is a parameter of the hill crest, whose bands",
+"`jaxclunk.scenario.upshift_parameters`). None of them is a parameter of the hill crest, whose bands",
 "are unchanged.", "",
 "## Parameters without a band", "", "| parameter | why |", "|---|---|"]
 for pattern, why in NO_BAND.items():

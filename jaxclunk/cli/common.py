@@ -87,7 +87,7 @@ def add_scenario_argument(p) -> None:
 
     p.add_argument("--scenario", choices=list(SCENARIOS), default=DEFAULT_SCENARIO,
                    help=f"manoeuvre (default {DEFAULT_SCENARIO}: the hill crest; tipin: a tip-in from a "
-                        "closed-throttle coast)")
+                        "closed-throttle coast; upshift: the four-speed gearbox's power-on 2->3 upshift)")
 
 
 def add_t1_argument(p) -> None:

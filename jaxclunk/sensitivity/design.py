@@ -12,8 +12,8 @@ By default the objective is the expected metric under a jitter of each parameter
 design space, the same at every trial point; `jaxclunk.sensitivity.smoothing`) and the gradient its
 smoothed derivative: after the brake release the pointwise metric is a chaotic function of
 the parameters, whose pointwise gradient would steer the search by roughness. The span
-sets the scale because the design moves over the span: the sensitivities' own default, 1 %
-of the point, jitters a 20 ms brake release by 0.2 ms, and on the chaotic impact energy that
+sets the scale because the design moves over the span: a 1 % jitter of the point (the sensitivities' default before
+the tolerance bands) jitters a 20 ms brake release by 0.2 ms, and on the chaotic impact energy that
 leaves the gradient noise: L-BFGS-B stalls in its line search without a better point, where
 with the span jitter it moves straight to the better bounds (the sensitivity notebook's
 design study on the full crest). The history keeps each evaluation's
