@@ -10,7 +10,7 @@ import pytest
 
 import jaxclunk  # noqa: F401  (float64)
 from jaxclunk.solve.rosenbrock import RODAS4, RODAS5P, Rodas4, Rodas5P
-from jaxclunk.solve.options import FirstStepPIDController, SolverOptions, result_code
+from jaxclunk.solve.options import FirstStepPIDController, SolverOptions, code_of, result_code
 from jaxclunk.solve.stage_matrix import DenseStageMatrix, SecondOrderStageMatrix
 
 SOLVERS = [(Rodas5P, 5), (Rodas4, 4)]
@@ -97,7 +97,7 @@ def test_robertson(cls, order):
         diffrax.ODETerm(f), cls(), 0.0, 40.0, 1e-6, jnp.array([1.0, 0.0, 0.0]),
         stepsize_controller=diffrax.PIDController(rtol=1e-8, atol=1e-12), max_steps=10_000,
     )
-    assert int(sol.result._value) == result_code("successful")
+    assert int(code_of(sol.result)) == result_code("successful")
     ref = np.array([0.7158270687193, 0.9185534764529e-05, 0.2841637457458])
     np.testing.assert_allclose(np.asarray(sol.ys[-1]), ref, rtol=1e-6)
     assert int(sol.stats["num_steps"]) < 400  # a stiff solver: an explicit one needs ~1e6
@@ -117,7 +117,7 @@ def test_van_der_pol_mu_1000():
             diffrax.ODETerm(f), solver, 0.0, 800.0, 1e-6, jnp.array([2.0, 0.0]),
             stepsize_controller=diffrax.PIDController(rtol=rtol, atol=rtol), max_steps=100_000,
         )
-        assert int(sol.result._value) == result_code("successful")
+        assert int(code_of(sol.result)) == result_code("successful")
         return np.asarray(sol.ys[-1]), int(sol.stats["num_steps"])
 
     ref, _ = solve(diffrax.Kvaerno5(), 1e-11)
@@ -207,7 +207,7 @@ def test_failing_member_reported_rest_complete():
             diffrax.ODETerm(f), Rodas5P(), 0.0, 1.0, 1e-3, jnp.array([1.0]), args=a,
             stepsize_controller=diffrax.PIDController(rtol=1e-6, atol=1e-8), max_steps=500, throw=False,
         )
-        return sol.ys[-1, 0], sol.result._value
+        return sol.ys[-1, 0], code_of(sol.result)
 
     y1, result = jax.jit(jax.vmap(solve))(jnp.array([2.0, 0.5, 3.0]))
     ok = result == result_code("successful")
@@ -232,7 +232,7 @@ def test_controller_rejects_an_infinite_candidate_and_keeps_a_finite_step():
         assert not bool(keep)
         assert float(t0) == 0.5
         assert abs(float(t1 - t0) - 0.2 * 0.1) < 1e-15
-        assert int(result._value) == result_code("successful")
+        assert int(code_of(result)) == result_code("successful")
     plain = diffrax.PIDController(rtol=1e-6, atol=1e-8, pcoeff=0.3, icoeff=0.4)
     _, t0, t1, *_ = plain.adapt_step_size(0.5, 0.6, y0, jnp.array([1.0, jnp.inf]), None,
                                            jnp.array([0.0, jnp.inf]), 6, state)
@@ -253,7 +253,7 @@ def test_lane_whose_field_overflows_stops_early_the_rest_complete():
         ctrl = FirstStepPIDController(rtol=1e-8, atol=1e-10, pcoeff=0.3, icoeff=0.4, first_step=1e-2)
         sol = diffrax.diffeqsolve(diffrax.ODETerm(f), Rodas5P(), 0.0, 1.0, None, jnp.array([1.0, 0.0]), args=a,
                                   stepsize_controller=ctrl, max_steps=5000, throw=False)
-        return sol.ys[-1], sol.result._value, sol.stats["num_steps"]
+        return sol.ys[-1], code_of(sol.result), sol.stats["num_steps"]
 
     y1, result, steps = jax.jit(jax.vmap(solve))(jnp.array([2.0, 0.5, 3.0]))
     assert list(np.asarray(result)) == [result_code("successful"), result_code("dt_min_reached"),
@@ -314,3 +314,31 @@ def test_simulate_rejects_unordered_save_times():
     for ts in ([0.05, 0.02], [0.0, 0.2], [-0.1, 0.05], [0.01, float("nan")]):
         with pytest.raises(ValueError, match="non-decreasing times within"):
             simulate(s, ts=ts)
+
+
+def test_result_codes_keep_their_meaning_under_jit_and_vmap():
+    """`code_of` gives the integers jaxclunk reports (sweeps, NetCDF, the CLI), diffrax 0.7's
+    numbering written out: a lane that runs out of steps is 1, one that completes 0, whether
+    batched or alone; every item of `diffrax.RESULTS` has a code."""
+    from jaxclunk.solve.options import RESULT_CODES, result_name
+
+    assert len(diffrax.RESULTS) == len(RESULT_CODES)
+    expected = {"successful": 0, "max_steps_reached": 1, "nonlinear_max_steps_reached": 7,
+                "nonlinear_divergence": 8, "dt_min_reached": 10, "event_occurred": 11}
+    for name, code in expected.items():
+        assert int(code_of(getattr(diffrax.RESULTS, name))) == code == result_code(name)
+        assert result_name(code) == name
+
+    def solve(max_steps):  # y' = -y over [0, 1] with 0.1 steps: 10 steps needed
+        sol = diffrax.diffeqsolve(diffrax.ODETerm(lambda t, y, a: -y), diffrax.Euler(), 0.0, 1.0, 0.1, 1.0,
+                                  max_steps=max_steps, throw=False)
+        return code_of(sol.result)
+
+    assert int(jax.jit(solve, static_argnums=0)(5)) == 1 and int(solve(20)) == 0
+    batched = jax.vmap(lambda y0: SolverOptions.code_of(diffrax.diffeqsolve(
+        diffrax.ODETerm(lambda t, y, a: -y), diffrax.Euler(), 0.0, 1.0, 0.1, y0, max_steps=5, throw=False).result))
+    np.testing.assert_array_equal(np.asarray(batched(jnp.array([1.0, 2.0]))), [1, 1])
+    with pytest.raises(ValueError, match="result"):
+        code_of(0)
+    with pytest.raises(ValueError, match="name"):
+        result_code("no_such_result")

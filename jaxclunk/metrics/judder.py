@@ -99,7 +99,7 @@ def solve_from(scenario, y0, ts, options: SolverOptions):
         diffrax.ODETerm(field), solver, t0=scenario.t0, t1=scenario.t1, dt0=None, y0=y0, args=scenario,
         saveat=diffrax.SaveAt(ts=ts), stepsize_controller=controller, max_steps=options.max_steps,
         adjoint=diffrax.RecursiveCheckpointAdjoint(), throw=False)
-    return sol.ys, sol.result._value
+    return sol.ys, SolverOptions.code_of(sol.result)
 
 
 def contact_margins(scenario, ys):

@@ -50,36 +50,62 @@ ADJOINTS = ("reverse", "forward")
 ROSENBROCK = {name for name, cls in SOLVERS.items() if issubclass(cls, AbstractRosenbrock)}
 
 
-RESULT_NAMES = (
-    "successful",
-    "nonlinear_max_steps_reached",
-    "nonlinear_divergence",
-    "max_steps_reached",
-    "dt_min_reached",
-    "event_occurred",
-    "max_steps_rejected",
-    "internal_error",
-)
+#: jaxclunk's integer code of each diffrax result: the codes of `Simulation.result`, sweeps,
+#: their NetCDF files and the CLI. They are the positions diffrax 0.7 gives its RESULTS items,
+#: fixed here, so that a code keeps its meaning whatever another diffrax numbers its items.
+RESULT_CODES = {
+    "successful": 0,
+    "max_steps_reached": 1,
+    "singular": 2,
+    "breakdown": 3,
+    "stagnation": 4,
+    "conlim": 5,
+    "nonfinite_input": 6,
+    "nonlinear_max_steps_reached": 7,
+    "nonlinear_divergence": 8,
+    "nonfinite": 9,
+    "dt_min_reached": 10,
+    "event_occurred": 11,
+    "max_steps_rejected": 12,
+    "internal_error": 13,
+}
+
+
+#: The code of a diffrax result that `RESULT_CODES` does not name (none in the supported diffrax).
+UNKNOWN_RESULT = -2
+
+
+RESULT_NAMES = tuple(RESULT_CODES)
 
 
 def result_code(name: str) -> int:
-    return int(getattr(diffrax.RESULTS, name)._value)
+    """jaxclunk's integer code of the diffrax result named `name` (see `RESULT_CODES`)."""
+    if name not in RESULT_CODES:
+        raise ValueError(f"result_code: name must be one of {list(RESULT_CODES)}, got {name!r}")
+    return RESULT_CODES[name]
+
+
+def code_of(result) -> Array:
+    """jaxclunk's integer code (int32, see `RESULT_CODES`) of a diffrax result (an item of
+    `diffrax.RESULTS`, e.g. `sol.result`), by comparing it with each named item, diffrax's
+    public way to read one: works on concrete results and under `jit` and `vmap`."""
+    if not isinstance(result, diffrax.RESULTS):
+        raise ValueError(f"code_of: result must be an item of diffrax.RESULTS, got {type(result).__name__}")
+    code = jnp.asarray(UNKNOWN_RESULT, dtype=jnp.int32)
+    for name, value in RESULT_CODES.items():
+        item = getattr(diffrax.RESULTS, name, None)  # an older diffrax may lack an item
+        if item is not None:
+            code = jnp.where(result == item, jnp.int32(value), code)
+    return code
 
 
 def result_name(code) -> str:
-    """Human-readable name of a diffrax result code (an int)."""
+    """Human-readable name of a jaxclunk result code (an int, see `RESULT_CODES`)."""
     code = int(code)
-    for name in RESULT_NAMES:
-        try:
-            if result_code(name) == code:
-                return name
-        except AttributeError:
-            continue
-    for name in ("nonlinear_max_steps_reached", "nonlinear_divergence", "singular"):
-        item = getattr(diffrax.RESULTS, name, None)
-        if item is not None and int(item._value) == code:
+    for name, value in RESULT_CODES.items():
+        if value == code:
             return name
-    return f"code_{code}"
+    return "unknown" if code == UNKNOWN_RESULT else f"code_{code}"
 
 
 class FirstStepPIDController(diffrax.PIDController):
@@ -143,6 +169,9 @@ class SolverOptions(eqx.Module):
     dtmax: float | None = eqx.field(static=True, default=None)
     adjoint: str = eqx.field(static=True, default="reverse")
     checkpoints: int | None = eqx.field(static=True, default=None)
+
+    #: `code_of` (module function), for the solves that have their options at hand.
+    code_of = staticmethod(code_of)
 
     def __check_init__(self):
         if self.solver not in SOLVERS:

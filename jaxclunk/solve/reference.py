@@ -262,7 +262,7 @@ def _segment(scenario: Scenario, law: str, options: SolverOptions, modes, t_star
     y_end = sol.ys[1][0]
     fired = order[jnp.argmax(jnp.stack([jnp.asarray(v) for v in sol.event_mask]))]
     guards = jnp.stack(_guards(scenario, law, y_end, modes, sol.ts[1][0]))
-    return sol.ts[1][0], sol.ys[0], y_end, fired, guards, sol.result._value, sol.stats["num_steps"]
+    return sol.ts[1][0], sol.ys[0], y_end, fired, guards, SolverOptions.code_of(sol.result), sol.stats["num_steps"]
 
 
 def _initial_modes(scenario: Scenario, law: str, y0):

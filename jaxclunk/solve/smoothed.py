@@ -181,4 +181,4 @@ def integrate(scenario: Scenario, extra, options: SolverOptions, ts):
     `smoothed_problem`); saved at `ts` (if given) and at t1."""
     saveat = diffrax.SaveAt(t1=True) if ts is None else diffrax.SaveAt(ts=ts, t1=True)
     sol = smoothed_diffeqsolve(scenario, extra, options, saveat)
-    return sol.ys, sol.result._value, sol.stats["num_steps"], sol.stats["num_rejected_steps"]
+    return sol.ys, SolverOptions.code_of(sol.result), sol.stats["num_steps"], sol.stats["num_rejected_steps"]
