@@ -107,6 +107,42 @@ def test_flank_crossings_vmaps_over_steps():
     np.testing.assert_allclose(found, [-T_GRAZE, T_GRAZE], rtol=0, atol=1e-15)
 
 
+
+def test_a_retaken_step_is_the_step_diffeqsolve_took():
+    """`_as_in_diffeqsolve` gives an implicit solver's root finder the controller's rtol,
+    atol and norm, as diffeqsolve does, and keeps a tolerance the root finder was given.
+    Kvaerno5 steps re-taken with it from the saved starts of the accepted steps of a stiff,
+    nonlinear solve end on the saved ends within 1e-3 of the error tolerance (measured
+    8.6e-5: the batched re-take rounds differently)."""
+    import diffrax
+    import optimistix as optx
+
+    from jaxclunk.solve.crossings import _as_in_diffeqsolve
+
+    def f(t, y, args):
+        return jnp.array([-1e4 * y[0] ** 3 + jnp.sin(t), 1e2 * (jnp.cos(y[0]) - y[1]) ** 3 - y[1]])
+
+    term, solver = diffrax.ODETerm(f), diffrax.Kvaerno5()
+    ctrl = diffrax.PIDController(rtol=1e-5, atol=1e-7)
+    sol = diffrax.diffeqsolve(term, solver, 0.0, 1.0, 1e-4, jnp.array([1.0, 0.0]), stepsize_controller=ctrl,
+                              saveat=diffrax.SaveAt(t0=True, steps=True))
+    n = int(sol.stats["num_accepted_steps"])
+    ts, ys = np.asarray(sol.ts)[: n + 1], np.asarray(sol.ys)[: n + 1]
+    assert n >= 50
+
+    ready = _as_in_diffeqsolve(solver, ctrl)
+    assert (ready.root_finder.rtol, ready.root_finder.atol, ready.root_finder.norm) == (ctrl.rtol, ctrl.atol, ctrl.norm)
+
+    def one(t0, t1, y0):
+        return ready.step(term, t0, t1, y0, None, ready.init(term, t0, t1, y0, None), False)[0]
+
+    retaken = np.asarray(jax.jit(jax.vmap(one))(ts[:-1], ts[1:], ys[:-1]))
+    assert np.max(np.abs(retaken - ys[1:]) / (ctrl.atol + ctrl.rtol * np.abs(ys[1:]))) < 1e-3
+    given = diffrax.Kvaerno5(root_finder=optx.Newton(rtol=1e-3, atol=1e-4))
+    kept = _as_in_diffeqsolve(given, ctrl).root_finder
+    assert (kept.rtol, kept.atol, kept.norm) == (1e-3, 1e-4, optx.max_norm)
+    assert _as_in_diffeqsolve(diffrax.Tsit5(), ctrl) == diffrax.Tsit5()
+
 @pytest.mark.parametrize("n", [1, 63, 64, 65, 100, 13062, 400_000])
 def test_bucket(n):
     size = bucket_size(n)

@@ -47,14 +47,13 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from diffrax._root_finder import use_stepsize_tol
 
 from .._jax.exported import cached_program
 from ..model.contact import GAP, NEG_CONTACT, POS_CONTACT
 from ..scenario.scenario import Scenario
 from .accumulators import NoAccumulators
 from .dynamics import deformations, split_state
-from .options import SolverOptions, result_name
+from .options import SolverOptions, code_of, result_name
 from .reference import REFERENCE_OPTIONS, EventSolution, Transition, bucket_size, padded, sample_grid
 from .smoothed import lash_properties, mesh_names, smoothed_diffeqsolve, smoothed_problem
 
@@ -131,13 +130,23 @@ def _lash_state(scenario: Scenario, y):
 
 def _as_in_diffeqsolve(solver, controller):
     """The solver as `diffrax.diffeqsolve` runs it: an implicit solver's root finder takes
-    the step-size controller's rtol, atol and norm where it was built to
-    (`diffrax.with_stepsize_controller_tols`)."""
+    the step-size controller's rtol, atol and norm. The implicit solvers of `SolverOptions`
+    are built with diffrax's default root finder, which leaves all three to the controller
+    (`diffrax.with_stepsize_controller_tols`); diffeqsolve puts them in place of the
+    placeholders, and so does this. A tolerance the root finder was given (a number, or a
+    callable norm) is kept, as diffeqsolve keeps it."""
     if not isinstance(solver, diffrax.AbstractImplicitSolver):
         return solver
-    names = [n for n in ("rtol", "atol", "norm") if getattr(solver.root_finder, n) is use_stepsize_tol]
+    finder = solver.root_finder
+    given = {"rtol": _is_number(finder.rtol), "atol": _is_number(finder.atol), "norm": callable(finder.norm)}
+    names = [n for n in ("rtol", "atol", "norm") if not given[n]]
     return eqx.tree_at(lambda s: tuple(getattr(s.root_finder, n) for n in names), solver,
                        tuple(getattr(controller, n) for n in names))
+
+
+def _is_number(value) -> bool:
+    """A tolerance given as a number or an array (not diffrax's placeholder for the controller's)."""
+    return isinstance(value, (int, float, np.generic, np.ndarray, jax.Array))
 
 
 def _base_state(t, y, scenario):
@@ -160,7 +169,7 @@ def _solve_steps(scenario: Scenario, extra, options: SolverOptions):
     sol = smoothed_diffeqsolve(scenario, extra, options, saveat)
     x0 = _lash_state(scenario, sol.ys[0][0])[: len(scenario.model.lash_elements)]
     modes0 = _geometric_modes(x0, 0.5 * lash_properties(scenario)[0])
-    return (sol.ts[0], sol.ys[0], modes0, extra.metrics(scenario, sol.ys[1][0]), sol.result._value,
+    return (sol.ts[0], sol.ys[0], modes0, extra.metrics(scenario, sol.ys[1][0]), code_of(sol.result),
             sol.stats["num_steps"], sol.stats["num_accepted_steps"])
 
 
