@@ -55,10 +55,13 @@ def test_public_api_builds_a_scenario_and_rejects_bad_input():
 
 def test_import_leaves_xlas_client_to_the_caller():
     """`import jaxclunk` (the whole API, eagerly) starts no JAX backend: the CLI sets the
-    CPU device count after it."""
-    script = ("import jaxclunk as jc\n"
-              "from jax._src import xla_bridge\n"
-              "assert not xla_bridge._backends, 'backend started by the import'\n"
+    CPU device count after it (JAX refuses that once a backend exists)."""
+    script = ("import jax, jaxclunk as jc\n"
+              "from jaxclunk._jax.runtime import client_started\n"
+              "assert not client_started(), 'backend started by the import'\n"
+              "jax.config.update('jax_num_cpu_devices', 2)\n"
+              "assert jax.device_count() == 2, jax.devices()\n"
+              "assert client_started()\n"
               "assert jc.sweep.__module__ == 'jaxclunk.sweeps.engine'\n"
               "print('ok')\n")
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)

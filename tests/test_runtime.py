@@ -1,5 +1,6 @@
-"""`jaxclunk._jax.runtime`: the CPU client runs a program's kernels on the calling thread,
-and the process keeps every CPU."""
+"""`jaxclunk._jax.runtime`: the CPU client runs a program's kernels on the calling thread
+(`PJRT_NPROC=1` set on import, unless the user chose otherwise), and the process keeps
+every CPU."""
 
 import os
 import platform
@@ -12,15 +13,17 @@ SCRIPT = r"""
 import os
 mask = os.sched_getaffinity(0)
 import jaxclunk, jax, jax.numpy as jnp
-from jaxclunk._jax import runtime as _runtime
-from jax._src import xla_bridge
-print("hooked", getattr(xla_bridge._backend_factories["cpu"].factory, "jaxclunk_single_thread_pool", False))
+print("pool", os.environ.get("PJRT_NPROC", "unset"))
 jax.devices()
 masks = {os.sched_getaffinity(int(t)) == mask for t in os.listdir("/proc/self/task")}
-print("masks_restored", masks == {True})
+print("masks_kept", masks == {True})
 print("y", float(jax.jit(lambda x: jnp.sum(jnp.sin(x)))(jnp.linspace(0.0, 1.0, 8))))
-print("threads", len(os.listdir("/proc/self/task")))
+names = [open(f"/proc/self/task/{t}/comm").read().strip() for t in os.listdir("/proc/self/task")]
+print("threads", sum(not n.startswith("llvm-worker") for n in names))  # compile threads come as needed
 """
+
+#: Variables a run inherits from this process, where importing jaxclunk may have set them.
+INHERITED = ("PJRT_NPROC", "JAXCLUNK_PJRT_NPROC")
 
 
 def _run(env_extra, script=SCRIPT, drop=()):
@@ -32,29 +35,55 @@ def _run(env_extra, script=SCRIPT, drop=()):
     return dict(line.split() for line in proc.stdout.splitlines() if line.count(" ") == 1)
 
 
-@pytest.mark.skipif(not hasattr(os, "sched_getaffinity") or len(os.sched_getaffinity(0)) < 2,
-                    reason="needs a Linux process allowed on at least 2 CPUs")
+needs_two_cpus = pytest.mark.skipif(not hasattr(os, "sched_getaffinity") or len(os.sched_getaffinity(0)) < 2,
+                                    reason="needs a Linux process allowed on at least 2 CPUs")
+
+
+@needs_two_cpus
 def test_kernels_run_on_the_calling_thread_and_every_thread_keeps_all_cpus():
+    """Both runs inherit this process's environment, where `import jaxclunk` may have set
+    PJRT_NPROC=1 (and its mark): the child decides anew, so the opted-out run gets XLA's pool."""
     out = _run({})
-    assert out["hooked"] == "True"
-    assert out["masks_restored"] == "True"
+    assert out["pool"] == "1"
+    assert out["masks_kept"] == "True"
     off = _run({"JAXCLUNK_XLA_CPU_POOL": "default"})
-    assert off["hooked"] == "False"
-    assert off["masks_restored"] == "True"
+    assert off["pool"] == "unset"
+    assert off["masks_kept"] == "True"
     assert out["y"] == off["y"]
-    # XLA's intra-op pool was created one thread wide: fewer threads than with its own pool
+    # XLA's thread pool was created one thread wide: fewer threads than with its own pool
     assert int(out["threads"]) < int(off["threads"])
+    # a value of the user's (not jaxclunk's: the mark is inherited, the value differs) is kept
+    assert _run({"PJRT_NPROC": "2"})["pool"] == "2"
+    assert _run({"NPROC": "2"}, drop=INHERITED)["pool"] == "unset"
 
 
-@pytest.mark.skipif(not hasattr(os, "sched_getaffinity") or len(os.sched_getaffinity(0)) < 2,
-                    reason="needs a Linux process allowed on at least 2 CPUs")
+@needs_two_cpus
 def test_a_client_with_two_cpu_devices_keeps_xlas_pool():
     """Two host devices ran slower with the narrow pool (`jaxclunk._jax.runtime`): left alone."""
     flags = {"XLA_FLAGS": (os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2").strip()}
     two = _run(flags)
     two_default = _run({**flags, "JAXCLUNK_XLA_CPU_POOL": "default"})
-    assert two["masks_restored"] == "True"
+    assert two["pool"] == "unset" and two["masks_kept"] == "True"
     assert int(two["threads"]) == int(two_default["threads"])
+
+
+STARTED_SCRIPT = r"""
+import os
+import jax
+jax.devices()
+import jaxclunk
+from jaxclunk._jax.runtime import client_started
+print("pool", os.environ.get("PJRT_NPROC", "unset"))
+print("flags", repr(os.environ.get("XLA_FLAGS", "")).replace(" ", "_"))
+print("started", client_started())
+"""
+
+
+def test_a_client_created_before_the_import_is_left_alone():
+    """JAX used before `import jaxclunk`: neither variable is touched (they are read only when
+    the client is created, and XLA_FLAGS is part of JAX's cache key)."""
+    out = _run({}, STARTED_SCRIPT, drop=INHERITED + ("XLA_FLAGS", "JAXCLUNK_XLA_CPU_ISA"))
+    assert out == {"pool": "unset", "flags": "''", "started": "True"}
 
 
 CAP_SCRIPT = r"""

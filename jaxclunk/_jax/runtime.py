@@ -16,23 +16,27 @@ cores through XLA host devices (`jaxclunk.sweeps.engine`) or worker processes
 
 Only a process with one CPU device gets the narrow pool. With several host devices the
 pool pays for itself (one lane, and a sweep over the devices, run faster with it than
-without), so a client asked for more than one CPU device (`jax_num_cpu_devices`, or
-`--xla_force_host_platform_device_count` in XLA_FLAGS) keeps XLA's pool.
+without), so a process asked for more than one CPU device before the import
+(`--xla_force_host_platform_device_count` in XLA_FLAGS, or `jax_num_cpu_devices`) keeps
+XLA's pool.
 
-XLA sizes that pool from the process's CPU affinity when the CPU client is created.
-`install()` (run on `import jaxclunk`) wraps JAX's CPU backend factory so that the client
-is created with the affinity narrowed to one CPU, then gives every thread its original
-mask back: the pool has one thread, and everything else keeps all CPUs. It changes
-nothing when the client already exists (JAX was used before jaxclunk was imported), on
-a platform without `sched_setaffinity`, on a one-CPU process, or for other backends (a
-GPU client is created as before). `JAXCLUNK_XLA_CPU_POOL=default` leaves XLA's pool
-alone. The hook uses JAX's backend registry (`jax._src.xla_bridge`), which is not public
-API: if it is not there, nothing happens.
+XLA's CPU client sizes its thread pools, when it is created, as max(`PJRT_NPROC`, CPU
+devices), where the environment variable `PJRT_NPROC` (then `NPROC`) stands in for the
+number of CPUs the process may use. `install()` (run on `import jaxclunk`) sets
+`PJRT_NPROC=1`: the pool has one thread per device, one for a single device, and the
+process keeps all its CPUs. A client asked for n > 1 devices after the import
+(`jax.config.update("jax_num_cpu_devices", n)`, as the command line does) thus gets n
+threads, one per device. `install()` changes nothing when the client already exists (JAX
+was used before jaxclunk was imported), when `PJRT_NPROC` or `NPROC` is set by the user,
+or with `JAXCLUNK_XLA_CPU_POOL=default`. Child processes inherit the variable; beside it
+`JAXCLUNK_PJRT_NPROC` records that jaxclunk set it, so that a jaxclunk child decides
+anew (its own devices, its own `JAXCLUNK_XLA_CPU_POOL`). Measured on the 2-CPU
+machine, a short crest solve: 12 threads and about 160 ms of CPU time with
+`PJRT_NPROC=1`, 14 threads and 270-340 ms with XLA's pool.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import platform
 import re
@@ -43,17 +47,16 @@ ENV = "JAXCLUNK_XLA_CPU_POOL"
 ISA_ENV = "JAXCLUNK_XLA_CPU_ISA"
 
 
+#: XLA's CPU client sizes its thread pools from this variable (module docstring).
+POOL_ENV = "PJRT_NPROC"
+
+
+#: Set beside `PJRT_NPROC` when jaxclunk set it, to the same value.
+MARK_ENV = "JAXCLUNK_PJRT_NPROC"
+
+
 #: XLA's CPU code generation is capped here on x86-64 unless the user chose a cap.
 FMA_FREE_ISA = "AVX"
-
-
-def _restore_affinity(mask) -> None:
-    """Give every thread of this process the CPU mask `mask`."""
-    for tid in os.listdir("/proc/self/task"):
-        try:
-            os.sched_setaffinity(int(tid), mask)
-        except (OSError, ValueError):  # a thread that has exited meanwhile
-            pass
 
 
 def requested_cpu_devices() -> int:
@@ -67,19 +70,37 @@ def requested_cpu_devices() -> int:
     return n
 
 
-def _single_thread_pool(factory):
-    def create(*args, **kwargs):
-        mask = os.sched_getaffinity(0)
-        if len(mask) <= 1 or requested_cpu_devices() > 1:
-            return factory(*args, **kwargs)
-        os.sched_setaffinity(0, {min(mask)})
-        try:
-            return factory(*args, **kwargs)
-        finally:
-            _restore_affinity(mask)
+def client_started() -> bool:
+    """Whether JAX has created its XLA clients. JAX refuses to change `jax_num_cpu_devices`
+    once they exist (a RuntimeError from `jax.config.update`); before, the option is set to
+    another value and back."""
+    import jax
 
-    create.jaxclunk_single_thread_pool = True
-    return create
+    current = jax.config.jax_num_cpu_devices
+    try:
+        jax.config.update("jax_num_cpu_devices", 2 if current == 1 else 1)
+    except RuntimeError:
+        return True
+    jax.config.update("jax_num_cpu_devices", current)
+    return False
+
+
+def narrow_pool() -> bool:
+    """Set `PJRT_NPROC=1` for the CPU client JAX will create (module docstring), unless
+    `JAXCLUNK_XLA_CPU_POOL=default`, the user set `PJRT_NPROC` or `NPROC`, or more than
+    one CPU device is asked for. A `PJRT_NPROC` that a jaxclunk parent process set is
+    decided anew. True if the variable is set."""
+    inherited = os.environ.get(MARK_ENV)
+    if inherited is not None:
+        del os.environ[MARK_ENV]
+        if os.environ.get(POOL_ENV) == inherited:
+            del os.environ[POOL_ENV]
+    if os.environ.get(ENV, "single") == "default":
+        return False
+    if POOL_ENV in os.environ or "NPROC" in os.environ or requested_cpu_devices() > 1:
+        return False
+    os.environ[POOL_ENV] = os.environ[MARK_ENV] = "1"
+    return True
 
 
 def cap_isa() -> bool:
@@ -107,32 +128,13 @@ def cap_isa() -> bool:
 
 def install() -> bool:
     """Make the CPU client, when JAX creates it, run kernels in order on the calling
-    thread (module docstring), and cap its instruction set (`cap_isa`). True if the
-    thread-pool hook is in place."""
-    try:
-        from jax._src import xla_bridge
-    except ImportError:
-        xla_bridge = None
-    backends = getattr(xla_bridge, "_backends", None)
-    if not backends:  # XLA reads its flags when the first client is created
-        cap_isa()
-    if os.environ.get(ENV, "single") == "default":
+    thread (`narrow_pool`), and cap its instruction set (`cap_isa`): both are read when
+    the client is created, so neither is touched once it exists. True if `PJRT_NPROC=1`
+    is set for it."""
+    if client_started():
         return False
-    if not (hasattr(os, "sched_setaffinity") and os.path.isdir("/proc/self/task")):
-        return False
-    if xla_bridge is None:
-        return False
-    factories = getattr(xla_bridge, "_backend_factories", None)
-    if not isinstance(factories, dict) or "cpu" not in factories or backends:
-        return False
-    registration = factories["cpu"]
-    if getattr(registration.factory, "jaxclunk_single_thread_pool", False):
-        return True
-    try:
-        factories["cpu"] = dataclasses.replace(registration, factory=_single_thread_pool(registration.factory))
-    except (TypeError, ValueError):
-        return False
-    return True
+    cap_isa()
+    return narrow_pool()
 
 
 def rounds_products_twice() -> bool:
