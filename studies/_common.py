@@ -60,17 +60,22 @@ def writable_directory(text: str) -> str:
     return text
 
 
-def parser(prog: str, doc: str, default_out: str, *, quick: str | None = None) -> argparse.ArgumentParser:
+def parser(prog: str, doc: str, default_out: str, *, quick: str | None = None, t1_help: str | None = None,
+           sample_dt_help: str | None = None) -> argparse.ArgumentParser:
     """--out; with `quick` (the help text of what --quick reduces) also --t1, --sample-dt
-    and --quick, resolved by `resolve`."""
+    and --quick, resolved by `resolve` (`t1_help` / `sample_dt_help`: the help of --t1 /
+    --sample-dt of a study whose defaults are not the crest's)."""
+    if quick is None and (t1_help is not None or sample_dt_help is not None):
+        raise ValueError("parser: t1_help and sample_dt_help need quick (--t1 and --sample-dt come with --quick)")
     p = argparse.ArgumentParser(prog=prog, description=doc.splitlines()[0])
     p.add_argument("--out", type=writable_directory, default=default_out,
                    help=f"output directory (default {default_out})")
     if quick is not None:
         p.add_argument("--t1", type=positive, default=None,
-                       help=f"horizon [s] (default {FULL_T1:g}; {QUICK_T1:g} with --quick)")
+                       help=t1_help or f"horizon [s] (default {FULL_T1:g}; {QUICK_T1:g} with --quick)")
         p.add_argument("--sample-dt", type=positive, default=None,
-                       help=f"dense sampling step [s] (default {FULL_SAMPLE_DT:g}; {QUICK_SAMPLE_DT:g} with --quick)")
+                       help=sample_dt_help or (f"dense sampling step [s] (default {FULL_SAMPLE_DT:g}; "
+                                               f"{QUICK_SAMPLE_DT:g} with --quick)"))
         p.add_argument("--quick", action="store_true",
                        help=f"reduced size for the tests: {QUICK_NOTE}; {quick}")
     return p

@@ -18,7 +18,8 @@ writes into `--out` (default out/shift):
   turbine drag 2 N m s/rad: shuffle, the two axle modes and the next driveline modes, with
   the elements that carry each mode's strain energy), also printed;
 - `metrics.json`: clutch metrics (`jaxclunk.metrics.clutches.clutch_metrics`), vehicle
-  metrics (`vehicle_shift_metrics`), per-mesh clunk metrics (`measure`), the frequency the
+  metrics (the peak jerk of the field, `jaxclunk.metrics.exact.clunk_metrics`, and the VDV and
+  mean acceleration of `vehicle_shift_metrics`), per-mesh clunk metrics (`measure`), the frequency the
   vehicle's acceleration oscillates at while the direct clutch slips (beside the lowest mode of
   the driveline linearised about the mid inertia phase, `jaxclunk.model.judder.slip_linearisation`)
   and after it locks (beside the modal table), the shift's timeline, the solver's statistics and the run time.
@@ -57,7 +58,6 @@ MESH_KEYS = ("n_impacts", "n_events", "first_separation", "first_reengagement_ti
 # --- running ---------------------------------------------------------------------------
 def run(t1: float, sample_dt: float) -> dict:
     """The smoothed upshift on [0, t1]: solution, mesh, clutch and vehicle metrics, timing."""
-    from jaxclunk.metrics.clutches import clutch_metrics, vehicle_shift_metrics
     from jaxclunk.metrics.measure import measure
     from jaxclunk.scenario.upshift import power_on_upshift
     from jaxclunk.solve import SolverOptions
@@ -66,9 +66,10 @@ def run(t1: float, sample_dt: float) -> dict:
     scenario = power_on_upshift(t1=t1, turbine_drag=TURBINE_DRAG)
     sol, metrics = measure(scenario, "smoothed", options=SolverOptions(), sample_dt=sample_dt)
     solve_seconds = time.perf_counter() - start
-    clutches = clutch_metrics(scenario, sol.ts, sol.ys)
-    vehicle = vehicle_shift_metrics(scenario, sol.ts, sol.ys)
-    vehicle["peak_jerk_located_solve"] = metrics["vehicle"]["peak_jerk"]
+    # measure attaches the shift's metrics: `clutch_metrics`, and beside the peak jerk of the
+    # field (`clunk_metrics`, from the located solve) the VDV and mean acceleration of
+    # `vehicle_shift_metrics`
+    clutches, vehicle = metrics["clutches"], metrics["vehicle"]
     meshes = {k: {key: v[key] for key in MESH_KEYS} for k, v in metrics["meshes"].items()}
     for k, v in metrics["meshes"].items():
         meshes[k]["flanks"] = sorted({"drive" if tr.after > 0 else "coast" for tr in sol.transitions

@@ -99,7 +99,10 @@ def paired_curvature(x, values) -> tuple[float, float]:
 
 def main(argv=None) -> int:
     p = common.parser("tipin", __doc__, DEFAULT_OUT, quick=f"{CELLS[1]} cells, {REPLICATES[1]} replicates, "
-                      f"{EXACT[1]} exact draw per band end, horizon {QUICK_T1:g} s")
+                      f"{EXACT[1]} exact draw per band end, horizon {QUICK_T1:g} s",
+                      t1_help=f"horizon [s] (default {FULL_T1:g}; {QUICK_T1:g} with --quick)",
+                      sample_dt_help=f"dense sampling step of the exact solves [s] (default {SAMPLE_DT:g}: "
+                                     "the metric is located by events)")
     p.add_argument("--replicates", type=int, default=None,
                    help=f"smoothed replicates per cell (default {REPLICATES[0]}; {REPLICATES[1]} with --quick)")
     p.add_argument("--cells", type=int, default=None,
@@ -107,9 +110,6 @@ def main(argv=None) -> int:
     p.add_argument("--exact", type=int, default=None,
                    help=f"exact-law draws at each band end (default {EXACT[0]}; {EXACT[1]} with --quick)")
     p.add_argument("--seed", type=int, default=0, help="seed of the jitter (default 0)")
-    p._option_string_actions["--t1"].help = f"horizon [s] (default {FULL_T1:g}; {QUICK_T1:g} with --quick)"
-    p._option_string_actions["--sample-dt"].help = (f"dense sampling step of the exact solves [s] (default "
-                                                    f"{SAMPLE_DT:g}: the metric is located by events)")
     args = p.parse_args(argv)
     if args.t1 is None:
         args.t1 = QUICK_T1 if args.quick else FULL_T1
