@@ -22,7 +22,11 @@ clearance band), `impacts.csv` (every contact onset), `metrics.md` and `metrics.
 `--smoothed` also runs the smoothed law (ε = `--epsilon`) and adds it to the tables
 plus an exact-vs-smoothed mesh figure per drag.
 
-    python studies/crest.py [--out DIR] [--t1 T] [--sample-dt DT] [--smoothed]
+`--quick` (the tests' size): the shortened crest of `jaxclunk.short_hill_crest` (tip-out and
+tap at 0.3 s, release at 0.78 s) on a 1 s horizon, samples every 1 ms; the same files, the
+claims checked against its release.
+
+    python studies/crest.py [--out DIR] [--quick] [--t1 T] [--sample-dt DT] [--smoothed]
 """
 
 from __future__ import annotations
@@ -41,11 +45,12 @@ DEFAULT_OUT = "out/crest"
 
 
 # --- running ---------------------------------------------------------------------------
-def run(drag: float, law: str, t1: float, sample_dt: float, epsilon: float) -> dict:
-    """Solve the default hill crest at turbine drag `drag` with `law`; metrics + timing."""
-    from jaxclunk import hill_crest
+def run(drag: float, law: str, t1: float, sample_dt: float, epsilon: float, quick: bool = False) -> dict:
+    """Solve the default hill crest (with `quick` the shortened one, `short_hill_crest`) at
+    turbine drag `drag` with `law`; metrics + timing."""
+    from jaxclunk import hill_crest, short_hill_crest
 
-    scenario = hill_crest(turbine_drag=drag, epsilon=epsilon, t1=t1)
+    scenario = (short_hill_crest if quick else hill_crest)(turbine_drag=drag, epsilon=epsilon, t1=t1)
     return common.measure_run(scenario, law, sample_dt, f"D = {drag:g} N m s/rad, {law} law", drag=drag)
 
 
@@ -154,8 +159,9 @@ def write_metrics(results: list[dict], out: Path) -> list[str]:
         meshes = list(res["sol"].mesh_names)
         rows = table_rows(res, high.get(res["law"]))
         sol, sm = res["sol"], res["metrics"]["solver"]
+        note = f" ({common.QUICK_NOTE})" if common.is_quick(res["scenario"]) else ""
         md += [f"## {_title(res)}", "",
-               f"Horizon 0–{float(res['scenario'].t1):g} s; solver {sm['result']}, {sm['n_segments']} segments, "
+               f"Horizon 0–{float(res['scenario'].t1):g} s{note}; solver {sm['result']}, {sm['n_segments']} segments, "
                f"{sm['n_steps']} steps, {sm['root_find_failures']} root-find fallbacks; "
                f"solve + metrics {res['seconds']:.1f} s.", ""]
         head = ["quantity", "unit", *[k.replace("_", " ") for k in meshes], "total / vehicle", "published claim", "agrees"]
@@ -218,25 +224,23 @@ def write_figures(results: list[dict], out: Path) -> list[str]:
 
 # --- command line ----------------------------------------------------------------------
 def parser():
-    p = common.parser("crest", __doc__, DEFAULT_OUT)
-    p.add_argument("--t1", type=common.positive, default=common.FULL_T1,
-                   help=f"horizon [s] (default {common.FULL_T1:g})")
-    p.add_argument("--sample-dt", type=common.positive, default=common.FULL_SAMPLE_DT,
-                   help=f"figure sampling step [s] (default {common.FULL_SAMPLE_DT:g})")
+    p = common.parser("crest", __doc__, DEFAULT_OUT, quick="both drags, the exact law (and --smoothed)",
+                      sample_dt_help=f"figure sampling step [s] (default {common.FULL_SAMPLE_DT:g}; "
+                                     f"{common.QUICK_SAMPLE_DT:g} with --quick)")
     p.add_argument("--smoothed", action="store_true", help="also run the smoothed law")
     p.add_argument("--epsilon", type=common.positive, default=1e-7, help="smoothing width ε [m] (default 1e-7)")
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = parser().parse_args(argv)
+    args = common.resolve(parser().parse_args(argv))
     out = common.output_dir(args)
     start = time.perf_counter()
     laws = ["exact", "smoothed"] if args.smoothed else ["exact"]
     results = []
     for law in laws:
         for drag in (HIGH_DRAG, LOW_DRAG):
-            results.append(run(drag, law, args.t1, args.sample_dt, args.epsilon))
+            results.append(run(drag, law, args.t1, args.sample_dt, args.epsilon, args.quick))
     tables = write_metrics(results, out) + write_impacts(results, out)
     figures = write_figures(results, out)
     for res in results:

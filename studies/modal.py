@@ -12,7 +12,9 @@ published, damping ratios for D = 0 / 0.5 / 2 N m s/rad vs the targets),
 `mode_shapes.png` (first five undamped shapes) and `damping.png` (damping ratio per
 mode and drag).
 
-    python studies/modal.py [--out DIR] [--modes N]
+`--quick` (the tests' size): the same analysis and tables, the first two mode shapes plotted.
+
+    python studies/modal.py [--out DIR] [--quick] [--modes N]
 """
 
 from __future__ import annotations
@@ -22,8 +24,12 @@ import csv
 import sys
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _common as common  # noqa: E402
+
 DRAGS = (0.0, 0.5, 2.0)  # N m s/rad
 DEFAULT_OUT = "out/modal"
+MODES = (5, 2)  # mode shapes plotted: full, --quick
 
 
 def analyse(drags=DRAGS) -> dict:
@@ -134,21 +140,25 @@ def plot_damping(rows: list[dict], drags, out: Path) -> list[str]:
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="modal", description=__doc__.splitlines()[0])
-    p.add_argument("--out", default=DEFAULT_OUT, help=f"output directory (default {DEFAULT_OUT})")
-    p.add_argument("--modes", type=int, default=5, help="number of mode shapes to plot (default 5)")
+    p = common.parser("modal", __doc__, DEFAULT_OUT)
+    p.add_argument("--quick", action="store_true",
+                   help=f"reduced size for the tests: the same tables, {MODES[1]} mode shapes plotted")
+    p.add_argument("--modes", type=int, default=None,
+                   help=f"number of mode shapes to plot (default {MODES[0]}; {MODES[1]} with --quick)")
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = parser().parse_args(argv)
+    p = parser()
+    args = p.parse_args(argv)
+    if args.modes is None:
+        args.modes = MODES[1] if args.quick else MODES[0]
     if args.modes < 1:
-        parser().error("--modes must be at least 1")
+        p.error("--modes must be at least 1")
     from jaxclunk import plot as plotting
     from jaxclunk.model import presets
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = common.output_dir(args)
     result = analyse(DRAGS)
     rows = table(result)
     paths = write_tables(rows, DRAGS, out)
