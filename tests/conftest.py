@@ -43,7 +43,7 @@ SOLVES = {"test_same_answer.py", "test_transient.py", "test_rosenbrock.py", "tes
 #: same_answer 85, batch 69, smoothing 68, crossings 66, distributed 60, notebooks 44; the
 #: rest below 45). In xdist's default order (most tests first) a 434 s file once started
 #: late: 1146 s of wall time for about 1880 s of test time on two workers.
-LONGEST_FIRST = ("test_transient.py", "test_gradients.py", "test_energy.py", "test_rosenbrock.py",
+LONGEST_FIRST = ("test_transient.py", "test_gradients.py", "test_energy.py", "test_own_driveline.py", "test_rosenbrock.py",
                  "test_studies.py", "test_same_answer.py", "test_batch.py", "test_crossings.py",
                  "test_distributed.py", "test_notebooks.py", "test_field_derivatives.py", "test_smoothing.py",
                  "test_cache.py")
