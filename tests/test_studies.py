@@ -4,7 +4,8 @@ Every script `studies/[a-z]*.py` has a test `test_<study>_quick_form` that runs 
 form as a user does: `python studies/<study>.py --quick --out DIR` in a fresh interpreter, from
 another directory, exit code 0, then its files, CSV columns, finite numbers and one or two
 physical numbers against an expectation that does not come from the study itself. Those that
-do not fit the default run's time budget are slow-marked and run by `.ci/run` (`-k quick_form`).
+do not fit the default run's time budget are slow-marked and run by `.ci/run` (`-k quick_form`);
+benchmarks/shift_batch.py --quick has its test too, slow-marked and outside `.ci/run`.
 The slow in-process tests below check the quick forms' published claims in more detail.
 """
 
@@ -80,9 +81,12 @@ def _columns(rows, *names):
 
 #: Every study and where its quick form runs: the default run, or `.ci/run` (slow-marked here).
 #: Measured (CPU seconds of the whole script, compiles included, on the shared 2-core machine at
-#: load 9-15): modal 7, brake_release 42, crest 49, convergence 63, shift 104 (its judder map 15
-#: lanes); drag_vs_axle_damping 62, ensemble_check 77 (at 8 + 4 solves), tipin 81, roughness 129,
-#: tradeoff 190. The default run takes the first five (about 1.5 min on its two workers).
+#: load 5-15, an empty compilation cache for the first five): modal 9, brake_release 43, crest 44,
+#: convergence 67, shift 131 (half of it the 15-lane quick judder map); drag_vs_axle_damping 62,
+#: ensemble_check 77 (at 8 + 4 solves), tipin 81, roughness 129, tradeoff 167. The default run
+#: takes the first five: this file's default part (with test_shift_study.py's) measured 244 s of
+#: CPU, 397 s of wall at load 5-8, with shift's programs cached (cold: about 50 s more);
+#: tests/conftest.py has the file at 157 s before (the crest's 4.6 s in-process run included).
 QUICK_FORMS = {"brake_release": "default", "convergence": "default", "crest": "default", "modal": "default",
                "shift": "default", "drag_vs_axle_damping": "ci", "ensemble_check": "ci", "roughness": "ci",
                "tipin": "ci", "tradeoff": "ci"}
@@ -100,8 +104,8 @@ def test_every_study_has_a_quick_form_test():
         assert callable(test), name
         slow = any(m.name == "slow" for m in getattr(test, "pytestmark", []))
         assert slow == (where == "ci"), (name, where)
-    line = next((ln.split() for ln in ci.splitlines() if "quick_form" in ln and not ln.startswith("#")), None)
-    assert line is not None and {"-m", "slow", "-k", "quick_form", "tests/test_studies.py"} <= set(line), line
+    line = next((ln for ln in ci.splitlines() if "quick_form" in ln and not ln.startswith("#")), None)
+    assert line is not None and "-m slow -k 'quick_form and not benchmark'" in line and "tests/test_studies.py" in line
 
 
 # --- the crest (--quick: the short crest, release at 0.78 s, 1 s horizon) -------------------
@@ -608,8 +612,10 @@ def test_roughness_quick_form(tmp_path):
 
 
 # --- the benchmarks' quick forms ----------------------------------------------------------
-#: Every benchmark with a --quick form, and where its smoke run runs (as QUICK_FORMS).
-BENCHMARK_QUICK_FORMS = {"shift_batch": "ci"}  # 123 CPU seconds: the upshift's 4-lane batch compiles in 100
+#: Every benchmark with a --quick form, and where its smoke run runs: the default run, or only
+#: with -m slow (not in .ci/run's line, which leaves out "benchmark"). shift_batch: 123 CPU
+#: seconds, 100 of them compiling the upshift's 4-lane batch, too long for either budget.
+BENCHMARK_QUICK_FORMS = {"shift_batch": "slow"}
 
 
 def test_every_benchmark_quick_form_has_a_test():
@@ -619,10 +625,10 @@ def test_every_benchmark_quick_form_has_a_test():
     for name, where in BENCHMARK_QUICK_FORMS.items():
         test = globals().get(f"test_{name}_benchmark_quick_form")
         assert callable(test), name
-        assert any(m.name == "slow" for m in getattr(test, "pytestmark", [])) == (where == "ci"), name
+        assert any(m.name == "slow" for m in getattr(test, "pytestmark", [])) == (where == "slow"), name
 
 
-@pytest.mark.slow  # .ci/run (BENCHMARK_QUICK_FORMS)
+@pytest.mark.slow  # BENCHMARK_QUICK_FORMS: python -m pytest -m slow -k shift_batch tests/test_studies.py
 def test_shift_batch_benchmark_quick_form(tmp_path):
     """benchmarks/shift_batch.py --quick: 4 upshift variants in one batch, a reference solve at
     tolerances × 0.05 and CVODES (BDF through CasADi, on the model's CasADi translation) on one
