@@ -161,7 +161,8 @@ def write_metrics(results: list[dict], out: Path) -> list[str]:
         sol, sm = res["sol"], res["metrics"]["solver"]
         note = f" ({common.QUICK_NOTE})" if common.is_quick(res["scenario"]) else ""
         md += [f"## {_title(res)}", "",
-               f"Horizon 0–{float(res['scenario'].t1):g} s{note}; solver {sm['result']}, {sm['n_segments']} segments, "
+               f"Horizon 0–{float(res['scenario'].t1):g} s{note}; solver {sm['result']}, "
+               f"{sm['n_segments']} segments, "
                f"{sm['n_steps']} steps, {sm['root_find_failures']} root-find fallbacks; "
                f"solve + metrics {res['seconds']:.1f} s.", ""]
         head = ["quantity", "unit", *[k.replace("_", " ") for k in meshes], "total / vehicle", "published claim", "agrees"]

@@ -596,7 +596,8 @@ def test_roughness_quick_form(tmp_path):
     _png_files(tmp_path, ("scan_final_drive.first_reengagement_velocity", "scan_transmission.impact_energy",
                           "roughness_vs_t1"))
     rows = _rows(tmp_path / "roughness.csv")
-    _columns(rows, "drag", "metric", "parameter", "slope_1pct", "R_1pct", "smoothed", "smoothed_se", "dq_0.001", "class")
+    _columns(rows, "drag", "metric", "parameter", "slope_1pct", "R_1pct", "smoothed", "smoothed_se", "dq_0.001",
+             "class")
     by = {r["metric"]: r for r in rows}
     assert {r["parameter"] for r in rows} == {"turbine_drag"} and len(by) == 15
     assert {r["class"] for r in rows} <= {"smooth", "rough", "chaotic", "flat", "constant"}
