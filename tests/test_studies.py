@@ -80,10 +80,10 @@ def _columns(rows, *names):
 
 
 #: Every study and where its quick form runs: the default run, or `.ci/run` (slow-marked here).
-#: Measured (CPU seconds of the whole script, compiles included, on the shared 2-core machine at
-#: load 5-15, an empty compilation cache for the first five): modal 9, brake_release 43, crest 44,
-#: convergence 67, shift 131 (half of it the 15-lane quick judder map); drag_vs_axle_damping 62,
-#: ensemble_check 77 (at 8 + 4 solves), tipin 81, roughness 129, tradeoff 167. The default run
+#: Measured (CPU seconds of the whole script, compiles included, an empty compilation cache, on the
+#: shared 2-core machine; load 5-8 for the first five, 4 for the rest): modal 9, brake_release 43,
+#: crest 44, convergence 67, shift 131 (half of it the 15-lane quick judder map); drag_vs_axle_damping
+#: 49, ensemble_check 51 (at 8 + 4 solves), tipin 66, roughness 96, tradeoff 133. The default run
 #: takes the first five: this file's default part (with test_shift_study.py's) measured 244 s of
 #: CPU, 397 s of wall at load 5-8, with shift's programs cached (cold: about 50 s more);
 #: tests/conftest.py has the file at 157 s before (the crest's 4.6 s in-process run included).
