@@ -262,7 +262,8 @@ def test_reverse_mode_equals_forward_mode():
     fraction of the preset's time."""
     s = small_driveline()
     names = ["element.transmission_mesh.lash", "element.input_shaft.stiffness", "road_load"]
-    metrics = ["vehicle.jerk_lp", "transmission.impact_energy", "transmission.time_in_clearance"]
+    # a driveline of its own: its lash element goes by its element name (no preset's label)
+    metrics = ["vehicle.jerk_lp", "transmission_mesh.impact_energy", "transmission_mesh.time_in_clearance"]
     opts = SolverOptions(solver="kvaerno3")
     fwd = gradient(s, metrics, names, options=opts, smoothing=None)
     rev = gradient(s, metrics, names, mode="reverse", options=opts, smoothing=None)

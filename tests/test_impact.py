@@ -120,14 +120,15 @@ def test_free_flight_exact(flights):
     """No force in the clearance: x = x₀ + v t, the drive flank is met at (δ/2 − x₀)/v."""
     sol = flights["exact"]
     onset = sol.transitions[0]
-    assert (onset.before, onset.after, onset.mesh) == (GAP, POS_CONTACT, "transmission")
+    # the pair is a driveline of its own: its mesh goes by its element name
+    assert (onset.before, onset.after, onset.mesh) == (GAP, POS_CONTACT, "transmission_mesh")
     assert onset.t == pytest.approx(T_FLIGHT, rel=1e-6)
     assert onset.velocity == pytest.approx(V_FLIGHT, rel=1e-9)
     # dense samples before the impact follow the straight line
     before = sol.ts < T_FLIGHT
     x = sol.ys[before, 0] * R_A
     np.testing.assert_allclose(x, X0_FLIGHT + V_FLIGHT * sol.ts[before], rtol=0, atol=1e-12)
-    assert sol.mode_time["transmission"][GAP] == pytest.approx(T_FLIGHT, rel=1e-6)
+    assert sol.mode_time["transmission_mesh"][GAP] == pytest.approx(T_FLIGHT, rel=1e-6)
 
 
 @pytest.mark.parametrize("eps", EPSILONS)

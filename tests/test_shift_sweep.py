@@ -67,13 +67,14 @@ def test_timing_parameters_move_the_knots_as_the_preset_builds_them(upshift):
 
 @pytest.mark.parametrize("scenario, name, value, match", [
     ("crest", "friction_slope", 1e-4, "does not apply to this scenario: its model has no clutches"),
-    ("crest", "direct_clutch_ramp_rate", 5e5, "does not apply to this scenario: it has no shift control"),
+    # the upshift's own parameters are its preset's vocabulary: on the crest they are unknown names
+    ("crest", "direct_clutch_ramp_rate", 5e5, "unknown scenario parameter 'direct_clutch_ramp_rate'"),
     ("crest", "lash_planetary", 1e-4, "does not apply to this scenario: its model has no planetary meshes"),
     ("upshift", "lash_planetary", -1e-4, "lash must be positive"),
     ("upshift", "direct_clutch_transfer_pressure", -1.0, "must be non-negative"),
     ("upshift", "friction_slope", float("nan"), "slope must be finite"),
     ("upshift", "friction_slop", 0.0, "unknown scenario parameter 'friction_slop'"),
-    ("crest", "shift_time", 0.1, "does not apply to this scenario: it has no shift control"),
+    ("crest", "shift_time", 0.1, "unknown scenario parameter 'shift_time'"),
     ("upshift", "torque_phase", -0.2, "knot times must not be negative"),
 ])
 def test_a_bad_shift_parameter_is_one_line(upshift, scenario, name, value, match):
