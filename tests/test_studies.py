@@ -87,8 +87,10 @@ def _columns(rows, *names):
 #: takes the first five: this file's default part (with test_shift_study.py's) measured 244 s of
 #: CPU, 397 s of wall at load 5-8, with shift's programs cached (cold: about 50 s more);
 #: tests/conftest.py has the file at 157 s before (the crest's 4.6 s in-process run included).
-QUICK_FORMS = {"brake_release": "default", "convergence": "default", "crest": "default", "modal": "default",
-               "shift": "default", "drag_vs_axle_damping": "ci", "ensemble_check": "ci", "roughness": "ci",
+#: shift (131 CPU s cold) and convergence (67) run in .ci/run: in the default run they took
+#: the README's test command past its 12 minutes (pytest 12.9 min cold in a fresh clone).
+QUICK_FORMS = {"brake_release": "default", "convergence": "ci", "crest": "default", "modal": "default",
+               "shift": "ci", "drag_vs_axle_damping": "ci", "ensemble_check": "ci", "roughness": "ci",
                "tipin": "ci", "tradeoff": "ci"}
 
 
@@ -439,6 +441,7 @@ def test_tipin_study(tmp_path):
 
 
 # --- the quick forms of the other studies, one fresh interpreter each ---------------------
+@pytest.mark.slow  # .ci/run (QUICK_FORMS)
 def test_convergence_quick_form(tmp_path):
     """ε = 1e-8 against the exact reference on the short crest: the first separations within
     0.1 ms (the smoothing moves a flank by ε/k of the contact force), inside the release ramp."""
@@ -496,6 +499,7 @@ def test_drag_vs_axle_damping_quick_form(tmp_path):
 AXLE_HZ = sorted(math.sqrt((k + 22000.0) / 0.75) / (2 * math.pi) for k in (11100.0, 9390.0))
 
 
+@pytest.mark.slow  # .ci/run (QUICK_FORMS)
 def test_shift_quick_form(tmp_path):
     """The upshift's first 0.3 s (the clutch still slipping) and the modes of every gear: second
     gear's shuffle is the 10-DOF preset's 7.00 Hz, the axle modes a hub between its springs
