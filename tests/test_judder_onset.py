@@ -98,7 +98,7 @@ def test_rig_starts_in_equilibrium_with_every_mesh_on_a_flank(rig):
 
     scenario, op = rig
     m = scenario.model
-    y0, residual = rig_initial_state(scenario, op)
+    y0, residual = rig_initial_state(scenario)
     dy, (x, xd, F, acc) = vector_field(scenario, jnp.asarray(0.0), y0, smoothed_lash_force(scenario))
     # every DOF's acceleration ≈ 0 [rad/s²] (the equations of motion, not the rig's balance)
     assert float(jnp.max(jnp.abs(acc))) < 1e-5

@@ -191,7 +191,7 @@ def simulate_slopes(scenario, op: RigOperatingPoint, slopes, *, tyre_damping_sca
         raise ValueError(f"simulate_slopes: {scales.size} tyre damping scales for {slopes.size} slopes")
     start = time.perf_counter()
     scenario = with_hub_kick(scenario, hub_kick)
-    _, residual = rig_initial_state(scenario, op)
+    _, residual = rig_initial_state(scenario)
     t0, t1 = float(scenario.t0), float(scenario.t1)
     ts = jnp.asarray(np.arange(int(round((t1 - t0) * sample_rate)) + 1) / sample_rate + t0)
 
@@ -326,15 +326,14 @@ def judder_map(scenario=None, op: RigOperatingPoint | None = None, *, tyre_dampi
                      simulated=simulated, frequency_hz=freq, sweep=sweep)
 
 
-def rig_initial_state(scenario: Scenario, op: RigOperatingPoint | None = None, *, hub_kick: float | None = None):
+def rig_initial_state(scenario: Scenario, *, hub_kick: float | None = None):
     """The rig's initial state (module docstring) in the solver's layout
     (`jaxclunk.solve.state`): the quasi-static start of its `Start` rule
-    (`jaxclunk.solve.start.quasi_static_state`: `op.speeds`, the quasi-static twist under
-    the balanced loads by Newton steps of the smoothed lash law, least squares where the
-    unloaded reverse-sun mesh stays mid-lash), with `hub_kick` [rad/s] on both wheel hubs
-    if given. `op` is not needed (the scenario carries its speeds); kept for the call
-    form. Returns (y0, the residual accelerations along the three free motions [rad/s²],
-    ≈ 0 for a balanced rig)."""
+    (`jaxclunk.solve.start.quasi_static_state`: the operating point's speeds, which the
+    scenario carries, and the quasi-static twist under the balanced loads by Newton steps of
+    the smoothed lash law, least squares where the unloaded reverse-sun mesh stays
+    mid-lash), with `hub_kick` [rad/s] on both wheel hubs if given. Returns (y0, the
+    residual accelerations along the three free motions [rad/s²], ≈ 0 for a balanced rig)."""
     if hub_kick is not None:
         scenario = with_hub_kick(scenario, hub_kick)
     return _smoothed_start(scenario)

@@ -152,8 +152,9 @@ class SurrogateRates(AbstractAccumulator):
     def metrics(self, scenario: Scenario, y1) -> dict:
         """The surrogate metrics {name: value} from a final state y1 (base + accumulators)."""
         m = scenario.model
+        asm = assemble(m)
         state = unflatten(m.n_dofs, y1)
-        _, meff = lash_properties(scenario)
+        _, meff = lash_properties(scenario, asm)
         out = self.surrogates.finalise(state.accumulators[:self.n_surrogates], mesh_names(scenario),
                                        scenario.t1 - scenario.t0, meff)
         if not self.clutches:
@@ -161,7 +162,6 @@ class SurrogateRates(AbstractAccumulator):
         from ..solve.dynamics import absolute, friction_slips
         from ..solve.external import position_rate
 
-        asm = assemble(m)
         q, qd, pos = state.q, state.qd, state.position
         still = _slipping(scenario, friction_slips(asm, qd)) > 0.5
         acc = state.accumulators[self.n_surrogates:].reshape(len(self.clutches), 2)

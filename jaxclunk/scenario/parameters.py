@@ -219,8 +219,7 @@ def named_parameters(scenario: Scenario) -> list[str]:
 
 def parameter_names(scenario: Scenario) -> list[str]:
     """Every name `set_parameter` accepts for `scenario` (named + dotted)."""
-    names = [n for n in named_parameters(scenario)
-             if not isinstance(named_parameter(scenario, n), Composite) or _applies(named_parameter(scenario, n), scenario)]
+    names = [n for n in named_parameters(scenario) if _applies(named_parameter(scenario, n), scenario)]
     for i in scenario.model.friction_elements:
         names += [f"element.{scenario.model.elements[i].name}.friction.{f}" for f in FRICTION_FIELDS]
     for e in scenario.model.elements:
@@ -258,9 +257,13 @@ def parameter_unit(scenario: Scenario, name: str) -> str:
     return f"{force}/{per}" if field == "stiffness" else f"{force} s/{per}"
 
 
-def _applies(composite: Composite, scenario: Scenario) -> bool:
+def _applies(parameter, scenario: Scenario) -> bool:
+    """Whether a named parameter applies to `scenario` (a scalar one always; a `Composite`
+    where its check passes)."""
+    if not isinstance(parameter, Composite):
+        return True
     try:
-        composite.check(scenario)
+        parameter.check(scenario)
     except ValueError:
         return False
     return True

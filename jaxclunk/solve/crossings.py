@@ -169,8 +169,9 @@ def _solve_steps(scenario: Scenario, extra, options: SolverOptions):
     accepted steps)."""
     saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(t0=True, steps=True, fn=_base_state), diffrax.SubSaveAt(t1=True)])
     sol = smoothed_diffeqsolve(scenario, extra, options, saveat)
-    x0 = _lash_state(assemble(scenario.model), sol.ys[0][0])[: len(scenario.model.lash_elements)]
-    modes0 = _geometric_modes(x0, 0.5 * lash_properties(scenario)[0])
+    asm = assemble(scenario.model)
+    x0 = _lash_state(asm, sol.ys[0][0])[: len(scenario.model.lash_elements)]
+    modes0 = _geometric_modes(x0, 0.5 * asm.lash)
     return (sol.ts[0], sol.ys[0], modes0, extra.metrics(scenario, sol.ys[1][0]), code_of(sol.result),
             sol.stats["num_steps"], sol.stats["num_accepted_steps"])
 

@@ -186,9 +186,9 @@ def _segment(scenario: Scenario, law: str, options: SolverOptions, modes, t_star
     return sol.ts[1][0], sol.ys[0], y_end, fired, guards, SolverOptions.code_of(sol.result), sol.stats["num_steps"]
 
 
-def _initial_modes(scenario: Scenario, law: str, y0):
+def _initial_modes(scenario: Scenario, law: str, y0, asm: AssembledModel | None = None):
     m = scenario.model
-    asm = assemble(m)
+    asm = assemble(m) if asm is None else asm
     s = unflatten(asm.n_dofs, y0)
     x, xd = deformations(asm, s.q, s.qd)
     modes = []
@@ -210,7 +210,7 @@ def _initial_modes(scenario: Scenario, law: str, y0):
     return modes
 
 
-def _friction_transition(scenario: Scenario, t, y, modes, j: int, guard: int) -> int:
+def _friction_transition(scenario: Scenario, asm: AssembledModel, t, y, modes, j: int, guard: int) -> int:
     """The mode a friction element enters when its guard `guard` crosses zero: from a slip,
     STICK if the torque it would carry stuck is within μ_s C(p), else a slip the other way;
     from STICK, a slip in the direction of the torque that exceeded the capacity."""
@@ -224,7 +224,6 @@ def _friction_transition(scenario: Scenario, t, y, modes, j: int, guard: int) ->
     trial = list(modes)
     trial[n_lash + j] = STICK
     trial = jnp.asarray(trial)
-    asm = assemble(m)
     _, aux = vector_field(scenario, jnp.asarray(t), dynamics_part(asm.n_dofs, y),
                           mode_lash_force(scenario, asm, "exact", trial), friction_modes(scenario, "exact", trial),
                           assembled=asm)
@@ -264,11 +263,12 @@ def event_driven_solve(
     t0, t1 = float(scenario.t0), float(scenario.t1)
     grid_np = sample_grid(t0, t1, sample_dt)
     grid = jnp.asarray(padded(grid_np))
+    asm = assemble(m)  # once: the event loop below reads it at every event
     if law == "exact":
-        y, _ = quasi_static_state(scenario)
+        y, _ = quasi_static_state(scenario, assembled=asm)
     else:
-        y, _ = quasi_static_state(scenario, smoothed_lash_force(scenario))
-    modes = _initial_modes(scenario, law, y)
+        y, _ = quasi_static_state(scenario, smoothed_lash_force(scenario, asm), assembled=asm)
+    modes = _initial_modes(scenario, law, y, asm)
     if extra is not None:
         y = with_accumulators(y, jnp.zeros_like(extra.atol))
     t = t0
@@ -326,8 +326,6 @@ def event_driven_solve(
             break
         j, guard = divmod(int(fired), 2)
         s = unflatten(m.n_dofs, y)
-        asm = assemble(m)
-        qd = s.qd
         _, xd = deformations(asm, s.q, s.qd)
         modes = list(modes)
         if j < n_lash:
@@ -336,8 +334,8 @@ def event_driven_solve(
             transitions.append(Transition(t_end, names[j], int(modes[j]), int(new), vel))
         else:
             jf = j - n_lash
-            new = _friction_transition(scenario, t_end, y, modes, jf, guard)
-            vel = float(np.asarray(friction_slips(asm, qd))[jf])
+            new = _friction_transition(scenario, asm, t_end, y, modes, jf, guard)
+            vel = float(np.asarray(friction_slips(asm, s.qd))[jf])
             friction_transitions.append(Transition(t_end, friction_names[jf], int(modes[j]), int(new), vel))
         modes[j] = new
         t = t_end

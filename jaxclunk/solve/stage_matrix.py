@@ -38,7 +38,7 @@ import jax.numpy as jnp
 import jax.scipy.linalg as jsl
 
 from .lanewise import matvec
-from .state import blocks, jacobian_blocks
+from .state import blocks, jacobian_blocks, split_quadrature
 
 
 def gauss_jordan_inverse(m):
@@ -123,8 +123,7 @@ class SecondOrderStageMatrix(AbstractStageMatrix):
         """(inverse of the reduced matrix with its blocks, ∂f/∂t) at (t, y)."""
         self._check(y)
         n, m = self.n_dofs, self.n_first_order
-        q, v, e, y_a = blocks(y, n, m)
-        y_d = jnp.concatenate([q, v, e])
+        y_d, y_a = split_quadrature(y, n, m)
         nd = y_d.shape[0]
 
         def dynamics(yd, t_):  # rows v, e

@@ -77,11 +77,20 @@ def with_accumulators(y_dynamics, accumulators):
     return jnp.concatenate([jnp.asarray(y_dynamics), jnp.asarray(accumulators)], axis=-1)
 
 
+def split_quadrature(y, n_dofs: int, n_first_order: int):
+    """([q, v, e], a) of a flat vector of the solver's second-order layout [q (n), v (n),
+    e (n_first_order), a (the rest)]: the states the dynamics' Jacobian covers, and the
+    quadratures."""
+    nd = 2 * n_dofs + n_first_order
+    return y[..., :nd], y[..., nd:]
+
+
 def blocks(y, n_dofs: int, n_first_order: int):
-    """(q, q̇, e, a) of a flat vector of the solver's second-order layout [q (n), v (n),
-    e (n_first_order), a (the rest)]: the blocks `SecondOrderStageMatrix` reduces."""
-    n, nd = n_dofs, 2 * n_dofs + n_first_order
-    return y[..., :n], y[..., n:2 * n], y[..., 2 * n:nd], y[..., nd:]
+    """(q, q̇, e, a) of a flat vector of the solver's second-order layout (`split_quadrature`):
+    the blocks `SecondOrderStageMatrix` reduces."""
+    n = n_dofs
+    y_d, y_a = split_quadrature(y, n_dofs, n_first_order)
+    return y_d[..., :n], y_d[..., n:2 * n], y_d[..., 2 * n:], y_a
 
 
 def jacobian_blocks(jac, n_dofs: int):
